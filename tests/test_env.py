@@ -123,7 +123,7 @@ def test_planner_targets_in_the_observation():
 
 
 def test_horizon_as_time_limit_sets_truncated():
-    env = TrafficSmoothingVecEnv(2, EnvConfig(speed_planner=False, horizon=3, horizon_is_terminal=False), seed=0)
+    env = TrafficSmoothingVecEnv(2, EnvConfig(speed_planner=False, horizon=3, episode_end="time_limit"), seed=0)
     env.reset()
     for _ in range(3):
         _, _, dones, infos = env.step(np.zeros((2, 1)))

@@ -44,7 +44,13 @@ Reward (§III-A.3), per action, averaged over its 10 simulation steps::
     r = - c1 mean_i E_i - c2 a_out^2 - c3 1[h not in [h_min, h_max]] - c4 (h / v_av) 1[h > 10 and v_av > 1]
 
 with E_i the fuel rate of the AV and its 24 followers in gallons per hour (the unit of the authors' code),
-a_out the AV's applied acceleration (m/s^2) and c = (0.06, 0.02, 0.6, 0.005).
+a_out the AV's applied acceleration (m/s^2) and c = (0.06, 0.02, 0.6, 0.005) (the set "paper" of
+:data:`REWARD_SETS`; "authors_itsc" is the scale of the authors' code at their ITSC commit).
+
+Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see the fidelity grid):
+``spawn`` (start gaps, :func:`trafficsmooth.sim.spawn_gaps`), ``idm`` (the humans' parameter set),
+``reward`` (the weight set), ``episode_end`` (what the horizon means to the learner) and
+``gap_closing_accel`` (the AV wrapper's forced acceleration at h_max).
 """
 
 from __future__ import annotations
@@ -60,8 +66,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from .data import Drive, load_drive, load_splits
 from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
-from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, failsafe_threshold, gap_closing_threshold
-from .sim import LeaderSchedule, Platoon, Simulator
+from .idm import DEFAULT_IDM
+from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, failsafe_threshold, gap_closing_threshold
+from .sim import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 
 ACTION_REPEAT = 10
 HORIZON = 50
@@ -87,6 +94,18 @@ class RewardWeights:
     c4: float = 0.005
 
 
+REWARD_SETS: dict[str, RewardWeights] = {
+    "paper": RewardWeights(),
+    # The authors' code at the ITSC commit: energy / 10 and the whole reward / 10 (0.01 per gal/h),
+    # acceleration 0.2 a^2 / 10, no time-gap term; the paper's c3 is kept (their code gives no value here).
+    "authors_itsc": RewardWeights(c1=0.01, c2=0.02, c3=0.6, c4=0.0),
+}
+EPISODE_ENDS = ("terminal", "time_limit", "continuing")
+"""What the horizon is to the learner. ``terminal``: a true end, no value bootstrap (the paper's
+finite-horizon POMDP). ``time_limit``: a truncation (SB3 bootstraps V(s_T)). ``continuing``: not signalled
+at all, as in the authors' code; the platoon jumps to a new chunk and the value targets run across it."""
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """What an episode is: drives, platoon, horizon, observation switches, reward weights, IDM set."""
@@ -100,12 +119,21 @@ class EnvConfig:
     """False feeds DEFAULT_TARGET_SPEED instead of the planner (the paper's ablation)."""
     augmented: bool = True
     """Append the value-function-only observations."""
-    horizon_is_terminal: bool = True
-    """The paper's finite-horizon POMDP: the episode ends at the horizon (``terminated``, no value
-    bootstrap). False treats the horizon as a time limit (``truncated``: SB3 bootstraps V(s_T))."""
-    idm: str = "authors"
+    episode_end: str = "terminal"
+    """One of :data:`EPISODE_ENDS`."""
+    idm: str = DEFAULT_IDM
     reward: RewardWeights = RewardWeights()
+    spawn: str = "equilibrium"
+    """Start gaps of each chunk's platoon: "equilibrium" (IDM equilibrium) or "authors" (3 s / 1.1 s)."""
+    gap_closing_accel: float = GAP_CLOSING_ACCEL
+    """Acceleration forced at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors' code."""
     data_root: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.episode_end not in EPISODE_ENDS:
+            raise ValueError(f"episode_end must be one of {EPISODE_ENDS}, got {self.episode_end!r}")
+        if self.spawn not in SPAWN_RULES:
+            raise ValueError(f"spawn must be one of {SPAWN_RULES}, got {self.spawn!r}")
 
     @property
     def n_obs(self) -> int:
@@ -216,7 +244,8 @@ class PlatoonBatch:
         self._order = order  # row r of the simulator is environment order[r]
         self._rows = np.empty(self.n_envs, dtype=np.int64)
         self._rows[order] = np.arange(self.n_envs)
-        self.sim = Simulator(self.platoon, leader, idm=self.config.idm)
+        self.sim = Simulator(self.platoon, leader, idm=self.config.idm, spawn=self.config.spawn,
+                             gap_closing_accel=self.config.gap_closing_accel)
         self.t_action = 0
         v0 = self.sim.state.v[self._rows, 1]
         self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # AV speeds, oldest first, current last
@@ -300,10 +329,11 @@ def _action_space() -> spaces.Box:
 class TrafficSmoothingVecEnv(VecEnv):
     """Stable-Baselines3 VecEnv over :class:`PlatoonBatch`: ``n_envs`` platoons in one array call.
 
-    Episodes end at the horizon only (the safety layer rules out collisions). Every final step has a
-    ``terminal_observation`` in its info and ``TimeLimit.truncated`` = not ``horizon_is_terminal``
-    (False by default: the paper's task is finite-horizon, so SB3 must not bootstrap past its end);
-    then the batch auto-resets.
+    Episodes end at the horizon only (the safety layer rules out collisions). With ``episode_end``
+    "terminal" or "time_limit", every final step has a ``terminal_observation`` in its info and
+    ``TimeLimit.truncated`` = (``episode_end == "time_limit"``): False by default, since the paper's task
+    is finite-horizon and SB3 must not bootstrap past its end. With "continuing" the end is not
+    signalled (``dones`` stay False). In every case the batch then auto-resets.
     """
 
     def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None):
@@ -326,11 +356,13 @@ class TrafficSmoothingVecEnv(VecEnv):
         obs, reward, done, info = self.batch.step(self._actions)
         n = self.num_envs
         infos: list[dict[str, Any]] = [{k: float(val[i]) for k, val in info.items()} for i in range(n)]
-        dones = np.full(n, done)
+        end = self.batch.config.episode_end
+        dones = np.full(n, done and end != "continuing")
         if done:
-            for i in range(n):
-                infos[i]["terminal_observation"] = obs[i]
-                infos[i]["TimeLimit.truncated"] = not self.batch.config.horizon_is_terminal
+            if end != "continuing":
+                for i in range(n):
+                    infos[i]["terminal_observation"] = obs[i]
+                    infos[i]["TimeLimit.truncated"] = end == "time_limit"
             obs = self.batch.reset()
         return obs, reward.astype(np.float32), dones, infos
 
@@ -377,6 +409,7 @@ class TrafficSmoothingEnv(gym.Env):
 
     def step(self, action):
         obs, reward, done, info = self.batch.step(np.asarray(action, dtype=float).reshape(1))
-        terminal = bool(done) and self.batch.config.horizon_is_terminal
-        truncated = bool(done) and not self.batch.config.horizon_is_terminal
+        # A single gymnasium episode always ends at the horizon; "continuing" is a VecEnv-only variant.
+        terminal = bool(done) and self.batch.config.episode_end != "time_limit"
+        truncated = bool(done) and self.batch.config.episode_end == "time_limit"
         return obs[0], float(reward[0]), terminal, truncated, {k: float(v[0]) for k, v in info.items()}

@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 from .data import Drive, eval_drive, load_drive, load_splits
 from .metrics import WARMUP_END, Recorder, emissions_table, score
 from .outputs import atomic_path
+from .safety import GAP_CLOSING_ACCEL
 from .sim import LeaderSchedule, Platoon, Simulator
 
 
@@ -84,7 +85,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
         from .lanes import LaneChanger, load_lane_change_params
 
         capacity = int(len(platoon.kinds) * 1.6) + 10
-    sim = Simulator(platoon, leader, idm=idm, capacity=capacity)
+    sim = Simulator(platoon, leader, idm=idm, capacity=capacity,
+                    gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL))
     if lane_changes is not None:
         changer = LaneChanger(load_lane_change_params(lane_changes), np.random.default_rng(seed),
                               np.array([platoon.n_followers]))

@@ -12,9 +12,10 @@ name        a      b      δ    v0     T     string-unstable below (linear crite
 ==========  =====  =====  ===  =====  ====  =============================================
 authors     1.3    2.0    4    45     1.0   27.1 m/s (the authors' code, see NOTES.md)
 paper18     1.3    1.3343 4    45     1.0   18.0 m/s (the paper's claim, §II-D)
+itsc        1.3    2.0    4    35     1.24  20.0 m/s (the authors' default at their ITSC commit)
 ==========  =====  =====  ===  =====  ====  =============================================
 
-``s0`` = 2 m for both. The paper says its IDM is unstable below 18 m/s; the authors' set is not (its
+``s0`` = 2 m for all. The paper says its IDM is unstable below 18 m/s; the authors' set is not (its
 boundary is 27.1 m/s), so ``paper18`` lowers the comfortable deceleration b to put the boundary at 18 m/s,
 keeping v0 = 45 m/s above the fastest drive's 36 m/s.
 """
@@ -41,12 +42,13 @@ class IDMParams:
 IDM_SETS: dict[str, IDMParams] = {
     "authors": IDMParams(),
     "paper18": IDMParams(b=1.3343),
+    "itsc": IDMParams(v0=35.0, T=1.24),
 }
 DEFAULT_IDM = "authors"
 
 
 def idm_params(name: str | IDMParams = DEFAULT_IDM) -> IDMParams:
-    """The named parameter set ("authors" or "paper18"), or ``name`` itself if already parameters."""
+    """The named parameter set (a key of :data:`IDM_SETS`), or ``name`` itself if already parameters."""
     if isinstance(name, IDMParams):
         return name
     try:

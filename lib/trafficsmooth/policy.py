@@ -18,6 +18,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
 from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, make_planner, observe_av
+from .safety import GAP_CLOSING_ACCEL
 from .sim import Simulator
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
@@ -83,32 +84,36 @@ class PolicyController:
     name = "rl"
 
     def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
-                 data_root: str | None = None):
+                 data_root: str | None = None, gap_closing_accel: float = GAP_CLOSING_ACCEL):
         self.policy = policy.eval()
         self.speed_planner = speed_planner
         self.action_repeat = action_repeat
         self.data_root = data_root
+        self.gap_closing_accel = gap_closing_accel
+        """The AV wrapper's forced acceleration at h_max the policy was trained with (the simulator applies it)."""
         self.n_obs = int(np.prod(policy.observation_space.shape))
 
     @classmethod
     def load(cls, path: str | Path, **kwargs) -> PolicyController:
-        """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch."""
-        import json
-
+        """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch
+        and the gap-closing acceleration."""
         from stable_baselines3 import PPO
 
+        from .train import read_sidecar
+
         path = Path(path)
-        sidecar = path.with_suffix(".json")
-        if sidecar.is_file():
-            params = json.loads(sidecar.read_text()).get("parameters", {})
+        if not path.is_file():
+            raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
+        record = read_sidecar(path)
+        if record:
+            params = record["parameters"]
             kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
+            kwargs.setdefault("gap_closing_accel", float(params["gap_closing_accel"]))
         elif "speed_planner" not in kwargs:
             import warnings
 
-            warnings.warn(f"{path}: no sidecar {sidecar.name}; assuming the policy was trained with the speed "
-                          "planner (pass speed_planner=False otherwise)", stacklevel=2)
-        if not path.is_file():
-            raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
+            warnings.warn(f"{path}: no sidecar {path.with_suffix('.json').name}; assuming the policy was trained "
+                          "with the speed planner (pass speed_planner=False otherwise)", stacklevel=2)
         model = PPO.load(path, device="cpu")
         return cls(model.policy, **kwargs)
 

@@ -28,6 +28,8 @@ TTC_SPEED_FACTOR = 1.0 + 4.0 / 30.0
 TTC_SPEED_MARGIN = 1.0
 GAP_CLOSING_MIN = 120.0
 GAP_CLOSING_TIME = 6.0
+GAP_CLOSING_ACCEL = 1.5
+"""Acceleration forced when the gap reaches h_max (m/s^2), the paper's value (§III-A.2)."""
 
 SAFE_DECEL = 3.0
 """Deceleration assumed of the leader and available to the follower in the safe-speed bound (m/s^2)."""
@@ -47,12 +49,16 @@ def gap_closing_threshold(v):
     return np.maximum(GAP_CLOSING_MIN, GAP_CLOSING_TIME * v)
 
 
-def av_wrapped_accel(a_cmd, v, v_lead, gap):
-    """The AV's acceleration (m/s^2) after the gap-closing and failsafe wrappers, before speed clipping."""
+def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel: float = GAP_CLOSING_ACCEL):
+    """The AV's acceleration (m/s^2) after the gap-closing and failsafe wrappers, before speed clipping.
+
+    ``gap_closing_accel`` is the acceleration forced at or beyond h_max: 1.5 m/s^2 in the paper, 1.0 in
+    the authors' code (a named variant of the fidelity grid).
+    """
     h_min = failsafe_threshold(v, v_lead)
     h_max = gap_closing_threshold(v)
     a = np.clip(a_cmd, AV_MAX_DECEL, AV_MAX_ACCEL)
-    a = np.where(gap >= h_max, AV_MAX_ACCEL, a)
+    a = np.where(gap >= h_max, gap_closing_accel, a)
     return np.where(gap <= h_min, AV_MAX_DECEL, a)
 
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .data import DT, Drive
-from .idm import IDMParams, equilibrium_gap, idm_params
-from .safety import AV_MAX_SPEED, av_wrapped_accel, safe_speed
+from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, idm_params
+from .safety import AV_MAX_SPEED, GAP_CLOSING_ACCEL, av_wrapped_accel, safe_speed
 
 LEADER, HUMAN, AV, EMPTY = 0, 1, 2, -1
 VEHICLE_LENGTH = 5.0
@@ -151,9 +151,40 @@ class LeaderSchedule:
         return cls(*(np.concatenate([getattr(s, f) for s in schedules]) for f in ("x", "v", "accel")))
 
 
+SPAWN_RULES = ("equilibrium", "authors")
+"""How followers are placed at the start (:func:`initial_state`)."""
+AUTHORS_SPAWN_HEADWAY = {AV: 3.0, HUMAN: 1.1}
+"""Time headway (s) of the authors' spawn rule, by vehicle kind (their code at the ITSC commit)."""
+AUTHORS_SPAWN_MIN_GAP = 5.0
+"""Smallest start gap of the authors' spawn rule (m)."""
+
+
+def spawn_gaps(platoon: Platoon, leader_v0: np.ndarray, idm: IDMParams, rule: str = "equilibrium") -> np.ndarray:
+    """Start space gap (m) of every follower to the vehicle ahead, (n_envs, n_followers).
+
+    ``equilibrium``: the IDM equilibrium gap at the leader's first speed (every follower the same).
+    ``authors``: ``max(v0 * headway, 5 m)`` with a 3 s headway for AVs and 1.1 s for humans (the authors'
+    code); it needs no equilibrium, so it works for any IDM set and any start speed.
+    """
+    leader_v0 = np.asarray(leader_v0, dtype=float)
+    kinds = np.asarray(platoon.kinds[1:])
+    if rule == "equilibrium":
+        if np.any(leader_v0 >= idm.v0):
+            bad = float(leader_v0[leader_v0 >= idm.v0].max())
+            raise ValueError(
+                f"no IDM equilibrium gap at the leader's first speed {bad:.2f} m/s: it is not below the IDM "
+                f"set's v0 = {idm.v0} m/s; use the spawn rule 'authors' or an IDM set with a larger v0")
+        gap = equilibrium_gap(leader_v0, idm)
+        return np.broadcast_to(gap[:, None], (len(leader_v0), len(kinds))).copy()
+    if rule == "authors":
+        headway = np.where(kinds == AV, AUTHORS_SPAWN_HEADWAY[AV], AUTHORS_SPAWN_HEADWAY[HUMAN])
+        return np.maximum(leader_v0[:, None] * headway[None, :], AUTHORS_SPAWN_MIN_GAP)
+    raise ValueError(f"unknown spawn rule {rule!r}; choose one of {SPAWN_RULES}")
+
+
 def initial_state(platoon: Platoon, leader_x0: np.ndarray, leader_v0: np.ndarray, idm: IDMParams,
-                  capacity: int | None = None) -> State:
-    """Every follower at the leader's first speed, at the IDM equilibrium gap of that speed.
+                  capacity: int | None = None, spawn: str = "equilibrium") -> State:
+    """Every follower at the leader's first speed, at the start gap of the ``spawn`` rule (:func:`spawn_gaps`).
 
     ``leader_x0`` and ``leader_v0`` are (n_envs,). ``capacity`` >= platoon size leaves empty tail slots.
     """
@@ -162,8 +193,9 @@ def initial_state(platoon: Platoon, leader_x0: np.ndarray, leader_v0: np.ndarray
     cap = n if capacity is None else capacity
     if cap < n:
         raise ValueError(f"capacity {cap} is smaller than the platoon ({n} vehicles)")
-    spacing = equilibrium_gap(leader_v0, idm) + VEHICLE_LENGTH  # (n_envs,)
-    offsets = np.arange(n)[None, :] * spacing[:, None]
+    gaps = spawn_gaps(platoon, leader_v0, idm, spawn)  # (n_envs, n - 1)
+    offsets = np.zeros((n_envs, n))
+    offsets[:, 1:] = np.cumsum(gaps + VEHICLE_LENGTH, axis=1)
     x = np.full((n_envs, cap), PARK_POSITION)
     v = np.zeros((n_envs, cap))
     x[:, :n] = leader_x0[:, None] - offsets
@@ -184,15 +216,19 @@ class Simulator:
         idm: IDM parameters of the humans, or the name of a set ("authors", "paper18").
         capacity: slots per row; larger than the platoon only when lane changes insert vehicles.
         dt: time step (s).
+        spawn: start-gap rule, "equilibrium" or "authors" (:func:`spawn_gaps`).
+        gap_closing_accel: acceleration the AV wrapper forces at or beyond h_max (m/s^2).
     """
 
-    def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = "authors",
-                 capacity: int | None = None, dt: float = DT):
+    def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = DEFAULT_IDM,
+                 capacity: int | None = None, dt: float = DT, spawn: str = "equilibrium",
+                 gap_closing_accel: float = GAP_CLOSING_ACCEL):
         self.platoon = platoon
         self.leader = leader
         self.idm = idm_params(idm)
         self.dt = dt
-        self.state = initial_state(platoon, leader.x[:, 0], leader.v[:, 0], self.idm, capacity)
+        self.gap_closing_accel = gap_closing_accel
+        self.state = initial_state(platoon, leader.x[:, 0], leader.v[:, 0], self.idm, capacity, spawn)
         self.k = 0
         self._has_empty = bool((self.state.kind == EMPTY).any())
         self.refresh_layout()
@@ -244,7 +280,8 @@ class Simulator:
         if self.n_avs:
             r, c = self.av_rows, self.av_cols - 1
             if av_accel is not None:
-                wrapped = av_wrapped_accel(np.asarray(av_accel, dtype=float), vf[r, c], vl[r, c], gap[r, c])
+                wrapped = av_wrapped_accel(np.asarray(av_accel, dtype=float), vf[r, c], vl[r, c], gap[r, c],
+                                           self.gap_closing_accel)
                 if av_as_human is not None:
                     wrapped = np.where(av_as_human, acc[r, c], wrapped)
                     v_cap[r, c] = np.where(av_as_human, v_cap[r, c], np.minimum(v_cap[r, c], AV_MAX_SPEED))

@@ -35,9 +35,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
 from .data import load_drive, load_splits
-from .env import EnvConfig, RewardWeights, TrafficSmoothingVecEnv
+from .env import EPISODE_ENDS, REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
+from .idm import DEFAULT_IDM, IDM_SETS
 from .outputs import atomic_path, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
+from .safety import GAP_CLOSING_ACCEL
+from .sim import SPAWN_RULES
 
 REWARD_TERMS = ("energy", "accel", "gap_band", "time_gap")
 
@@ -58,10 +61,18 @@ class TrainSettings:
     speed_planner: bool = True
     augmented_value: bool = True
     horizon: int = 50
-    horizon_is_terminal: bool = True
+    episode_end: str = "terminal"
+    """What the horizon is to the learner: terminal, time_limit or continuing (env.EPISODE_ENDS)."""
     action_repeat: int = 10
     n_humans: int = 24
-    idm: str = "authors"
+    idm: str = DEFAULT_IDM
+    """IDM set of the humans (idm.IDM_SETS)."""
+    spawn: str = "equilibrium"
+    """Start gaps of each training chunk: equilibrium or authors (sim.SPAWN_RULES)."""
+    reward: str = "paper"
+    """Reward weight set (env.REWARD_SETS)."""
+    gap_closing_accel: float = GAP_CLOSING_ACCEL
+    """Acceleration the AV wrapper forces at or beyond h_max (m/s^2)."""
     checkpoint_every: int = 100
     torch_threads: int = 1
 
@@ -70,10 +81,10 @@ class TrainSettings:
         return self.n_envs * self.n_steps
 
     def env_config(self, data_root: str | None = None) -> EnvConfig:
-        return EnvConfig(n_humans=self.n_humans, horizon=self.horizon, horizon_is_terminal=self.horizon_is_terminal,
-                         action_repeat=self.action_repeat,
-                         speed_planner=self.speed_planner, augmented=self.augmented_value, idm=self.idm,
-                         reward=RewardWeights(), data_root=data_root)
+        return EnvConfig(n_humans=self.n_humans, horizon=self.horizon, episode_end=self.episode_end,
+                         action_repeat=self.action_repeat, speed_planner=self.speed_planner,
+                         augmented=self.augmented_value, idm=self.idm, reward=REWARD_SETS[self.reward],
+                         spawn=self.spawn, gap_closing_accel=self.gap_closing_accel, data_root=data_root)
 
     def validate(self) -> None:
         for f in ("iterations", "n_envs", "n_steps", "batch_size", "n_epochs", "horizon", "action_repeat"):
@@ -83,6 +94,40 @@ class TrainSettings:
             raise ValueError(f"batch_size {self.batch_size} must divide n_envs * n_steps = {self.steps_per_iteration}")
         if not 0 < self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("gamma must be in (0, 1] and gae_lambda in [0, 1]")
+        for f, allowed in SETTING_CHOICES.items():
+            if getattr(self, f) not in allowed:
+                raise ValueError(f"{f} must be one of {allowed}, got {getattr(self, f)!r}")
+        if self.gap_closing_accel <= 0:
+            raise ValueError(f"gap_closing_accel must be > 0 m/s^2, got {self.gap_closing_accel}")
+
+
+SETTING_CHOICES = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "reward": tuple(REWARD_SETS),
+                   "idm": tuple(IDM_SETS)}
+"""The allowed values of the enumerated settings (the CLI's ``choices``)."""
+
+LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL}
+"""Values of settings added after the first models were trained, as those models implicitly had them."""
+
+
+def upgrade_parameters(params: dict) -> dict:
+    """A sidecar's ``parameters`` in today's :class:`TrainSettings` form: settings added later get the
+    value older runs implicitly used, and ``horizon_is_terminal`` becomes ``episode_end``."""
+    out = dict(params)
+    if "horizon_is_terminal" in out:
+        out["episode_end"] = "terminal" if out.pop("horizon_is_terminal") else "time_limit"
+    for k, v in LEGACY_DEFAULTS.items():
+        out.setdefault(k, v)
+    return out
+
+
+def read_sidecar(model_path: str | os.PathLike) -> dict:
+    """The sidecar record of ``model.zip`` (``model.json``) with upgraded ``parameters``; {} if missing."""
+    sidecar = Path(model_path).with_suffix(".json")
+    if not sidecar.is_file():
+        return {}
+    record = json.loads(sidecar.read_text())
+    record["parameters"] = upgrade_parameters(record.get("parameters", {}))
+    return record
 
 
 def data_checksums(data_root: str | None = None) -> dict[str, str]:
@@ -246,7 +291,7 @@ def cached_model(settings: TrainSettings, out_dir: str | os.PathLike, data_root:
     sidecar = model_path.with_suffix(".json")
     if not (model_path.is_file() and sidecar.is_file()):
         return None
-    record = json.loads(sidecar.read_text())
+    record = read_sidecar(model_path)
     if record.get("parameters") != json.loads(json.dumps(asdict(settings))):
         return None
     if record.get("data_sha256") != data_checksums(data_root):
@@ -272,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
             ap.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes", "on"), default=val,
                             help=f"true/false (default {val})")
         else:
-            ap.add_argument(flag, type=type(val), default=val, help=f"default {val}")
+            ap.add_argument(flag, type=type(val), default=val, choices=SETTING_CHOICES.get(f.name),
+                            help=f"default {val}")
     args = ap.parse_args(argv)
     settings = TrainSettings(**{f.name: getattr(args, f.name) for f in fields(TrainSettings)})
     t0 = time.perf_counter()

@@ -1,0 +1,198 @@
+"""Training grids: named configurations (overrides of :class:`~trafficsmooth.train.TrainSettings`) x seeds.
+
+A grid is a TOML file (see ``grids/fidelity.toml``)::
+
+    name = "fidelity"
+    dir = "models/fidelity/{config}/seed{seed}"   # where each trial's model goes (relative to the repo)
+    first_seeds = 2                                  # these seeds of every config run before the others
+
+    [[config]]
+    name = "spawn_authors"
+    overrides = { spawn = "authors" }
+    seeds = [0, 1, 2, 3]
+    dir = "models/planner_seed{seed}"                # optional: this config's own folder template
+
+Every trial writes what :mod:`trafficsmooth.train` writes. ``python -m trafficsmooth.grid train GRID`` runs
+the trials that are not finished, ``--jobs`` at a time (one process per trial, one core each), in the
+order: the first ``first_seeds`` seeds of every config in file order, then the remaining seeds. A trial
+whose sidecar matches its settings and the data is skipped; a killed one resumes from its last
+checkpoint. ``status`` lists every trial and whether it is done.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+from .data import REPO_ROOT
+from .train import TrainSettings, cached_model
+
+
+@dataclass(frozen=True)
+class Trial:
+    config: str
+    seed: int
+    settings: TrainSettings
+    out_dir: Path
+
+    @property
+    def label(self) -> str:
+        return f"{self.config}/seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    name: str
+    overrides: dict
+    seeds: tuple[int, ...]
+    dir_template: str
+
+    def settings(self, seed: int) -> TrainSettings:
+        return TrainSettings(seed=seed, **self.overrides)
+
+    def out_dir(self, seed: int) -> Path:
+        return REPO_ROOT / self.dir_template.format(config=self.name, seed=seed)
+
+
+@dataclass(frozen=True)
+class Grid:
+    name: str
+    configs: tuple[GridConfig, ...]
+    first_seeds: int
+    path: Path
+
+    def config(self, name: str) -> GridConfig:
+        for c in self.configs:
+            if c.name == name:
+                return c
+        raise KeyError(f"{self.path}: no configuration named {name!r}; have {[c.name for c in self.configs]}")
+
+    def trials(self) -> list[Trial]:
+        """Every trial, in run order."""
+        first = [(c, s) for c in self.configs for s in c.seeds[: self.first_seeds]]
+        rest = [(c, s) for c in self.configs for s in c.seeds[self.first_seeds:]]
+        return [Trial(c.name, s, c.settings(s), c.out_dir(s)) for c, s in first + rest]
+
+
+_SETTING_TYPES = {f.name: type(getattr(TrainSettings(), f.name)) for f in fields(TrainSettings)}
+
+
+def _check_overrides(path: Path, cname: str, overrides: dict) -> dict:
+    out = {}
+    for k, v in overrides.items():
+        if k == "seed":
+            raise ValueError(f"{path}: config {cname!r}: give seeds in 'seeds', not in overrides")
+        if k not in _SETTING_TYPES:
+            raise ValueError(f"{path}: config {cname!r}: unknown setting {k!r}; allowed: {sorted(_SETTING_TYPES)}")
+        want = _SETTING_TYPES[k]
+        if want is float and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if type(v) is not want:
+            raise ValueError(f"{path}: config {cname!r}: setting {k!r} must be {want.__name__}, got {v!r}")
+        out[k] = v
+    TrainSettings(**out).validate()
+    return out
+
+
+def load_grid(path: str | os.PathLike) -> Grid:
+    """Read and check a grid file; errors name the file, the configuration and the key."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no grid file at {path}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    unknown = set(raw) - {"name", "dir", "first_seeds", "config", "description"}
+    if unknown:
+        raise ValueError(f"{path}: unknown top-level keys {sorted(unknown)}")
+    default_dir = raw.get("dir", "models/{grid}/{config}/seed{seed}")
+    configs = []
+    for i, c in enumerate(raw.get("config", [])):
+        if "name" not in c:
+            raise ValueError(f"{path}: config #{i + 1} has no name")
+        bad = set(c) - {"name", "overrides", "seeds", "dir", "description"}
+        if bad:
+            raise ValueError(f"{path}: config {c['name']!r}: unknown keys {sorted(bad)}")
+        seeds = c.get("seeds", [0, 1])
+        if not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
+            raise ValueError(f"{path}: config {c['name']!r}: seeds must be a non-empty list of integers >= 0")
+        template = c.get("dir", default_dir).replace("{grid}", raw.get("name", path.stem))
+        configs.append(GridConfig(c["name"], _check_overrides(path, c["name"], c.get("overrides", {})),
+                                  tuple(seeds), template))
+    if not configs:
+        raise ValueError(f"{path}: the grid has no [[config]] entry")
+    names = [c.name for c in configs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: configuration names repeat: {names}")
+    return Grid(raw.get("name", path.stem), tuple(configs), int(raw.get("first_seeds", 2)), path)
+
+
+def is_done(trial: Trial, data_root: str | None = None) -> bool:
+    return cached_model(trial.settings, trial.out_dir, data_root) is not None
+
+
+def _command(trial: Trial, data_root: str | None) -> list[str]:
+    cmd = [sys.executable, "-m", "trafficsmooth.train", "--out", str(trial.out_dir)]
+    for f in fields(TrainSettings):
+        cmd += ["--" + f.name.replace("_", "-"), str(getattr(trial.settings, f.name))]
+    if data_root:
+        cmd += ["--data-root", data_root]
+    return cmd
+
+
+def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: list[str] | None = None) -> None:
+    """Run every unfinished trial, ``jobs`` processes at a time; each writes ``train.log`` in its folder."""
+    todo = [t for t in grid.trials() if (only is None or t.config in only) and not is_done(t, data_root)]
+    print(f"grid {grid.name}: {len(todo)} trial(s) to train, {jobs} at a time", flush=True)
+    running: list[tuple[Trial, subprocess.Popen, float]] = []
+    try:
+        while todo or running:
+            while todo and len(running) < jobs:
+                t = todo.pop(0)
+                t.out_dir.mkdir(parents=True, exist_ok=True)
+                log = open(t.out_dir / "train.log", "a")
+                running.append((t, subprocess.Popen(_command(t, data_root), stdout=log, stderr=subprocess.STDOUT),
+                                time.time()))
+                print(f"started {t.label}", flush=True)
+            time.sleep(5)
+            for item in list(running):
+                t, p, t0 = item
+                if p.poll() is not None:
+                    running.remove(item)
+                    state = "done" if p.returncode == 0 else f"FAILED (exit {p.returncode}, see {t.out_dir}/train.log)"
+                    print(f"{t.label}: {state} after {time.time() - t0:.0f} s; {len(todo)} left", flush=True)
+    except KeyboardInterrupt:
+        for _, p, _ in running:
+            p.terminate()
+        for _, p, _ in running:
+            p.wait()
+        print("stopped; run the same command again to resume from the last checkpoints", flush=True)
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.grid", description=__doc__.splitlines()[0])
+    ap.add_argument("command", choices=["train", "status"])
+    ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
+    ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (one core each)")
+    ap.add_argument("--only", nargs="*", default=None, help="train only these configurations")
+    ap.add_argument("--data-root", default=None)
+    args = ap.parse_args(argv)
+    grid = load_grid(args.grid)
+    if args.command == "status":
+        for t in grid.trials():
+            print(f"{'done' if is_done(t, args.data_root) else 'todo':4s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}")
+        return 0
+    train_grid(grid, args.jobs, args.data_root, args.only)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -531,19 +531,25 @@ TABLE1 = [
 
 Caption of the paper: *We run simulations with 200 vehicles, and show the improvement in system MPG when we
 control 10% (Left) or 4% (Right) of the vehicles, compared to when all vehicles behave as IDMs, with and
-without lane-changing in both cases.* System MPG = Σ distance / Σ fuel of all followers, counted where
-their position is ≥ 0 (after the warm-up). Each of our numbers is the mean over the model seeds; the
-paper's are in `trafficsmooth.experiments.PAPER_TABLE1`.
+without lane-changing in both cases.* System MPG is the paper's definition by default: "the sum of the
+distances traveled by all the vehicles in the simulation, divided by the sum of their energy
+consumptions" (every vehicle, the trajectory leader included, every sample from the first step). The
+variant `x_ge_0` (followers only, samples at position ≥ 0, after the warm-up) is reported beside it, never
+instead of it. Each of our numbers is the mean over the model seeds; the paper's are in
+`trafficsmooth.experiments.PAPER_TABLE1`.
 
 Besides the paper's configurations there is a robustness configuration with our calibrated lane-change
 coefficients (`robustness_lane_changes = "calibrated"`, from `notebooks/lane_change_calibration.ipynb`);
 it is reported as n/a until `data/lane_change_calibrated.json` exists.
 
-Outputs (in `out_dir`, each CSV + MD + JSON): `table1_mpg{suffix}` (one row per drive × penetration ×
-lane changes: ours mean/std/min/max over seeds, the paper's, difference, throughput change, collisions,
-cut-ins), `table1_mpg_layout{suffix}` (the paper's layout, "ours (paper)"), `table1_runs{suffix}` (every
-run), `mpg_by_seed{suffix}` (drive × seed at 4 % without lane changes, with collisions) and, once both the
-planner and the no-planner runs exist, `planner_ablation` (paper: +19.96 % with, +16.87 % without, on
+Outputs (in `out_dir`, each CSV + MD + JSON): `table1_mpg{suffix}` (machine-readable: one row per cell and
+MPG definition, columns `index, penetration_pct, lane_changes, mpg_definition, mean_pct, std_pct,
+n_seeds, paper_pct`), `table1_summary{suffix}` (one row per drive × penetration × lane changes, paper
+definition: ours mean/std/min/max over seeds, the paper's, difference, throughput change, collisions,
+cut-ins), `table1_mpg_layout{suffix}` (the paper's layout, "ours (paper)", paper definition) and
+`table1_mpg_layout_x_ge_0{suffix}` (the same by the x ≥ 0 variant), `table1_runs{suffix}` (every run),
+`mpg_by_seed{suffix}` (drive × seed at 4 % without lane changes, with collisions) and, once both the planner
+and the no-planner runs exist, `planner_ablation` (paper: +19.96 % with, +16.87 % without, on
 drive 6 at 4 % without lane changes).
 
 """ + run_line("table1_mpg", "") + """
@@ -612,11 +618,20 @@ print(f"{len(runs)} runs; collisions in total: {int(np.nansum(runs['collisions']
 ## Table I, ours next to the paper's
 """),
     code('''\
+from trafficsmooth import fidelity
+
+cells = fidelity.table1_cells(runs)
 summary = ex.summarize_table1(runs)
 layout = ex.paper_layout(summary)
-outputs.save_table(summary, out_dir / f"table1_mpg{suffix}", REC)
+layout_x = ex.paper_layout(ex.summarize_table1(runs.assign(mpg_gain_pct=runs["mpg_gain_pct_x_ge_0"])))
+outputs.save_table(cells, out_dir / f"table1_mpg{suffix}", REC)
+outputs.save_table(summary, out_dir / f"table1_summary{suffix}", REC)
 outputs.save_table(layout, out_dir / f"table1_mpg_layout{suffix}", REC)
+outputs.save_table(layout_x, out_dir / f"table1_mpg_layout_x_ge_0{suffix}", REC)
+print("Paper's MPG definition (all vehicles, every sample):")
 display(layout)
+print("Variant x_ge_0 (followers at x >= 0):")
+display(layout_x)
 display(summary.drop(columns=["note"]).round(2))
 for note in sorted(set(summary["note"].dropna()) - {""}):
     print("note:", note)
@@ -757,6 +772,225 @@ print({k: round(b, 2) for k, b in bounds.items()})
 '''),
 ]
 
+# --------------------------------------------------------------------------------------------------------------
+# fidelity
+
+FIDELITY = [
+    md("""
+# Fidelity: how close each configuration of the grid comes to the paper
+
+The grid (`grids/fidelity.toml`) trains the settings the paper leaves open (start gaps, IDM set, reward
+scale, episode end, gap-closing acceleration) one at a time, each with several seeds
+(`python -m trafficsmooth.grid train grids/fidelity.toml`). This notebook scores every finished
+configuration on the whole of Table I (6 drives × {10 %, 4 %} × {without, with lane changes}, the paper's
+MPG definition) and on the smoothing metrics, and reports its distance to the paper: mean |ours − paper|
+over the 24 cells, the cells within max(1 std, 2 pp) and max(1 std, 3 pp), and the paper's trends as pass
+counts (the same counts of the paper's own numbers are given as the reference: the paper itself does not
+pass "without ≥ with lane changes" everywhere).
+
+Evaluations are cached per configuration in `out_dir/fidelity/<configuration>/` (keyed by the models'
+checksums), so a rerun only evaluates what changed.
+
+Outputs: `fidelity_grid` (one row per configuration), `fidelity_cells` (every cell of every configuration,
+both MPG definitions), `fidelity_table1_dots` (Table I as a dot plot per configuration) and
+`fidelity_av_smoothing` (speed std of each AV on drive 6 at 4 % per configuration).
+
+""" + run_line("fidelity")),
+    params(COMMON_PARAMS + """\
+seed = 0  # random seed of the lane changes (the same for the RL platoon and its all-IDM reference)
+grid = "../grids/fidelity.toml"  # the grid file
+configurations = None  # evaluate only these configuration names (a list); None: every one with models
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
+"""),
+    code(COMMON_CHECKS + """\
+from pathlib import Path
+
+from trafficsmooth.grid import load_grid
+
+grid = Path(ex.check_str("grid", grid))
+GRID = load_grid(grid)
+if configurations is not None:
+    if isinstance(configurations, str):
+        configurations = configurations.split()
+    unknown = [c for c in configurations if c not in [g.name for g in GRID.configs]]
+    if unknown:
+        raise ex.ParameterError(f"configurations: unknown {unknown}; the grid has {[g.name for g in GRID.configs]}")
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, grid=grid,
+              configurations=configurations, n_vehicles=n_vehicles, n_steps=n_steps)
+"""),
+    code(COMMON_SETUP + """\
+from trafficsmooth import fidelity
+from trafficsmooth.data import load_splits
+
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or 500, 500) if smoke else n_steps
+CONFIGS = configurations
+if smoke and CONFIGS is None:
+    CONFIGS = [c.name for c in GRID.configs if c.finished_models(DATA_ROOT)][:1]
+runs, smoothing, summary = fidelity.evaluate_grid(GRID, out_dir / "fidelity", DATA_ROOT, n_vehicles=N_VEHICLES,
+                                                  n_steps=STEPS, configs=CONFIGS, lc_seed=seed)
+if summary.empty:
+    raise RuntimeError(f"no configuration of {grid} has a finished model; train with "
+                       f"python -m trafficsmooth.grid train {grid}")
+REC = ex.record(PARAMS, load_splits()["eval"], seed=seed, data_root=DATA_ROOT,
+                effective=dict(configurations=list(summary["configuration"]), n_vehicles=N_VEHICLES, n_steps=STEPS))
+outputs.save_table(summary, out_dir / "fidelity_grid", REC)
+cells = pd.concat([fidelity.table1_cells(g).assign(configuration=c) for c, g in runs.groupby("configuration",
+                                                                                              sort=False)])
+outputs.save_table(cells, out_dir / "fidelity_cells", REC)
+display(summary.drop(columns=["overrides"]).round(2))
+"""),
+    md("""
+## Table I per configuration (paper's MPG definition)
+
+Each seed a dot, the mean ± std a square with a bar, the paper's value a red cross.
+"""),
+    code("""\
+names = list(summary["configuration"])
+with plots.figure(plots.DOUBLE_COLUMN, 1.35 * len(names) + 0.9, nrows=len(names), ncols=1, sharex=True,
+                  squeeze=False) as (fig, axes):
+    for ax, name in zip(axes[:, 0], names, strict=True):
+        row = summary[summary["configuration"] == name].iloc[0]
+        labels, values, paper = fidelity.dot_plot_data(runs[runs["configuration"] == name])
+        plots.table1_dots(ax, labels, values, paper, title=f"{name}: mean |ours − paper| "
+                          f"{row['mean_abs_diff_pp']:.1f} pp, {row['within_1std_or_3pp']}/{row['cells']} cells "
+                          f"within max(1 std, 3 pp)")
+    axes[0, 0].legend(loc="upper left", ncol=3, frameon=False)
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / "fidelity_table1_dots", REC)
+plt.show()
+"""),
+    md("""
+## Does each AV smooth more than the one before? (drive 6, 4 %)
+
+Speed standard deviation of the trajectory leader and of each AV over the window where all AVs are
+controlled, mean over seeds, one line per configuration; the all-IDM platoon's vehicles at the same slots
+in grey.
+"""),
+    code("""\
+with plots.figure(plots.SINGLE_COLUMN, 2.6) as (fig, ax):
+    base_drawn = False
+    for name in names:
+        table = fidelity.av_table(smoothing[smoothing["configuration"] == name], 6, 25)
+        if table.empty:
+            continue
+        ax.plot(np.arange(len(table)), table["speed_std_m_s_mean"], marker="o", ms=2.5, lw=0.9, label=name)
+        if not base_drawn:
+            ax.plot(np.arange(len(table)), table["speed_std_m_s_all_idm"], color="0.6", lw=0.9, ls="--",
+                    label="all IDM, same slots")
+            base_drawn = True
+            ax.set_xticks(np.arange(len(table)), ["leader"] + [f"AV{i}" for i in range(1, len(table))])
+    ax.set_ylabel("Speed std (m/s)")
+    ax.set_ylim(bottom=0)
+    ax.grid(True)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
+    outputs.save_figure(fig, out_dir / "fidelity_av_smoothing", REC)
+plt.show()
+"""),
+]
+
+# --------------------------------------------------------------------------------------------------------------
+# smoothing
+
+SMOOTHING = [
+    md("""
+# Smoothing along the platoon (the claims of Figs. 2 and 4)
+
+The paper says of Fig. 2 that "the speed profiles become smoother and smoother after each AV", and of
+Fig. 4 that at 10 % "most of the waves get smoothed out". This notebook measures it for the default
+policies: for every platoon slot, the speed standard deviation, the RMS acceleration and the wave
+amplitude (std of speed minus its own 120 s moving average), over the window from the moment every AV
+is controlled (position ≥ 0) to the end of the drive, for all IDM, 4 % and 10 %, without lane changes.
+
+Outputs: `smoothing_drive6` (the three metrics against platoon position on drive 6, AVs marked),
+`smoothing_all_drives` (the wave amplitude on all six drives), `fig2_smoothing_table` (the leader and each
+AV at 4 % on drive 6, mean ± std over seeds, with the all-IDM vehicle at the same slot) and
+`smoothing_slots` (every slot, every run).
+
+""" + run_line("smoothing")),
+    params(COMMON_PARAMS + """\
+seed = 0  # unused (no lane changes here); kept for the common interface
+seeds = [0, 1, 2, 3]  # model seeds (a list, one integer, or "0 1 2 3"); smoke: first 2
+speed_planner = True  # False: the policies trained without the speed planner (ablation)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
+"""),
+    code(COMMON_CHECKS + """\
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, seeds=seeds,
+              speed_planner=speed_planner, suffix=suffix, drives=drives, n_vehicles=n_vehicles, n_steps=n_steps)
+"""),
+    code(COMMON_SETUP + """\
+from trafficsmooth import fidelity
+from trafficsmooth.data import eval_drive
+
+SEEDS = seeds[:2] if smoke else seeds
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
+_, smoothing = fidelity.evaluate_models(MODEL_PATHS, drives, lane_changes=(None,), n_vehicles=N_VEHICLES,
+                                        n_steps=STEPS, data_root=DATA_ROOT)
+REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS),
+                windows_s={int(i): [float(g.window_start_s.iloc[0]), float(g.window_end_s.iloc[0])]
+                           for i, g in smoothing.groupby("drive_index")})
+outputs.save_table(smoothing, out_dir / f"smoothing_slots{suffix}", REC)
+"""),
+    md("""
+## Drive 6: each metric against the position in the platoon
+"""),
+    code("""\
+D = 6 if 6 in drives else drives[-1]
+with plots.figure(plots.DOUBLE_COLUMN, 2.3, ncols=3) as (fig, axes):
+    for j, (ax, metric) in enumerate(zip(axes, fidelity.SMOOTHING_METRICS, strict=True)):
+        profiles, av_slots = fidelity.smoothing_profiles(smoothing, D, metric)
+        plots.smoothing_profile(ax, profiles, av_slots, metric, legend=(j == 0))
+    fig.suptitle(f"Drive {D}, {N_VEHICLES} vehicles, {len(SEEDS)} seed(s), mean ± std over seeds")
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / f"smoothing_drive6{suffix}", REC)
+plt.show()
+"""),
+    md("""
+## All six drives: wave amplitude along the platoon
+"""),
+    code("""\
+nrows = (len(drives) + 2) // 3
+with plots.figure(plots.DOUBLE_COLUMN, 2.0 * nrows + 0.3, nrows=nrows, ncols=3, squeeze=False,
+                  sharex=True) as (fig, axes):
+    for ax, i in zip(axes.flat, drives, strict=False):
+        profiles, av_slots = fidelity.smoothing_profiles(smoothing, i, "wave_std_m_s")
+        plots.smoothing_profile(ax, profiles, av_slots, "wave_std_m_s", legend=(i == drives[0]))
+        ax.set_title(f"Drive {i}", loc="left")
+    for ax in axes.flat[len(drives):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / f"smoothing_all_drives{suffix}", REC)
+plt.show()
+"""),
+    md("""
+## Fig. 2 as a table: the leader and each AV at 4 % on drive 6
+"""),
+    code("""\
+table = fidelity.av_table(smoothing, D, 25)
+outputs.save_table(table, out_dir / f"fig2_smoothing_table{suffix}", REC)
+display(table.round(3))
+k, n = fidelity.av_speed_std_trend(smoothing, D, 25)
+print(f"speed std decreases from one AV to the next in {k} of {n} pairs")
+"""),
+]
+
+
 NOTEBOOKS = {
     "data_overview": DATA_OVERVIEW,
     "train": TRAIN_NB,
@@ -765,6 +999,8 @@ NOTEBOOKS = {
     "fig5_av_gap": FIG5,
     "table1_mpg": TABLE1,
     "models_overview": MODELS_OVERVIEW,
+    "fidelity": FIDELITY,
+    "smoothing": SMOOTHING,
 }
 """Notebooks written by this script (other notebooks in notebooks/ are maintained by hand)."""
 

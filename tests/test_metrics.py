@@ -24,11 +24,18 @@ def run_constant(v=20.0, n=5, steps=600):
 
 def test_system_mpg_at_constant_speed_is_the_cruise_mpg():
     rec = run_constant(20.0)
-    m = score(rec)
     gph = load_fuel_model().gallons_per_hour(20.0, 0.0)
-    assert m["system_mpg"] == pytest.approx((20.0 * 3600 / METERS_PER_MILE) / gph, rel=1e-9)
-    assert m["total_miles"] == pytest.approx(5 * 600 * 0.1 * 20.0 / METERS_PER_MILE)
+    cruise = (20.0 * 3600 / METERS_PER_MILE) / gph
+    m = score(rec)  # the paper's definition: the leader and the 5 followers
+    assert m["mpg_definition"] == "paper"
+    assert m["system_mpg"] == pytest.approx(cruise, rel=1e-9)
+    assert m["total_miles"] == pytest.approx(6 * 600 * 0.1 * 20.0 / METERS_PER_MILE)
     assert m["collisions"] == 0 and m["n_vehicles"] == 5
+    m0 = score(rec, mpg_definition="x_ge_0")  # followers only
+    assert m0["system_mpg"] == pytest.approx(cruise, rel=1e-9) and m0["system_mpg_paper"] == m["system_mpg"]
+    assert m0["total_miles"] == pytest.approx(5 * 600 * 0.1 * 20.0 / METERS_PER_MILE)
+    with pytest.raises(ValueError, match="mpg_definition"):
+        score(rec, mpg_definition="x>=0")
 
 
 def test_throughput_of_equally_spaced_vehicles():
@@ -61,13 +68,32 @@ def test_a_vehicle_inserted_downstream_does_not_count_as_crossing():
     assert throughput(series, [p])[0] == pytest.approx(expected)
 
 
-def test_warmup_samples_are_not_scored():
+def test_warmup_samples_count_only_by_the_paper_definition():
     sim = Simulator(Platoon.build(3), constant_leader(20.0, n_steps=10))  # 1 s: all followers stay at x < 0
     rec = Recorder(sim, 10)
     for _ in range(10):
         sim.step()
         rec.record(sim)
-    assert score(rec)["total_miles"] == 0.0
+    assert score(rec, mpg_definition="x_ge_0")["total_miles"] == 0.0
+    # the paper's definition counts the leader (at x >= 0) and the followers behind the line: 4 x 10 samples
+    assert score(rec)["total_miles"] == pytest.approx(4 * 10 * 0.1 * 20.0 / METERS_PER_MILE)
+
+
+def test_paper_mpg_weights_vehicles_by_their_fuel():
+    """Two vehicles at 10 and 30 m/s: system MPG is total miles over total gallons, not the mean of MPGs."""
+    fuel = load_fuel_model()
+    sim = Simulator(Platoon.build(1), constant_leader(30.0, n_steps=100))
+    sim.state.v[0, 1] = 10.0
+    sim.state.x[0, 1] = sim.state.x[0, 0] - 900.0
+    rec = Recorder(sim, 100)
+    rec.v[:] = np.array([30.0, 10.0])  # hold the speeds fixed in the record: a hand-made trace
+    rec.a[:] = 0.0
+    rec.x[:] = np.array([1000.0, 100.0])
+    rec.kind[:], rec.vid[:] = rec.kind[0], rec.vid[0]
+    rec.n = 101
+    miles = 100 * 0.1 * (30.0 + 10.0) / METERS_PER_MILE
+    gallons = 100 * 0.1 * (fuel.gallons_per_hour(30.0, 0.0) + fuel.gallons_per_hour(10.0, 0.0)) / 3600
+    assert score(rec)["system_mpg"] == pytest.approx(miles / gallons, rel=1e-12)
 
 
 def test_emissions_table_columns_and_rows():

@@ -25,7 +25,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .data import Drive, eval_drive, load_drive, load_splits
-from .metrics import WARMUP_END, Recorder, emissions_table, score
+from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 from .outputs import atomic_path
 from .safety import GAP_CLOSING_ACCEL
 from .sim import LeaderSchedule, Platoon, Simulator
@@ -76,8 +76,12 @@ def make_controller(name: str, model: str | None = None, **kwargs) -> Controller
 
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = "authors",
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
-             warmup_end: float = WARMUP_END, progress: bool = False) -> RunResult:
-    """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it."""
+             warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium") -> RunResult:
+    """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
+
+    ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.spawn_gaps`): the IDM equilibrium by default;
+    "authors" for an IDM set that has no equilibrium at the drive's first speed.
+    """
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     changer = None
     capacity = None
@@ -85,7 +89,7 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
         from .lanes import LaneChanger, load_lane_change_params
 
         capacity = int(len(platoon.kinds) * 1.6) + 10
-    sim = Simulator(platoon, leader, idm=idm, capacity=capacity,
+    sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
                     gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL))
     if lane_changes is not None:
         changer = LaneChanger(load_lane_change_params(lane_changes), np.random.default_rng(seed),
@@ -124,20 +128,30 @@ def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller
     """Metrics of ``controller`` and of the all-IDM platoon on ``drive``, with the changes in percent.
 
     Throughput is compared at the positions of the baseline run (where every follower passed in both).
+    ``mpg_gain_pct`` is by the run's MPG definition (the paper's by default); ``mpg_gain_pct_<definition>``
+    is given for every definition of :data:`~trafficsmooth.metrics.MPG_DEFINITIONS`.
     """
     base = baseline_metrics(drive, n_vehicles, **kwargs)
     run = simulate(drive, Platoon.build(n_vehicles, av_every=av_every), controller, **kwargs)
-    positions = list(base.metrics["throughput_by_position"])
+    return compare_runs(base.metrics, run)
+
+
+def compare_runs(base: dict, run: RunResult) -> dict:
+    """The metrics of ``run`` with the MPG and throughput changes against the all-IDM metrics ``base``."""
+    positions = list(base["throughput_by_position"])
     tp_run = score(run.recorder, throughput_positions=positions)["throughput_by_position"]
-    common = [p for p in positions if np.isfinite(tp_run[p]) and np.isfinite(base.metrics["throughput_by_position"][p])]
-    tp_b = np.mean([base.metrics["throughput_by_position"][p] for p in common]) if common else np.nan
+    common = [p for p in positions if np.isfinite(tp_run[p]) and np.isfinite(base["throughput_by_position"][p])]
+    tp_b = np.mean([base["throughput_by_position"][p] for p in common]) if common else np.nan
     tp_r = np.mean([tp_run[p] for p in common]) if common else np.nan
     out = dict(run.metrics)
+    for d in MPG_DEFINITIONS:
+        out[f"baseline_system_mpg_{d}"] = base[f"system_mpg_{d}"]
+        out[f"mpg_gain_pct_{d}"] = 100.0 * (run.metrics[f"system_mpg_{d}"] / base[f"system_mpg_{d}"] - 1.0)
     out.update(
-        baseline_system_mpg=base.metrics["system_mpg"],
-        mpg_gain_pct=100.0 * (run.metrics["system_mpg"] / base.metrics["system_mpg"] - 1.0),
+        baseline_system_mpg=base["system_mpg"],
+        mpg_gain_pct=100.0 * (run.metrics["system_mpg"] / base["system_mpg"] - 1.0),
         throughput_change_pct=float(100.0 * (tp_r / tp_b - 1.0)),
-        baseline_collisions=base.metrics["collisions"],
+        baseline_collisions=base["collisions"],
     )
     return out
 

@@ -412,16 +412,21 @@ def smoothness(t: np.ndarray, v: np.ndarray, mask: np.ndarray | None = None) -> 
 
 
 RUN_COLUMNS = ("model_seed", "drive_index", "drive", "av_every", "penetration", "lane_changes", "config",
-               "system_mpg", "baseline_system_mpg", "mpg_gain_pct", "paper_mpg_gain_pct", "throughput_veh_per_h",
+               "system_mpg", "baseline_system_mpg", "mpg_gain_pct", "mpg_gain_pct_paper", "mpg_gain_pct_x_ge_0",
+               "system_mpg_x_ge_0", "baseline_system_mpg_x_ge_0", "paper_mpg_gain_pct", "throughput_veh_per_h",
                "throughput_change_pct", "collisions", "baseline_collisions", "min_gap_m", "cut_ins", "cut_outs",
-               "n_vehicles", "n_steps", "lc_seed", "note")
+               "n_vehicles", "n_steps", "lc_seed", "idm", "spawn", "note")
 
 
 def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
            av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper", "calibrated"),
            n_vehicles: int = 200, n_steps: int | None = None, seed: int = 0, data_root: str | None = None,
-           progress: bool = True) -> pd.DataFrame:
+           progress: bool = True, idm: str | None = None, spawn: str = "equilibrium") -> pd.DataFrame:
     """Every run behind Table I: one row per (model seed, drive index, AV spacing, lane-change set).
+
+    ``mpg_gain_pct`` is by the paper's MPG definition; ``mpg_gain_pct_x_ge_0`` by the x >= 0 variant (see
+    :mod:`trafficsmooth.metrics`). The humans follow ``idm`` (default: the IDM set the models were trained
+    with, which must then be the same for all of them); ``spawn`` is the start-gap rule of every run.
 
     ``models`` maps model seed -> ``model.zip``. Each row is :func:`trafficsmooth.evaluate.compare` of the
     RL platoon against the all-IDM one (same drive, same lane-change seed ``seed``), whole drives unless
@@ -447,6 +452,13 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
             lane_ok[lc] = f"lane-change set {lc!r} unavailable: {e}"
             warnings.warn(lane_ok[lc], stacklevel=2)
     drive_objs = {i: load_drive(eval_drive(i), data_root) for i in drives}
+    if idm is None:
+        from .train import read_sidecar
+
+        sets = {read_sidecar(p).get("parameters", {}).get("idm", "authors") for p in models.values()}
+        if len(sets) > 1:
+            raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
+        idm = sets.pop() if sets else "authors"
     jobs = [(s, i, k, lc) for s in models for i in drives for k in av_every for lc in lane_changes]
     rows = []
     controllers = {s: make_controller("rl", str(p), data_root=data_root) for s, p in models.items()}
@@ -455,10 +467,13 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
         row = dict(model_seed=s, drive_index=i, drive=d.name, av_every=k, penetration=penetration_label(k),
                    lane_changes=lc or "none", config=config_label(k, lc), paper_mpg_gain_pct=paper_value(i, k, lc),
                    n_vehicles=n_vehicles, n_steps=n_steps if n_steps is not None else d.n_steps - 1, lc_seed=seed,
-                   note=lane_ok[lc])
+                   idm=idm, spawn=spawn, note=lane_ok[lc])
         if not lane_ok[lc]:
-            m = compare(d, n_vehicles, k, controllers[s], lane_changes=lc, seed=seed, n_steps=n_steps)
+            m = compare(d, n_vehicles, k, controllers[s], lane_changes=lc, seed=seed, n_steps=n_steps, idm=idm,
+                        spawn=spawn)
             row.update({c: m.get(c) for c in ("system_mpg", "baseline_system_mpg", "mpg_gain_pct",
+                                               "mpg_gain_pct_paper", "mpg_gain_pct_x_ge_0", "system_mpg_x_ge_0",
+                                               "baseline_system_mpg_x_ge_0",
                                                "throughput_veh_per_h", "throughput_change_pct", "collisions",
                                                "baseline_collisions", "min_gap_m", "cut_ins", "cut_outs")})
         rows.append(row)

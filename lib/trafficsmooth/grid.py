@@ -16,7 +16,8 @@ Every trial writes what :mod:`trafficsmooth.train` writes. ``python -m trafficsm
 the trials that are not finished, ``--jobs`` at a time (one process per trial, one core each), in the
 order: the first ``first_seeds`` seeds of every config in file order, then the remaining seeds. A trial
 whose sidecar matches its settings and the data is skipped; a killed one resumes from its last
-checkpoint. ``status`` lists every trial and whether it is done.
+checkpoint. ``status`` lists every trial and whether it is done; ``evaluate`` scores the finished models
+of every configuration on Table I and the smoothing metrics (:func:`trafficsmooth.fidelity.evaluate_grid`).
 """
 
 from __future__ import annotations
@@ -58,6 +59,11 @@ class GridConfig:
 
     def out_dir(self, seed: int) -> Path:
         return REPO_ROOT / self.dir_template.format(config=self.name, seed=seed)
+
+    def finished_models(self, data_root: str | None = None) -> dict[int, Path]:
+        """``{seed: model.zip}`` of the seeds whose training is finished (sidecar matches settings and data)."""
+        found = {s: cached_model(self.settings(s), self.out_dir(s), data_root) for s in self.seeds}
+        return {s: p for s, p in found.items() if p is not None}
 
 
 @dataclass(frozen=True)
@@ -179,16 +185,26 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.grid", description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["train", "status"])
+    ap.add_argument("command", choices=["train", "status", "evaluate"],
+                    help="train the unfinished trials, list them, or evaluate the finished ones on Table I")
     ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
     ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (one core each)")
-    ap.add_argument("--only", nargs="*", default=None, help="train only these configurations")
+    ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
+    ap.add_argument("--out", default=str(REPO_ROOT / "figures" / "fidelity"),
+                    help="evaluate: folder of the per-configuration results (default figures/fidelity)")
     ap.add_argument("--data-root", default=None)
     args = ap.parse_args(argv)
     grid = load_grid(args.grid)
     if args.command == "status":
         for t in grid.trials():
-            print(f"{'done' if is_done(t, args.data_root) else 'todo':4s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}")
+            state = "done" if is_done(t, args.data_root) else "todo"
+            print(f"{state:4s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}")
+        return 0
+    if args.command == "evaluate":
+        from .fidelity import evaluate_grid
+
+        _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only)
+        print(summary.to_string(index=False))
         return 0
     train_grid(grid, args.jobs, args.data_root, args.only)
     return 0

@@ -4,10 +4,16 @@ A :class:`Recorder` keeps preallocated arrays ``(n_steps + 1, capacity)`` of one
 kind and vehicle id after every step. :func:`by_vehicle` scatters them into arrays indexed by vehicle id,
 so that vehicles entering and leaving (lane changes) are scored only while they are in the platoon.
 
-Definitions (paper §IV): system MPG = Σ distance / Σ fuel over all followers (the trajectory leader is
-the same in every run and is left out), counted over the samples where a vehicle's position is >= 0,
-i.e. after the warm-up during which AVs drive as humans. Each sample k contributes distance ``v_k dt``
-and fuel ``f(v_k, a_k) dt`` with ``a_k`` the acceleration applied to reach ``v_k``.
+System MPG = Σ distance / Σ fuel, in two named definitions (:data:`MPG_DEFINITIONS`):
+
+- ``paper`` (the default, paper §IV: "the sum of the distances traveled by all the vehicles in the
+  simulation, divided by the sum of their energy consumptions"): every vehicle, the trajectory leader
+  included, every sample from the first step, as the authors' code counts it.
+- ``x_ge_0``: the followers only, and only their samples at a position >= 0, i.e. after the warm-up
+  during which AVs drive as humans (this project's first convention; reported beside the paper's).
+
+Each sample k >= 1 contributes distance ``v_k dt`` and fuel ``f(v_k, a_k) dt`` with ``a_k`` the
+acceleration applied to reach ``v_k``.
 """
 
 from __future__ import annotations
@@ -21,7 +27,10 @@ from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, FuelModel, load_fuel_model
 from .sim import EMPTY, LEADER, VEHICLE_LENGTH, Simulator
 
 WARMUP_END = 0.0
-"""Position (m) from which samples count: AVs drive as humans, and nothing is scored, behind it."""
+"""Position (m) behind which AVs drive as humans (and the ``x_ge_0`` definition scores nothing)."""
+MPG_DEFINITIONS = ("paper", "x_ge_0")
+"""Named definitions of system MPG (module docstring); the first is the default."""
+DEFAULT_MPG_DEFINITION = MPG_DEFINITIONS[0]
 
 
 class Recorder:
@@ -125,41 +134,56 @@ def default_throughput_positions(series: VehicleSeries, n: int = 4) -> np.ndarra
     return np.linspace(0.0, max(last, 0.0), n + 1)[:-1] if last > 0 else np.array([0.0])
 
 
+def _miles_and_gallons(v: np.ndarray, a: np.ndarray, counted: np.ndarray, dt: float,
+                       fuel: FuelModel) -> tuple[np.ndarray, np.ndarray]:
+    """Miles and gallons per vehicle (n_ids,) over the ``counted`` samples of v (m/s), a (m/s^2), (n, n_ids)."""
+    vc = np.where(counted, v, 0.0)
+    miles = vc.sum(axis=0) * dt / METERS_PER_MILE
+    rate = fuel.gallons_per_hour(vc, np.where(counted, a, 0.0))
+    gallons = np.where(counted, rate, 0.0).sum(axis=0) * dt / SECONDS_PER_HOUR
+    return miles, gallons
+
+
 def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=None,
-          warmup_end: float = WARMUP_END) -> dict:
+          warmup_end: float = WARMUP_END, mpg_definition: str = DEFAULT_MPG_DEFINITION) -> dict:
     """Metrics of one recorded run. Keys:
 
-    ``system_mpg`` (mi/gal), ``mean_vehicle_mpg``, ``total_miles``, ``total_gallons``, ``throughput_veh_per_h``
-    (mean over positions), ``throughput_by_position`` (dict m -> veh/h), ``collisions`` (follower samples
-    with a space gap <= 0), ``min_gap_m``, ``n_vehicles`` (distinct followers), ``vehicle_mpg`` (array).
+    ``system_mpg`` (mi/gal, by ``mpg_definition``), ``system_mpg_<definition>`` for every definition of
+    :data:`MPG_DEFINITIONS`, ``mpg_definition``, ``total_miles``, ``total_gallons`` and ``mean_vehicle_mpg``
+    and ``vehicle_mpg`` (array over vehicle ids, NaN where nothing counted) by ``mpg_definition``,
+    ``throughput_veh_per_h`` (mean over positions), ``throughput_by_position`` (dict m -> veh/h),
+    ``collisions`` (follower samples with a space gap <= 0), ``min_gap_m``, ``n_vehicles`` (distinct followers).
     """
+    if mpg_definition not in MPG_DEFINITIONS:
+        raise ValueError(f"mpg_definition must be one of {MPG_DEFINITIONS}, got {mpg_definition!r}")
     fuel = fuel or load_fuel_model()
     s = by_vehicle(rec)
     followers = s.kind != LEADER
-    x, v, a = s.x[1:, followers], s.v[1:, followers], s.a[1:, followers]
-    counted = s.present[1:, followers] & (x >= warmup_end)
-    dist = np.where(counted, v, 0.0).sum(axis=0) * rec.dt
-    rate = fuel.gallons_per_hour(np.where(counted, v, 0.0), np.where(counted, a, 0.0))
-    gallons = np.where(counted, rate, 0.0).sum(axis=0) * rec.dt / SECONDS_PER_HOUR
-    total_miles = dist.sum() / METERS_PER_MILE
-    total_gallons = gallons.sum()
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vehicle_mpg = np.where(gallons > 0, dist / METERS_PER_MILE / gallons, np.nan)
+    x, v, a, present = s.x[1:], s.v[1:], s.a[1:], s.present[1:]
+    masks = {"paper": present, "x_ge_0": present & followers[None, :] & (np.nan_to_num(x, nan=-np.inf) >= warmup_end)}
+    out: dict = {"mpg_definition": mpg_definition}
+    for name, counted in masks.items():
+        miles, gallons = _miles_and_gallons(v, a, counted, rec.dt, fuel)
+        total = gallons.sum()
+        out[f"system_mpg_{name}"] = float(miles.sum() / total) if total > 0 else float("nan")
+        if name == mpg_definition:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                vehicle_mpg = np.where(gallons > 0, miles / gallons, np.nan)
+            out.update(total_miles=float(miles.sum()), total_gallons=float(total), vehicle_mpg=vehicle_mpg,
+                       mean_vehicle_mpg=float(np.nanmean(vehicle_mpg)) if np.isfinite(vehicle_mpg).any()
+                       else float("nan"))
+    out["system_mpg"] = out[f"system_mpg_{mpg_definition}"]
     gaps = s.gap[:, followers]
     positions = default_throughput_positions(s) if throughput_positions is None else np.asarray(throughput_positions)
     tp = throughput(s, positions)
-    return {
-        "system_mpg": float(total_miles / total_gallons) if total_gallons > 0 else float("nan"),
-        "mean_vehicle_mpg": float(np.nanmean(vehicle_mpg)) if np.isfinite(vehicle_mpg).any() else float("nan"),
-        "total_miles": float(total_miles),
-        "total_gallons": float(total_gallons),
-        "throughput_veh_per_h": float(np.nanmean(tp)) if np.isfinite(tp).any() else float("nan"),
-        "throughput_by_position": {float(p): float(q) for p, q in zip(positions, tp, strict=True)},
-        "collisions": int(np.sum(gaps <= 0.0)),
-        "min_gap_m": float(np.nanmin(gaps)),
-        "n_vehicles": int(followers.sum()),
-        "vehicle_mpg": vehicle_mpg,
-    }
+    out.update(
+        throughput_veh_per_h=float(np.nanmean(tp)) if np.isfinite(tp).any() else float("nan"),
+        throughput_by_position={float(p): float(q) for p, q in zip(positions, tp, strict=True)},
+        collisions=int(np.sum(gaps <= 0.0)),
+        min_gap_m=float(np.nanmin(gaps)),
+        n_vehicles=int(followers.sum()),
+    )
+    return out
 
 
 def emissions_table(rec: Recorder, fuel: FuelModel | None = None) -> pd.DataFrame:

@@ -420,3 +420,65 @@ def figure(width: float = SINGLE_COLUMN, height: float = 2.2, nrows: int = 1, nc
     with paper_style():
         fig, axes = plt.subplots(nrows, ncols, figsize=(width, height), **kwargs)
         yield fig, axes
+
+
+SMOOTHING_LABELS = {
+    "speed_std_m_s": "Speed std (m/s)",
+    "accel_rms_m_s2": "Accel. RMS (m/s$^2$)",
+    "wave_std_m_s": "Wave std (m/s)",
+}
+"""Axis labels of the smoothing metrics of :mod:`trafficsmooth.fidelity`."""
+CONTROLLER_STYLES = {"all IDM": dict(color="0.35", lw=0.9), "4 %": dict(color="tab:blue", lw=0.9),
+                     "10 %": dict(color="tab:orange", lw=0.9)}
+
+
+def smoothing_profile(ax, profiles: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
+                      av_slots: Mapping[str, np.ndarray] | None = None, metric: str = "wave_std_m_s",
+                      legend: bool = True):
+    """A smoothing metric against platoon position (slot 0 = trajectory leader), one curve per run kind.
+
+    ``profiles`` maps a label ("all IDM", "4 %", "10 %") to (slot, mean over seeds, std over seeds), each (n,);
+    a band shows ± 1 std. ``av_slots`` maps a label to the slots of its AVs, marked with dots on its curve.
+    """
+    for label, (slot, mean, std) in profiles.items():
+        style = CONTROLLER_STYLES.get(label, dict(lw=0.9))
+        ax.plot(slot, mean, label=label, **style)
+        if std is not None and np.isfinite(std).any():
+            ax.fill_between(slot, mean - std, mean + std, color=style.get("color"), alpha=0.2, lw=0)
+        if av_slots is not None and label in av_slots:
+            on = np.isin(slot, av_slots[label])
+            ax.plot(slot[on], mean[on], "o", ms=2.5, color=style.get("color"), zorder=5)
+    ax.set_xlabel("Position in the platoon (0 = leader)")
+    ax.set_ylabel(SMOOTHING_LABELS.get(metric, metric))
+    ax.set_ylim(bottom=0)
+    ax.grid(True)
+    if legend:
+        ax.plot([], [], "o", ms=2.5, color="0.3", label="AVs")
+        return ax.legend(loc="best", frameon=False)
+    return None
+
+
+def table1_dots(ax, cells: Sequence[str], values: Mapping[str, np.ndarray], paper: Mapping[str, float],
+                title: str | None = None, show_paper_label: bool = True):
+    """Table I as a dot plot: per cell (x) each seed a small dot, the mean ± std a bar, the paper a red cross.
+
+    ``cells`` are the cell labels in order (e.g. "6 · 4% w/o LC"); ``values[cell]`` the per-seed gains (%).
+    """
+    x = np.arange(len(cells))
+    for i, c in enumerate(cells):
+        v = np.asarray(values.get(c, []), dtype=float)
+        v = v[np.isfinite(v)]
+        if v.size:
+            ax.plot(np.full(v.size, i) + np.linspace(-0.15, 0.15, v.size), v, ".", ms=3, color="tab:blue",
+                    alpha=0.6, label="seeds" if i == 0 else None)
+            ax.errorbar(i, v.mean(), yerr=v.std(ddof=1) if v.size > 1 else 0.0, fmt="s", ms=3, color="tab:blue",
+                        capsize=1.5, lw=0.8, label="ours, mean ± std" if i == 0 else None)
+        if c in paper and np.isfinite(paper[c]):
+            ax.plot(i, paper[c], "x", ms=4, color=LEADER_COLOR, mew=1.0,
+                    label="paper" if (i == 0 and show_paper_label) else None)
+    ax.set_xticks(x, cells, rotation=90)
+    ax.set_ylabel("MPG gain (%)")
+    ax.axhline(0.0, color="0.5", lw=0.5)
+    ax.grid(True, axis="y")
+    if title:
+        ax.set_title(title, loc="left")

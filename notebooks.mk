@@ -38,7 +38,8 @@ NOPLANNER_MODELS := $(foreach s,$(ABLATION_SEEDS),$(MODELS_DIR)/noplanner_seed$(
 FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 
 # Notebooks written by scripts/make_notebooks.py, in the order smoke-figures runs them (train first).
-OWN_NOTEBOOKS := train data_overview models_overview fig2_av_speeds fig4_time_space fig5_av_gap table1_mpg
+OWN_NOTEBOOKS := train data_overview models_overview fig2_av_speeds fig4_time_space fig5_av_gap table1_mpg \
+                 smoothing fidelity
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 OTHER_NOTEBOOKS := $(filter-out $(OWN_NOTEBOOKS) lane_change_calibration,$(ALL_NOTEBOOKS))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
@@ -57,6 +58,8 @@ FIGURE_TARGETS := \
 	$(FIG)/table1_mpg.csv \
 	$(FIG)/training_curves_noplanner.png \
 	$(FIG)/table1_mpg_noplanner.csv \
+	$(FIG)/smoothing_drive6.png \
+	$(FIG)/fidelity_grid.csv \
 	$(foreach n,$(OTHER_NOTEBOOKS),$(NB_OUT)/$(n).done)
 
 figures: $(FIGURE_TARGETS)
@@ -111,6 +114,18 @@ $(FIG)/table1_mpg.csv: $(PLANNER_MODELS) $(NB)/table1_mpg.ipynb $(NB_LIB) $(CALI
 $(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(FIG)/table1_mpg.csv $(NB)/table1_mpg.ipynb $(NB_LIB) $(CALIBRATED) | $(STAMP)
 	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False)
 
+# ---- smoothing along the platoon (Figs. 2 and 4 claims) for the default policies ------------------------------
+# smoothing_drive6.png stands for smoothing_drive6.*, smoothing_all_drives.*, fig2_smoothing_table.*, smoothing_slots.*
+$(FIG)/smoothing_drive6.png: $(PLANNER_MODELS) $(NB)/smoothing.ipynb $(NB_LIB) | $(STAMP)
+	$(call run_nb,smoothing,smoothing,-p seeds "$(SEEDS)")
+
+# ---- the fidelity grid (grids/fidelity.toml): every configuration with trained models --------------------------
+# fidelity_grid.csv stands for fidelity_grid.*, fidelity_cells.*, fidelity_table1_dots.*, fidelity_av_smoothing.*;
+# per-configuration evaluations are cached in figures/fidelity/<configuration>/ (keyed by model checksums)
+GRID_MODELS := $(wildcard $(MODELS_DIR)/fidelity/*/*/model.zip)
+$(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NB)/fidelity.ipynb $(NB_LIB) | $(STAMP)
+	$(call run_nb,fidelity,fidelity,)
+
 # ---- any other notebook in notebooks/ (e.g. speed_planner.ipynb): run it with its defaults -------------------
 $(NB_OUT)/%.done: $(NB)/%.ipynb $(NB_LIB) | $(STAMP)
 	$(call run_nb,$*,$*,) && touch $@
@@ -133,7 +148,8 @@ smoke-figures: $(STAMP)
 # ---- cleaning: generated figures and tables only (models and data are kept) --------------------------------
 GENERATED_STEMS := fig2_av_speeds fig3_eval_drives fig4_time_space fig5_av_gap training_drives drive_catalogue \
 	fuel_map idm_string_stability training_curves training_summary table1_mpg table1_mpg_layout table1_runs \
-	mpg_by_seed planner_ablation
+	mpg_by_seed planner_ablation table1_summary smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
+	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing
 clean-figures:
 	rm -rf $(NB_OUT) $(SMOKE_OUT)
 	rm -f $(foreach s,$(GENERATED_STEMS),$(FIG)/$(s).* $(FIG)/$(s)_*.*)

@@ -46,9 +46,13 @@ EXPECTED: dict[str, list[str]] = {
     "fig4_time_space": _files("fig4_time_space", FIG),
     "fig5_av_gap": _files("fig5_av_gap", FIG),
     "table1_mpg": _files("table1_mpg", TAB) + _files("table1_mpg_layout", TAB) + _files("table1_runs", TAB)
-    + _files("mpg_by_seed", TAB),
+    + _files("mpg_by_seed", TAB) + _files("table1_summary", TAB) + _files("table1_mpg_layout_x_ge_0", TAB),
+    "fidelity": _files("fidelity_grid", TAB) + _files("fidelity_cells", TAB) + _files("fidelity_table1_dots", FIG)
+    + _files("fidelity_av_smoothing", FIG),
+    "smoothing": _files("smoothing_drive6", FIG) + _files("smoothing_all_drives", FIG)
+    + _files("fig2_smoothing_table", TAB) + _files("smoothing_slots", TAB),
 }
-USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg"}
+USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing"}
 
 # Smoke runs in dependency order: train first (the others reuse its tiny models), table1 last, then the
 # ablation (no-planner training and table, which also writes the planner ablation table).
@@ -187,6 +191,8 @@ BAD_PARAMETERS = [
     ("train", {"lane_changes_in_training": True}, ["lane_changes_in_training", "not supported"]),
     ("fig2_av_speeds", {"drive_index": 9}, ["drive_index"]),
     ("table1_mpg", {"seeds": "zero one"}, ["seeds"]),
+    ("fidelity", {"configurations": ["no_such_configuration"]}, ["configurations"]),
+    ("smoothing", {"drives": [7]}, ["drives"]),
 ]
 
 

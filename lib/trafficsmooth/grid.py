@@ -153,32 +153,74 @@ def _command(trial: Trial, data_root: str | None) -> list[str]:
     return cmd
 
 
-def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: list[str] | None = None) -> None:
-    """Run every unfinished trial, ``jobs`` processes at a time; each writes ``train.log`` in its folder."""
-    todo = [t for t in grid.trials() if (only is None or t.config in only) and not is_done(t, data_root)]
-    print(f"grid {grid.name}: {len(todo)} trial(s) to train, {jobs} at a time", flush=True)
-    running: list[tuple[Trial, subprocess.Popen, float]] = []
+PID_FILE = "running.pid"
+"""Written into a trial's folder while a process trains it, so that a second runner leaves it alone."""
+
+
+def _running_elsewhere(trial: Trial) -> bool:
+    """True while another live process holds ``trial`` (its folder has a ``running.pid`` of a live process)."""
+    pid_file = trial.out_dir / PID_FILE
     try:
-        while todo or running:
-            while todo and len(running) < jobs:
-                t = todo.pop(0)
+        pid = int(pid_file.read_text().strip())
+        os.kill(pid, 0)
+    except (FileNotFoundError, ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: list[str] | None = None) -> None:
+    """Run every unfinished trial, ``jobs`` processes at a time; each writes ``train.log`` in its folder.
+
+    The grid file is read again before each start, so it can be edited (reordered, extended) while this
+    runs; trials held by another live process (``running.pid``) are skipped.
+    """
+    running: list[tuple[Trial, subprocess.Popen, float]] = []
+    failed: set[Path] = set()
+
+    def todo() -> list[Trial]:
+        g = load_grid(grid.path)
+        busy = {t.out_dir for t, _, _ in running} | failed
+        return [t for t in g.trials() if (only is None or t.config in only) and t.out_dir not in busy
+                and not _running_elsewhere(t) and not is_done(t, data_root)]
+
+    def elsewhere() -> int:
+        mine = {t.out_dir for t, _, _ in running}
+        return sum(_running_elsewhere(t) for t in load_grid(grid.path).trials() if t.out_dir not in mine)
+
+    print(f"grid {grid.name}: {len(todo())} trial(s) to train, {jobs} at a time", flush=True)
+    try:
+        while True:
+            while len(running) + elsewhere() < jobs:
+                pending = todo()
+                if not pending:
+                    break
+                t = pending[0]
                 t.out_dir.mkdir(parents=True, exist_ok=True)
                 log = open(t.out_dir / "train.log", "a")
-                running.append((t, subprocess.Popen(_command(t, data_root), stdout=log, stderr=subprocess.STDOUT),
-                                time.time()))
+                p = subprocess.Popen(_command(t, data_root), stdout=log, stderr=subprocess.STDOUT)
+                (t.out_dir / PID_FILE).write_text(f"{p.pid}\n")
+                running.append((t, p, time.time()))
                 print(f"started {t.label}", flush=True)
+            if not running and not elsewhere() and not todo():
+                break
             time.sleep(5)
             for item in list(running):
                 t, p, t0 = item
                 if p.poll() is not None:
                     running.remove(item)
+                    (t.out_dir / PID_FILE).unlink(missing_ok=True)
                     state = "done" if p.returncode == 0 else f"FAILED (exit {p.returncode}, see {t.out_dir}/train.log)"
-                    print(f"{t.label}: {state} after {time.time() - t0:.0f} s; {len(todo)} left", flush=True)
+                    if p.returncode != 0:
+                        failed.add(t.out_dir)
+                    print(f"{t.label}: {state} after {time.time() - t0:.0f} s", flush=True)
     except KeyboardInterrupt:
         for _, p, _ in running:
             p.terminate()
-        for _, p, _ in running:
+        for t, p, _ in running:
             p.wait()
+            (t.out_dir / PID_FILE).unlink(missing_ok=True)
         print("stopped; run the same command again to resume from the last checkpoints", flush=True)
         raise
 

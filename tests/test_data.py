@@ -118,3 +118,16 @@ def test_real_drives_and_split():
 @pytest.mark.slow
 def test_checksums_of_the_shared_data():
     assert verify_checksums() == []
+
+
+def test_one_row_is_too_short_to_simulate(write_csv):
+    with pytest.raises(DriveFormatError, match="1 data row.*at least 2 rows"):
+        load_drive(write_csv("Time,Velocity", ["1000.0,36"]))
+
+
+@pytest.mark.parametrize("relative", [False, True])
+def test_missing_file_by_path_is_named(tmp_path, monkeypatch, relative):
+    monkeypatch.chdir(tmp_path)
+    path = "no/such/trajectory.csv" if relative else str(tmp_path / "no" / "such" / "trajectory.csv")
+    with pytest.raises(DataNotFoundError, match="no such file or folder: .*no/such/trajectory.csv"):
+        load_drive(path)

@@ -96,6 +96,10 @@ class Drive:
         return float(self.t[-1])
 
 
+MIN_DRIVE_ROWS = 2
+"""Fewest rows of a drive: one step of the simulation needs a start and an end."""
+
+
 def data_root(root: str | os.PathLike | None = None) -> Path:
     """The I-24 data folder: ``root``, else ``$I24_DATA``, else ``../shared/data/i24``."""
     candidate = Path(root) if root is not None else Path(os.environ.get(DATA_ENV, DEFAULT_ROOT))
@@ -121,6 +125,10 @@ def resolve_drive(name_or_path: str | os.PathLike, root: str | os.PathLike | Non
         return p
     if p.is_dir() and (p / "trajectory.csv").is_file():
         return p / "trajectory.csv"
+    text = str(name_or_path)
+    if p.is_absolute() or os.sep in text or (os.altsep and os.altsep in text) or text.endswith(".csv"):
+        what = "folder without a trajectory.csv" if p.is_dir() else "file or folder"
+        raise DataNotFoundError(f"no such {what}: {p} (a drive is a trajectory.csv, its folder, or a drive name)")
     base = data_root(root)
     for direction in DIRECTIONS:
         f = base / direction / str(name_or_path) / "trajectory.csv"
@@ -251,6 +259,9 @@ def _load_drive_cached(path: Path, _mtime_ns: int) -> Drive:
             f"{path}: column 'Time', {_line(row)}: a hole of {dts[row - 1]:.1f} s in the time column; "
             f"at most {MAX_INTERPOLATED_GAP_S} s can be interpolated"
         )
+    if len(time) < MIN_DRIVE_ROWS:
+        raise DriveFormatError(f"{path}: {len(time)} data row(s); a drive needs at least {MIN_DRIVE_ROWS} rows "
+                               f"({MIN_DRIVE_ROWS - 1} step(s) of {DT} s) to be simulated")
     t_rel = time - time[0]
     n = int(round(t_rel[-1] / DT)) + 1
     grid = np.arange(n) * DT
@@ -335,7 +346,10 @@ def catalogue(direction: str = "west", root: str | os.PathLike | None = None) ->
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
+    from . import cli
+
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.data", description="I-24 data utilities")
+    cli.add_debug_flag(ap)
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("check", help="verify every data file against data/SHA256SUMS")
     cat = sub.add_parser("catalogue", help="per-drive statistics as CSV")
@@ -365,4 +379,6 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":
     import sys
 
-    sys.exit(main())
+    from . import cli
+
+    sys.exit(cli.run(main))

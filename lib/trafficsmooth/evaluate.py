@@ -24,6 +24,7 @@ from typing import Protocol
 import numpy as np
 from tqdm.auto import tqdm
 
+from . import cli
 from .data import Drive, eval_drive, load_drive, load_splits
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 from .outputs import atomic_path
@@ -170,6 +171,7 @@ def _drives_from_args(args) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.evaluate", description=__doc__.splitlines()[0])
+    cli.add_debug_flag(ap)
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--drive", help="drive name in the data folder, or path of a trajectory.csv")
     src.add_argument("--eval-index", default=None, help="evaluation drive 1..6 (data/splits.json), or 'all'")
@@ -229,4 +231,4 @@ def _write_emissions(rec: Recorder, path: Path) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

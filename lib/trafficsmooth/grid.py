@@ -31,6 +31,7 @@ import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from . import cli
 from .data import REPO_ROOT
 from .train import TrainSettings, cached_model
 
@@ -227,6 +228,7 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.grid", description=__doc__.splitlines()[0])
+    cli.add_debug_flag(ap)
     ap.add_argument("command", choices=["train", "status", "evaluate"],
                     help="train the unfinished trials, list them, or evaluate the finished ones on Table I")
     ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
@@ -253,4 +255,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

@@ -34,6 +34,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
+from . import cli
 from .data import load_drive, load_splits
 from .env import EPISODE_ENDS, REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
 from .idm import DEFAULT_IDM, IDM_SETS
@@ -306,6 +307,7 @@ def train_or_load(settings: TrainSettings, out_dir: str | os.PathLike, data_root
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.train", description=__doc__.splitlines()[0])
+    cli.add_debug_flag(ap)
     ap.add_argument("--out", required=True, help="output folder (model.zip, model.json, progress.csv, checkpoints/)")
     ap.add_argument("--data-root", default=None)
     ap.add_argument("--fresh", action="store_true", help="ignore checkpoints in --out and start over")
@@ -330,4 +332,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

@@ -1,0 +1,45 @@
+"""Every ``python -m trafficsmooth.*`` command: ``error: <message>`` on stderr and status 2 for bad input,
+the traceback only with --debug."""
+
+import subprocess
+import sys
+
+import pytest
+
+from trafficsmooth import cli, data, evaluate, grid, train
+
+BAD_CALLS = [
+    (evaluate.main, ["--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),
+    (evaluate.main, ["--drive", "/abs/path/that/does/not/exist/trajectory.csv"], "no such file or folder"),
+    (evaluate.main, ["--drive", "no-such-drive-name"], "no drive named 'no-such-drive-name'"),
+    (evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", "/no/model.zip"], "no trained model"),
+    (train.main, ["--out", "/tmp/never-written", "--iterations", "0"], "iterations must be >= 1"),
+    (grid.main, ["status", "/no/grid.toml"], "no grid file"),
+    (data.main, ["--root", "/no/data/folder", "check"], "zenodo"),
+]
+
+
+@pytest.mark.parametrize(("main", "argv", "words"), BAD_CALLS, ids=[" ".join(a) for _, a, _ in BAD_CALLS])
+def test_bad_input_is_one_error_line_and_status_2(capsys, main, argv, words):
+    assert cli.run(main, argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and words in err[0], err
+
+
+def test_debug_shows_the_traceback():
+    with pytest.raises(ValueError, match="evaluation drive index"):
+        cli.run(evaluate.main, ["--eval-index", "9", "--debug"])
+
+
+def test_truncated_model_file(tmp_path, capsys):
+    bad = tmp_path / "model.zip"
+    bad.write_bytes(b"PK\x03\x04 truncated")
+    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", str(bad),
+                                   "--steps", "20"]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_usage_error_from_the_shell():
+    out = subprocess.run([sys.executable, "-m", "trafficsmooth.evaluate", "--vehicles", "many"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "invalid int value" in out.stderr and "Traceback" not in out.stderr

@@ -16,7 +16,11 @@ export MKL_NUM_THREADS ?= 1
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
 	$(PYTHON_BASE) -m venv $(VENV)
-	$(PY) -m pip install --quiet -r environment.lock
+	$(PY) -m pip install --quiet -r environment.lock || { echo "could not install environment.lock: torch==2.13.0+cpu \
+	  is the CPU build: give pip the PyTorch project's CPU wheel index (PIP_EXTRA_INDEX_URL) \
+	  or a folder holding its wheel (PIP_FIND_LINKS)"; exit 1; }
+	$(PY) -c "import sys, torch; sys.exit(0 if torch.version.cuda is None else \
+	  f'torch {torch.__version__} is a CUDA build; this project pins the CPU build torch==2.13.0+cpu')"
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -m ipykernel install --sys-prefix --name python3 >/dev/null
 	touch $(STAMP)
@@ -50,8 +54,9 @@ lock:                     ## re-resolve requirements.in into environment.lock
 	rm -rf /tmp/ts-lock-venv && $(PYTHON_BASE) -m venv /tmp/ts-lock-venv
 	/tmp/ts-lock-venv/bin/pip install --quiet -r requirements.in
 	( echo "# Fully pinned dependencies of trafficsmooth (pip requirements format)."; \
-	  echo "# Regenerate with 'make lock' (reads requirements.in). torch is the CPU build 2.13.0."; \
-	  echo "torch==2.13.0"; \
+	  echo "# Regenerate with 'make lock' (reads requirements.in). torch is the CPU build 2.13.0 (local version label"; \
+	  echo "# +cpu: the PyTorch project's CPU wheel index serves it; PyPI does not)."; \
+	  echo "torch==2.13.0+cpu"; \
 	  /tmp/ts-lock-venv/bin/pip freeze | grep -v -iE '^(torch==|trafficsmooth)' ) > environment.lock.tmp
 	mv environment.lock.tmp environment.lock
 

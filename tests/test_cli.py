@@ -43,3 +43,20 @@ def test_usage_error_from_the_shell():
     out = subprocess.run([sys.executable, "-m", "trafficsmooth.evaluate", "--vehicles", "many"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "invalid int value" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
+    """The planner of an RL controller reads INRIX from --data-root, not from the default folder."""
+    from trafficsmooth.data import data_root
+
+    seen = {}
+
+    def fake_make_controller(name, model=None, **kwargs):
+        seen.update(kwargs)
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(evaluate, "make_controller", fake_make_controller)
+    root = str(data_root())
+    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", "m.zip",
+                                   "--data-root", root]) == 2
+    assert seen == {"data_root": root}

@@ -190,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.drive is None and args.eval_index is None:
         ap.error("give --drive NAME_OR_PATH or --eval-index 1..6|all")
     lane = None if args.lane_changes == "none" else args.lane_changes
-    controller = make_controller(args.controller, args.model)
+    extra = {"data_root": args.data_root} if args.controller == "rl" else {}  # the planner reads INRIX there
+    controller = make_controller(args.controller, args.model, **extra)
     for name in _drives_from_args(args):
         drive = load_drive(name, args.data_root)
         kwargs = dict(idm=args.idm, lane_changes=lane, seed=args.seed, n_steps=args.steps, progress=not args.json)

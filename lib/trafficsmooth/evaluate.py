@@ -26,6 +26,7 @@ from tqdm.auto import tqdm
 
 from . import cli
 from .data import Drive, eval_drive, load_drive, load_splits
+from .idm import DEFAULT_IDM, IDM_SETS
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 from .outputs import atomic_path
 from .safety import GAP_CLOSING_ACCEL
@@ -180,8 +181,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--av-every", type=int, default=25, help="one AV every N vehicles (25 = 4%%, 10 = 10%%)")
     ap.add_argument("--controller", default="idm", choices=["idm", "rl"])
     ap.add_argument("--model", default=None, help="trained policy (.zip) for --controller rl")
-    ap.add_argument("--idm", default="authors", help="IDM parameter set: authors or paper18")
-    ap.add_argument("--lane-changes", default="none", help="none, paper or calibrated")
+    ap.add_argument("--idm", default=DEFAULT_IDM, choices=sorted(IDM_SETS), help="IDM parameter set of the humans")
+    ap.add_argument("--lane-changes", default="none", choices=["none", "paper", "calibrated"],
+                    help="cut-in / cut-out model: none, the authors' coefficients (paper) or ours (calibrated)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=None, help="simulate only the first N steps")
     ap.add_argument("--emissions", default=None, help="write the emissions table (.parquet or .csv)")

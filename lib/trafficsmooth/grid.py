@@ -188,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
     grid = load_grid(args.grid)
     if args.command == "status":
         for t in grid.trials():
-            print(f"{'done' if is_done(t, args.data_root) else 'todo':4s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}")
+            state = "done" if is_done(t, args.data_root) else "todo"
+            print(f"{state:4s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}")
         return 0
     train_grid(grid, args.jobs, args.data_root, args.only)
     return 0

@@ -57,6 +57,15 @@ def idm_params(name: str | IDMParams = DEFAULT_IDM) -> IDMParams:
         raise ValueError(f"unknown IDM parameter set {name!r}; choose one of {sorted(IDM_SETS)}") from None
 
 
+def free_road_term(v, p: IDMParams):
+    """The IDM's free-road term ``(v / v0) ** delta`` (dimensionless) for an array of speeds (m/s).
+
+    The simulator and the fused kernel of :mod:`trafficsmooth.fast` both take it from here, so both use
+    the same ``pow``.
+    """
+    return (v / p.v0) ** p.delta
+
+
 def idm_accel(v, v_lead, gap, p: IDMParams):
     """IDM acceleration (m/s^2) for arrays of speeds (m/s) and space gaps (m), broadcast together."""
     v = np.asarray(v, dtype=float)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .data import DT, Drive
-from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, idm_params
+from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, free_road_term, idm_params
 from .safety import AV_MAX_SPEED, GAP_CLOSING_ACCEL, av_wrapped_accel, safe_speed
 
 LEADER, HUMAN, AV, EMPTY = 0, 1, 2, -1
@@ -273,7 +273,7 @@ class Simulator:
         s_star = np.maximum(vf * p.T + vf * (vf - vl) * (0.5 / np.sqrt(p.a * p.b)), 0.0)
         s_star += p.s0
         s_star /= gap
-        acc = (vf / p.v0) ** p.delta
+        acc = free_road_term(vf, p)
         acc += s_star * s_star
         acc = p.a - p.a * acc
         v_cap = safe_speed(gap, vf, vl, dt)

@@ -64,9 +64,10 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from . import fast as fast_kernel
 from .data import Drive, load_drive, load_splits
 from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
-from .idm import DEFAULT_IDM
+from .idm import DEFAULT_IDM, free_road_term
 from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, failsafe_threshold, gap_closing_threshold
 from .sim import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 
@@ -80,6 +81,8 @@ SPEED_SCALE = 40.0
 GAP_SCALE = 200.0
 N_POLICY_OBS = 5 + HISTORY + len(PLANNER_OFFSETS)
 N_VALUE_ONLY_OBS = 8
+REWARD_TERMS = fast_kernel.TERM_NAMES
+"""Names of the four reward terms (the keys of :func:`reward_terms`), in the kernel's order."""
 DEFAULT_TARGET_SPEED = 33.0
 """Target speed fed to the policy when the speed planner is switched off (m/s)."""
 
@@ -172,10 +175,11 @@ def make_planner_stack(drives: Sequence[Drive], enabled: bool, data_root: str | 
     return SpeedPlanner.stack([make_planner(d, True, data_root, seed=i) for i, d in enumerate(drives)])
 
 
-def observe_av(v, v_lead, gap, history, targets) -> np.ndarray:
+def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None) -> np.ndarray:
     """The policy observation (n_avs, N_POLICY_OBS) from AV speeds, leader speeds, gaps (n_avs,),
-    speed history (n_avs, HISTORY) most recent first, and planner targets (n_avs, 4); see module docstring."""
-    obs = np.empty((len(v), N_POLICY_OBS))
+    speed history (n_avs, HISTORY) most recent first, and planner targets (n_avs, 4); see module docstring.
+    ``out`` (n_avs, N_POLICY_OBS), float64, receives it when given."""
+    obs = np.empty((len(v), N_POLICY_OBS)) if out is None else out
     obs[:, 0] = v / SPEED_SCALE
     obs[:, 1] = v_lead / SPEED_SCALE
     obs[:, 2] = gap / GAP_SCALE
@@ -195,7 +199,7 @@ def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights) -> dict[st
     out_of_band = (gap < h_min) | (gap > h_max)
     with np.errstate(divide="ignore", invalid="ignore"):
         time_gap = np.where((gap > 10.0) & (v > 1.0), gap / np.maximum(v, 1.0), 0.0)
-    return {
+    return {  # keys in the order of REWARD_TERMS
         "energy": w.c1 * energy_gph.mean(axis=1),
         "accel": w.c2 * a_out**2,
         "gap_band": w.c3 * out_of_band,
@@ -207,21 +211,32 @@ class PlatoonBatch:
     """``n_envs`` training platoons (leader, 1 AV, ``n_humans`` humans) stepped together.
 
     All episodes have the same horizon and start together, so they also end together; ``reset`` draws
-    new chunks for every environment.
+    new chunks for every environment. ``fast`` selects the fused numba kernel of :mod:`trafficsmooth.fast`
+    (default: when numba imports and ``TRAFFICSMOOTH_FAST`` is not 0) or the numpy reference path
+    (``fast=False``); both give the same results.
     """
 
-    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None):
+    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
+                 fast: bool | None = None):
         self.n_envs = n_envs
         self.config = config
+        # The fused numba kernel (trafficsmooth.fast) or the numpy reference path; both give the same results.
+        self.fast = fast_kernel.enabled() if fast is None else bool(fast)
+        if self.fast and not fast_kernel.available():
+            raise RuntimeError("fast=True needs numba; install it or pass fast=False")
         self.rng = np.random.default_rng(seed)
         self.drives = [load_drive(n, config.data_root) for n in config.drive_names()]
         self.planner = make_planner_stack(self.drives, config.speed_planner, config.data_root)
         self.platoon = Platoon.from_spec(f"1 AV + {config.n_humans} humans")
+        self.fast = self.fast and self.platoon.n_followers <= fast_kernel.PAIRWISE_MAX
         self.chunk_steps = config.horizon * config.action_repeat
         for d in self.drives:
             if d.n_steps <= self.chunk_steps + 1:
                 raise ValueError(f"drive {d.name} ({d.n_steps} rows) is shorter than a chunk of {self.chunk_steps}")
         self.fuel = load_fuel_model()
+        self._fuel_coeffs = fast_kernel.fuel_array(self.fuel)
+        self._drive_rows = np.array([d.n_steps for d in self.drives])
+        self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
         self.sim: Simulator | None = None
         self.t_action = 0
 
@@ -253,6 +268,8 @@ class PlatoonBatch:
         self.cum_gallons = np.zeros(self.n_envs)
         self.x_start = self.sim.state.x[self._rows, 1].copy()
         self.leader_span = leader.x[self._rows, -1] - leader.x[self._rows, 0]
+        self._kinds = np.asarray(self.platoon.kinds, dtype=np.int64)
+        self._idm_coeffs = fast_kernel.idm_array(self.sim.idm)
         return self.observe()
 
     def _av_state(self):
@@ -266,32 +283,29 @@ class PlatoonBatch:
         return self.planner.targets(t, x_av, PLANNER_OFFSETS, drive=self.drive_idx)
 
     def observe(self) -> np.ndarray:
+        """The observations (n_envs, n_obs), float32; see the module docstring."""
         v, v_lead, gap, x = self._av_state()
-        obs = observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x))
-        if not self.config.augmented:
-            return obs.astype(np.float32)
-        extra = np.empty((self.n_envs, N_VALUE_ONLY_OBS))
-        extra[:, 0] = self.t_action / self.config.horizon
-        extra[:, 1] = self.config.horizon / 100.0
-        extra[:, 2] = self.drive_idx / max(len(self.drives), 1)
-        extra[:, 3] = self.starts / np.array([d.n_steps for d in self.drives])[self.drive_idx]
-        extra[:, 4] = (x - self.x_start) / np.maximum(self.leader_span, 1.0)
-        extra[:, 5] = self.cum_miles
-        extra[:, 6] = self.cum_gallons / 0.02
-        extra[:, 7] = (v_lead - v) / SPEED_SCALE
-        np.clip(extra, -1.0, 1.0, out=extra)
-        return np.concatenate([obs, extra], axis=1).astype(np.float32)
+        obs = np.empty((self.n_envs, self.config.n_obs))
+        observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS])
+        if self.config.augmented:
+            extra = obs[:, N_POLICY_OBS:]
+            extra[:, 0] = self.t_action / self.config.horizon
+            extra[:, 1] = self.config.horizon / 100.0
+            extra[:, 2] = self.drive_idx / max(len(self.drives), 1)
+            extra[:, 3] = self.starts / self._drive_rows[self.drive_idx]
+            extra[:, 4] = (x - self.x_start) / np.maximum(self.leader_span, 1.0)
+            extra[:, 5] = self.cum_miles
+            extra[:, 6] = self.cum_gallons / 0.02
+            extra[:, 7] = (v_lead - v) / SPEED_SCALE
+            np.clip(extra, -1.0, 1.0, out=extra)
+        return obs.astype(np.float32)
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
-        """Apply one action per environment for ``action_repeat`` steps.
-
-        Returns observations (n_envs, n_obs), rewards (n_envs,), whether the episodes ended, and the
-        reward terms and episode metrics (each (n_envs,)).
-        """
+    def _repeat_numpy(self, cmd_rows: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The reference path: ``action_repeat`` simulator steps under the AV commands ``cmd_rows`` (m/s^2,
+        (n_envs,) in simulator-row order). Returns the mean reward terms, each (n_envs,), and the AV speed
+        after each step (m/s, (n_envs, action_repeat)); accumulates the platoon's miles and gallons."""
         sim, rows, w = self.sim, self._rows, self.config.reward
-        cmd = np.clip(np.asarray(actions, dtype=float).reshape(self.n_envs), AV_MAX_DECEL, AV_MAX_ACCEL)
-        cmd_rows = cmd[self._order]
-        terms = {k: np.zeros(self.n_envs) for k in ("energy", "accel", "gap_band", "time_gap")}
+        terms = {k: np.zeros(self.n_envs) for k in REWARD_TERMS}
         n_rep = self.config.action_repeat
         speeds = np.empty((self.n_envs, n_rep))
         for j in range(n_rep):
@@ -306,6 +320,33 @@ class PlatoonBatch:
             self.cum_miles += vf.mean(axis=1) * sim.dt / METERS_PER_MILE
             self.cum_gallons += energy.mean(axis=1) * sim.dt / SECONDS_PER_HOUR
             speeds[:, j] = vf[:, 0]
+        return terms, speeds
+
+    def _repeat_fast(self, cmd_rows: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """:meth:`_repeat_numpy` with the fused kernel :func:`trafficsmooth.fast.substep`, one call per step."""
+        sim, s, w, n_rep = self.sim, self.sim.state, self.config.reward, self.config.action_repeat
+        lead = sim.leader
+        terms = np.zeros((len(REWARD_TERMS), self.n_envs))
+        speeds = np.empty((self.n_envs, n_rep))
+        weights = np.array([w.c1, w.c2, w.c3, w.c4])
+        gca = float(sim.gap_closing_accel)
+        for j in range(n_rep):
+            free_road = free_road_term(s.v[:, 1:], sim.idm)
+            fast_kernel.substep(s.x, s.v, s.a, self._kinds, lead.x, lead.v, lead.accel, sim.k, sim.dt, cmd_rows,
+                                free_road, self._idm_coeffs, gca, self._fuel_coeffs, weights, n_rep, j,
+                                self._order, terms, self.cum_miles, self.cum_gallons, speeds, *self._scratch)
+            sim.k += 1
+        return dict(zip(REWARD_TERMS, terms, strict=True)), speeds
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
+        """Apply one action per environment for ``action_repeat`` steps.
+
+        Returns observations (n_envs, n_obs), rewards (n_envs,), whether the episodes ended, and the
+        reward terms and episode metrics (each (n_envs,)).
+        """
+        cmd = np.clip(np.asarray(actions, dtype=float).reshape(self.n_envs), AV_MAX_DECEL, AV_MAX_ACCEL)
+        cmd_rows = cmd[self._order]
+        terms, speeds = (self._repeat_fast if self.fast else self._repeat_numpy)(cmd_rows)
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
         self.t_action += 1
         reward = -(terms["energy"] + terms["accel"] + terms["gap_band"] + terms["time_gap"])
@@ -326,6 +367,14 @@ def _action_space() -> spaces.Box:
     return spaces.Box(AV_MAX_DECEL, AV_MAX_ACCEL, shape=(1,), dtype=np.float32)
 
 
+def per_env_infos(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """SB3's per-environment info dicts from batched arrays (each (n_envs,)): Python floats, one dict per
+    environment, built column-wise (``tolist``) rather than element by element."""
+    keys = list(info)
+    return [dict(zip(keys, row, strict=True)) for row in zip(*(np.asarray(info[k], dtype=float).tolist()
+                                                               for k in keys), strict=True)]
+
+
 class TrafficSmoothingVecEnv(VecEnv):
     """Stable-Baselines3 VecEnv over :class:`PlatoonBatch`: ``n_envs`` platoons in one array call.
 
@@ -333,11 +382,13 @@ class TrafficSmoothingVecEnv(VecEnv):
     "terminal" or "time_limit", every final step has a ``terminal_observation`` in its info and
     ``TimeLimit.truncated`` = (``episode_end == "time_limit"``): False by default, since the paper's task
     is finite-horizon and SB3 must not bootstrap past its end. With "continuing" the end is not
-    signalled (``dones`` stay False). In every case the batch then auto-resets.
+    signalled (``dones`` stay False). In every case the batch then auto-resets. ``fast`` selects the
+    kernel or the numpy path of :class:`PlatoonBatch` (same results).
     """
 
-    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None):
-        self.batch = PlatoonBatch(n_envs, config, seed)
+    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
+                 fast: bool | None = None):
+        self.batch = PlatoonBatch(n_envs, config, seed, fast=fast)
         super().__init__(n_envs, _observation_space(config), _action_space())
         self._actions = np.zeros(n_envs)
         self._seed = seed
@@ -355,7 +406,7 @@ class TrafficSmoothingVecEnv(VecEnv):
     def step_wait(self):
         obs, reward, done, info = self.batch.step(self._actions)
         n = self.num_envs
-        infos: list[dict[str, Any]] = [{k: float(val[i]) for k, val in info.items()} for i in range(n)]
+        infos = per_env_infos(info)
         end = self.batch.config.episode_end
         dones = np.full(n, done and end != "continuing")
         if done:
@@ -396,8 +447,8 @@ class TrafficSmoothingEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: EnvConfig = EnvConfig()):
-        self.batch = PlatoonBatch(1, config)
+    def __init__(self, config: EnvConfig = EnvConfig(), fast: bool | None = None):
+        self.batch = PlatoonBatch(1, config, fast=fast)
         self.observation_space = _observation_space(config)
         self.action_space = _action_space()
 

@@ -35,14 +35,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
 from .data import load_drive, load_splits
-from .env import EPISODE_ENDS, REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
+from .env import EPISODE_ENDS, REWARD_SETS, REWARD_TERMS, EnvConfig, TrafficSmoothingVecEnv
 from .idm import DEFAULT_IDM, IDM_SETS
 from .outputs import atomic_path, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
 from .safety import GAP_CLOSING_ACCEL
 from .sim import SPAWN_RULES
-
-REWARD_TERMS = ("energy", "accel", "gap_band", "time_gap")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,135 @@
+"""The fused numba kernel (trafficsmooth.fast) against the numpy reference path of PlatoonBatch.
+
+Whole episodes, several resets, random actions and actions that drive the AV into its failsafe (full
+throttle into the leader) and its gap-closing wrapper (full braking until the gap opens past h_max), for
+both spawn rules, both gap-closing accelerations and the speed planner on and off. Both paths must agree
+to 1e-9 in every observation, reward, reward term and simulator state; by construction they agree bit for
+bit, which the last tests check.
+"""
+
+import numpy as np
+import pytest
+
+from trafficsmooth import fast
+from trafficsmooth.env import REWARD_TERMS, EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv, per_env_infos
+from trafficsmooth.idm import IDM_SETS, IDMParams
+from trafficsmooth.safety import AV_MAX_ACCEL, AV_MAX_DECEL, failsafe_threshold, gap_closing_threshold
+
+pytestmark = pytest.mark.skipif(not fast.available(), reason="numba is not installed")
+
+N_ENVS = 6
+TOL = 1e-9
+CASES = [
+    dict(spawn="equilibrium", gap_closing_accel=1.5, speed_planner=True),
+    dict(spawn="authors", gap_closing_accel=1.0, speed_planner=False, idm="itsc"),
+    dict(spawn="equilibrium", gap_closing_accel=1.0, speed_planner=False, idm="paper18"),
+    dict(spawn="authors", gap_closing_accel=1.5, speed_planner=True),
+]
+
+
+def episode_actions(rng: np.random.Generator, horizon: int) -> np.ndarray:
+    """Actions (horizon, N_ENVS): env 0 full throttle (failsafe), env 1 full braking (gap closing), env 2
+    beyond the action bounds, the rest uniform in the bounds; every env switches at random now and then."""
+    act = rng.uniform(AV_MAX_DECEL, AV_MAX_ACCEL, (horizon, N_ENVS))
+    act[:, 0] = AV_MAX_ACCEL
+    act[:, 1] = AV_MAX_DECEL
+    act[:, 2] = rng.choice([-10.0, 10.0], horizon)
+    flip = rng.random((horizon, N_ENVS)) < 0.1
+    act[flip] = rng.uniform(-5.0, 5.0, flip.sum())
+    return act
+
+
+def assert_close(a, b, what: str) -> None:
+    np.testing.assert_allclose(a, b, rtol=0.0, atol=TOL, err_msg=what)
+
+
+def assert_same_state(ref: PlatoonBatch, new: PlatoonBatch, what: str) -> None:
+    for f in ("x", "v", "a"):
+        assert_close(getattr(ref.sim.state, f), getattr(new.sim.state, f), f"{what}: state.{f}")
+    assert ref.sim.k == new.sim.k
+    for f in ("cum_miles", "cum_gallons", "recent"):
+        assert_close(getattr(ref, f), getattr(new, f), f"{what}: {f}")
+
+
+def run_pair(config: EnvConfig, episodes: int = 2, seed: int = 5):
+    """Step the reference and the fast batch side by side; yield both results of every step and the AV's
+    (speed, leader speed, gap) before it."""
+    ref = PlatoonBatch(N_ENVS, config, seed=seed, fast=False)
+    new = PlatoonBatch(N_ENVS, config, seed=seed, fast=True)
+    assert not ref.fast and new.fast
+    rng = np.random.default_rng(seed)
+    for ep in range(episodes):
+        obs_ref, obs_new = ref.reset(), new.reset()
+        assert_close(obs_ref, obs_new, f"episode {ep}: reset observation")
+        for t, act in enumerate(episode_actions(rng, config.horizon)):
+            before = ref._av_state()[:3]
+            out_ref, out_new = ref.step(act), new.step(act)
+            yield ep, t, ref, new, out_ref, out_new, before
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(v) for v in c.values()))
+def test_fast_path_matches_the_reference(case):
+    config = EnvConfig(**case)
+    wrappers = {"failsafe": 0, "gap_closing": 0}
+    for ep, t, ref, new, (o1, r1, d1, i1), (o2, r2, d2, i2), (v, v_lead, gap) in run_pair(config):
+        what = f"episode {ep}, action {t}"
+        assert o1.dtype == o2.dtype == np.float32
+        assert_close(o1, o2, f"{what}: observation")
+        assert_close(r1, r2, f"{what}: reward")
+        assert d1 == d2 and set(i1) == set(i2)
+        for k in i1:
+            assert_close(i1[k], i2[k], f"{what}: info {k}")
+        assert_same_state(ref, new, what)
+        # the wrappers that overrode the command in the first step of this action
+        wrappers["failsafe"] += int(np.sum(gap <= failsafe_threshold(v, v_lead)))
+        wrappers["gap_closing"] += int(np.sum(gap >= gap_closing_threshold(v)))
+    assert d1 and "episode_mpg" in i1
+    assert wrappers["failsafe"] > 0 and wrappers["gap_closing"] > 0, wrappers
+
+
+def test_vecenv_fast_matches_reference_through_auto_reset():
+    config = EnvConfig(speed_planner=False, horizon=7)
+    envs = [TrafficSmoothingVecEnv(N_ENVS, config, seed=2, fast=f) for f in (False, True)]
+    obs = [e.reset() for e in envs]
+    np.testing.assert_array_equal(obs[0], obs[1])
+    rng = np.random.default_rng(0)
+    for _ in range(3 * config.horizon):
+        act = rng.uniform(AV_MAX_DECEL, AV_MAX_ACCEL, (N_ENVS, 1)).astype(np.float32)
+        (o1, r1, d1, i1), (o2, r2, d2, i2) = (e.step(act) for e in envs)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for a, b in zip(i1, i2, strict=True):
+            assert a.keys() == b.keys()
+            for k in a:
+                np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_per_env_infos_are_python_floats_per_environment():
+    info = {"energy": np.array([0.1, 0.2]), "av_gap": np.array([30.0, 40.5])}
+    infos = per_env_infos(info)
+    assert infos == [{"energy": 0.1, "av_gap": 30.0}, {"energy": 0.2, "av_gap": 40.5}]
+    assert all(type(v) is float for d in infos for v in d.values())
+
+
+def test_environment_variable_selects_the_reference_path(monkeypatch):
+    config = EnvConfig(speed_planner=False)
+    monkeypatch.setenv(fast.FAST_ENV_VAR, "0")
+    assert not fast.enabled() and not PlatoonBatch(1, config).fast
+    monkeypatch.setenv(fast.FAST_ENV_VAR, "1")
+    assert fast.enabled() and PlatoonBatch(1, config).fast
+
+
+@pytest.mark.parametrize("idm", ["authors", "delta2"])
+def test_fast_path_is_bit_for_bit(monkeypatch, idm):
+    # delta = 2 makes numpy's pow an exact square: even a kernel that computed the free-road term itself
+    # would have to match here; the default set checks the production case.
+    monkeypatch.setitem(IDM_SETS, "delta2", IDMParams(delta=2.0))
+    config = EnvConfig(speed_planner=False, idm=idm, gap_closing_accel=1.0)
+    for _, _, ref, new, out_ref, out_new, _ in run_pair(config, episodes=1, seed=9):
+        for a, b in zip(out_ref[:2], out_new[:2], strict=True):
+            np.testing.assert_array_equal(a, b)
+        for k in REWARD_TERMS:
+            np.testing.assert_array_equal(out_ref[3][k], out_new[3][k])
+        for f in ("x", "v", "a"):
+            np.testing.assert_array_equal(getattr(ref.sim.state, f), getattr(new.sim.state, f))

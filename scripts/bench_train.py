@@ -25,6 +25,7 @@ def main():
     env = TrafficSmoothingVecEnv(s.n_envs, s.env_config(), seed=0)
     env.reset()
     actions = np.zeros((s.n_envs, 1))
+    env.step(actions)  # warm-up: the first step loads (or compiles) the numba kernel
     n = 2 * s.n_steps
     t0 = time.perf_counter()
     for _ in range(n):

@@ -235,6 +235,7 @@ class PlatoonBatch:
                 raise ValueError(f"drive {d.name} ({d.n_steps} rows) is shorter than a chunk of {self.chunk_steps}")
         self.fuel = load_fuel_model()
         self._fuel_coeffs = fast_kernel.fuel_array(self.fuel)
+        self._constants = fast_kernel.constants_array()
         self._drive_rows = np.array([d.n_steps for d in self.drives])
         self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
         self.sim: Simulator | None = None
@@ -268,7 +269,7 @@ class PlatoonBatch:
         self.cum_gallons = np.zeros(self.n_envs)
         self.x_start = self.sim.state.x[self._rows, 1].copy()
         self.leader_span = leader.x[self._rows, -1] - leader.x[self._rows, 0]
-        self._kinds = np.asarray(self.platoon.kinds, dtype=np.int64)
+        self._is_av = fast_kernel.is_av_array(self.platoon.kinds)
         self._idm_coeffs = fast_kernel.idm_array(self.sim.idm)
         return self.observe()
 
@@ -332,9 +333,9 @@ class PlatoonBatch:
         gca = float(sim.gap_closing_accel)
         for j in range(n_rep):
             free_road = free_road_term(s.v[:, 1:], sim.idm)
-            fast_kernel.substep(s.x, s.v, s.a, self._kinds, lead.x, lead.v, lead.accel, sim.k, sim.dt, cmd_rows,
-                                free_road, self._idm_coeffs, gca, self._fuel_coeffs, weights, n_rep, j,
-                                self._order, terms, self.cum_miles, self.cum_gallons, speeds, *self._scratch)
+            fast_kernel.substep(s.x, s.v, s.a, self._is_av, lead.x, lead.v, lead.accel, sim.k, sim.dt, cmd_rows,
+                                free_road, self._idm_coeffs, gca, self._fuel_coeffs, weights, self._constants, n_rep,
+                                j, self._order, terms, self.cum_miles, self.cum_gallons, speeds, *self._scratch)
             sim.k += 1
         return dict(zip(REWARD_TERMS, terms, strict=True)), speeds
 

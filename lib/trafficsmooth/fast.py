@@ -53,7 +53,12 @@ PAIRWISE_BLOCK = 8
 PAIRWISE_MAX = 128
 """Longest run numpy sums without splitting (``PW_BLOCKSIZE``); the kernel supports rows up to this."""
 TERM_NAMES = ("energy", "accel", "gap_band", "time_gap")
-"""The reward terms, in the order of the rows of :func:`step_action`'s ``terms`` output."""
+"""The reward terms, in the order of the rows of :func:`substep`'s ``terms`` output."""
+
+# Physical constants reach the kernel as an array argument, not as globals: numba's cache would keep a
+# global's compiled value after it changed in safety.py, sim.py or fuel.py. Indices into that array:
+(C_LENGTH, C_MAX_DECEL, C_MAX_ACCEL, C_MAX_SPEED, C_TTC, C_TTC_FACTOR, C_TTC_MARGIN, C_CLOSE_MIN, C_CLOSE_TIME,
+ C_SAFE_DECEL, C_MIN_SAFE_GAP, C_HARD_MIN_GAP, C_MILE, C_HOUR) = range(14)
 
 
 def available() -> bool:
@@ -69,6 +74,18 @@ def enabled() -> bool:
 def _njit(func):
     """``numba.njit(cache=True)`` when numba is present, else the plain Python function."""
     return numba.njit(cache=True)(func) if numba is not None else func
+
+
+def constants_array() -> np.ndarray:
+    """The constants of safety.py, sim.py and fuel.py that the kernel uses, shape (14,), indexed by ``C_*``."""
+    return np.array([VEHICLE_LENGTH, AV_MAX_DECEL, AV_MAX_ACCEL, AV_MAX_SPEED, TTC_THRESHOLD, TTC_SPEED_FACTOR,
+                     TTC_SPEED_MARGIN, GAP_CLOSING_MIN, GAP_CLOSING_TIME, SAFE_DECEL, MIN_SAFE_GAP, HARD_MIN_GAP,
+                     METERS_PER_MILE, SECONDS_PER_HOUR])
+
+
+def is_av_array(kinds) -> np.ndarray:
+    """Whether each slot of the platoon ``kinds`` (n_slots,) is an AV, as the kernel's bool array."""
+    return np.asarray(kinds) == AV
 
 
 def idm_array(p: IDMParams) -> np.ndarray:
@@ -125,35 +142,35 @@ def idm_accel(v, v_lead, gap, free_road, idm):
 
 
 @_njit
-def safe_speed(gap, v, v_lead, dt):
-    """:func:`trafficsmooth.safety.safe_speed` for one follower (m/s)."""
-    bdt = SAFE_DECEL * dt
-    room = max(gap - MIN_SAFE_GAP, 0.0)
-    stopping = np.sqrt(bdt * bdt + v_lead * v_lead + 2.0 * SAFE_DECEL * room) - bdt
-    crossing = 2.0 * (gap - HARD_MIN_GAP) / dt - v
+def safe_speed(gap, v, v_lead, dt, c):
+    """:func:`trafficsmooth.safety.safe_speed` for one follower (m/s); ``c`` from :func:`constants_array`."""
+    bdt = c[C_SAFE_DECEL] * dt
+    room = max(gap - c[C_MIN_SAFE_GAP], 0.0)
+    stopping = np.sqrt(bdt * bdt + v_lead * v_lead + 2.0 * c[C_SAFE_DECEL] * room) - bdt
+    crossing = 2.0 * (gap - c[C_HARD_MIN_GAP]) / dt - v
     return min(stopping, crossing)
 
 
 @_njit
-def failsafe_threshold(v, v_lead):
+def failsafe_threshold(v, v_lead, c):
     """h_min (m), as :func:`trafficsmooth.safety.failsafe_threshold`."""
-    return TTC_THRESHOLD * (v * TTC_SPEED_FACTOR + TTC_SPEED_MARGIN - v_lead)
+    return c[C_TTC] * (v * c[C_TTC_FACTOR] + c[C_TTC_MARGIN] - v_lead)
 
 
 @_njit
-def gap_closing_threshold(v):
+def gap_closing_threshold(v, c):
     """h_max (m), as :func:`trafficsmooth.safety.gap_closing_threshold`."""
-    return max(GAP_CLOSING_MIN, GAP_CLOSING_TIME * v)
+    return max(c[C_CLOSE_MIN], c[C_CLOSE_TIME] * v)
 
 
 @_njit
-def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel):
+def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel, c):
     """:func:`trafficsmooth.safety.av_wrapped_accel` for one AV (m/s^2)."""
-    a = min(max(a_cmd, AV_MAX_DECEL), AV_MAX_ACCEL)
-    if gap >= gap_closing_threshold(v):
+    a = min(max(a_cmd, c[C_MAX_DECEL]), c[C_MAX_ACCEL])
+    if gap >= gap_closing_threshold(v, c):
         a = gap_closing_accel
-    if gap <= failsafe_threshold(v, v_lead):
-        a = AV_MAX_DECEL
+    if gap <= failsafe_threshold(v, v_lead, c):
+        a = c[C_MAX_DECEL]
     return a
 
 
@@ -170,17 +187,19 @@ def gallons_per_hour(v, a, fuel):
 
 
 @_njit
-def substep(x, v, a, kinds, leader_x, leader_v, leader_accel, k, dt, cmd, free_road, idm, gap_closing_accel,
-            fuel, weights, n_rep, j_rep, env_of_row, terms, cum_miles, cum_gallons, speeds, energy, v_new_buf):
+def substep(x, v, a, is_av, leader_x, leader_v, leader_accel, k, dt, cmd, free_road, idm, gap_closing_accel,
+            fuel, weights, c, n_rep, j_rep, env_of_row, terms, cum_miles, cum_gallons, speeds, energy, v_new_buf):
     """Advance every platoon one simulation step of ``dt`` (s), the ``j_rep``-th of ``n_rep`` under one action.
 
     State (updated in place), rows in simulator order: ``x`` positions (m), ``v`` speeds (m/s), ``a``
     accelerations of the last step (m/s^2), each (n_rows, n_slots), slot 0 the trajectory leader.
-    ``kinds`` (n_slots,) the vehicle kinds shared by all rows (exactly one AV, no empty slot).
+    ``is_av`` (n_slots,) whether each slot is the AV (:func:`is_av_array`; shared by all rows: exactly one
+    AV, no empty slot).
     ``leader_x``, ``leader_v``, ``leader_accel`` (n_rows, n_steps + 1) the leaders' schedules; the state is
     at step ``k``. ``cmd`` (n_rows,) the AVs' commanded accelerations (m/s^2). ``free_road`` (n_rows,
     n_slots - 1) the IDM term ``(v / v0) ** delta`` of every follower (:func:`trafficsmooth.idm.free_road_term`).
-    ``idm`` from :func:`idm_array`, ``fuel`` from :func:`fuel_array`, ``weights`` (c1, c2, c3, c4).
+    ``idm`` from :func:`idm_array`, ``fuel`` from :func:`fuel_array`, ``weights`` (c1, c2, c3, c4), ``c``
+    from :func:`constants_array`.
 
     Outputs, indexed by environment (``env_of_row`` (n_rows,) maps simulator rows to environments):
     ``terms`` (4, n_envs) reward terms (each step adds its term / ``n_rep``), ``cum_miles`` and
@@ -192,20 +211,20 @@ def substep(x, v, a, kinds, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
     half_dt = 0.5 * dt
     av = 1
     for j in range(1, n_slots):
-        if kinds[j] == AV:
+        if is_av[j]:
             av = j
     for r in range(n_rows):
         # reward inputs: the AV's state before the step
         v_av, v_lead_av = v[r, av], v[r, av - 1]
-        gap_av = x[r, av - 1] - x[r, av] - VEHICLE_LENGTH
+        gap_av = x[r, av - 1] - x[r, av] - c[C_LENGTH]
         x_ahead, v_ahead = x[r, 0], v[r, 0]  # the state of the vehicle ahead before the step
         for j in range(1, n_slots):
             xj, vj = x[r, j], v[r, j]
-            gap = x_ahead - xj - VEHICLE_LENGTH
-            v_cap = safe_speed(gap, vj, v_ahead, dt)
-            if kinds[j] == AV:
-                acc = av_wrapped_accel(cmd[r], vj, v_ahead, gap, gap_closing_accel)
-                v_cap = min(v_cap, AV_MAX_SPEED)
+            gap = x_ahead - xj - c[C_LENGTH]
+            v_cap = safe_speed(gap, vj, v_ahead, dt, c)
+            if is_av[j]:
+                acc = av_wrapped_accel(cmd[r], vj, v_ahead, gap, gap_closing_accel, c)
+                v_cap = min(v_cap, c[C_MAX_SPEED])
             else:
                 acc = idm_accel(vj, v_ahead, gap, free_road[r, j - 1], idm)
             v_new = vj + acc * dt
@@ -224,12 +243,12 @@ def substep(x, v, a, kinds, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
         e = env_of_row[r]
         energy_mean = pairwise_sum(energy, n_f) / n_f
         a_out = a[r, av]
-        out_of_band = gap_av < failsafe_threshold(v_av, v_lead_av) or gap_av > gap_closing_threshold(v_av)
+        out_of_band = gap_av < failsafe_threshold(v_av, v_lead_av, c) or gap_av > gap_closing_threshold(v_av, c)
         time_gap = gap_av / max(v_av, 1.0) if (gap_av > 10.0 and v_av > 1.0) else 0.0
         terms[0, e] += weights[0] * energy_mean / n_rep
         terms[1, e] += weights[1] * (a_out * a_out) / n_rep
         terms[2, e] += weights[2] * (1.0 if out_of_band else 0.0) / n_rep
         terms[3, e] += weights[3] * time_gap / n_rep
-        cum_miles[e] += pairwise_sum(v_new_buf, n_f) / n_f * dt / METERS_PER_MILE
-        cum_gallons[e] += energy_mean * dt / SECONDS_PER_HOUR
+        cum_miles[e] += pairwise_sum(v_new_buf, n_f) / n_f * dt / c[C_MILE]
+        cum_gallons[e] += energy_mean * dt / c[C_HOUR]
         speeds[e, j_rep] = v[r, av]

@@ -12,7 +12,21 @@ def test_cruise_at_10_ms():
     fc = C0 + C1 * 10 + C3 * 1000
     assert load_fuel_model().grams_per_second(10.0, 0.0) == pytest.approx(fc, rel=1e-12)
     assert load_fuel_model().gallons_per_hour(10.0, 0.0) == pytest.approx(fc * GPH, rel=1e-12)
-    assert fc == pytest.approx(0.29554, abs=1e-5)
+
+
+def test_packaged_coefficients_are_the_shared_reference():
+    """The copy shipped in the package against ../shared/reference (skipped where that folder is absent)."""
+    import json
+
+    from trafficsmooth.data import REPO_ROOT
+    from trafficsmooth.fuel import MODEL_FILE
+
+    ref = REPO_ROOT.parent / "shared" / "reference" / "rav4_2019_fuel_model.json"
+    if not ref.is_file():
+        pytest.skip(f"no reference at {ref}")
+    shared, packaged = json.loads(ref.read_text()), json.loads(MODEL_FILE.read_text())
+    assert packaged["coefficients"] == shared["coefficients"]
+    assert packaged["gal_per_hour_per_gram_per_s"] == shared["gal_per_hour_per_gram_per_s"]
 
 
 def test_accelerating_at_20_ms():

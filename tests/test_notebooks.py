@@ -254,13 +254,24 @@ def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):
     assert ex.model_tag(2, False) == "noplanner_seed2"
 
 
-def test_paper_table1_constant():
-    from trafficsmooth import experiments as ex
+def test_paper_table1_constant_matches_the_paper_source():
+    """PAPER_TABLE1 against Table I of ../shared/paper/paper.tex (skipped where the paper is absent)."""
+    import re
 
-    assert ex.paper_value(6, 25, None) == 19.96
-    assert ex.paper_value(1, 10, "paper") == 8.39
+    from trafficsmooth import experiments as ex
+    from trafficsmooth.data import REPO_ROOT
+
+    tex = REPO_ROOT.parent / "shared" / "paper" / "paper.tex"
+    if not tex.is_file():
+        pytest.skip(f"no paper source at {tex}")
+    rows = re.findall(r"^\s*([1-6]) & \+([\d.]+)\\% & \+([\d.]+)\\% & \+([\d.]+)\\% & \+([\d.]+)\\%",
+                      tex.read_text(), flags=re.M)
+    assert len(rows) == 6
+    columns = list(ex.PAPER_TABLE1)
+    for index, *values in rows:
+        for col, v in zip(columns, values, strict=True):
+            assert ex.PAPER_TABLE1[col][int(index) - 1] == float(v), (index, col)
     assert np.isnan(ex.paper_value(6, 25, "calibrated"))
-    assert all(len(v) == 6 for v in ex.PAPER_TABLE1.values())
 
 
 def _fake_runs(seeds=(0, 1), offset=0.0) -> pd.DataFrame:

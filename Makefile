@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint data-check catalogue baseline bench bench-train train lock
+.PHONY: venv test test-fast lint data-check catalogue baseline bench bench-train train lock stress
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -49,6 +49,11 @@ bench: $(STAMP)           ## simulator speed: vehicle-steps per second (train an
 
 bench-train: $(STAMP)     ## PPO speed: environment steps per second, projected time of 2,500 iterations
 	$(PY) scripts/bench_train.py
+
+stress: $(STAMP)          ## 10,000 fuzzed leader profiles; last line: stress <profiles> <collisions> <min gap> <min accel>
+	$(PY) -m trafficsmooth.stress --profiles $(PROFILES)
+
+PROFILES ?= 10000
 
 lock:                     ## re-resolve requirements.in into environment.lock
 	rm -rf /tmp/ts-lock-venv && $(PYTHON_BASE) -m venv /tmp/ts-lock-venv

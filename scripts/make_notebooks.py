@@ -657,8 +657,9 @@ display(by_seed.round(2))
     md("""
 ## Speed-planner ablation
 
-Printed (and written to `planner_ablation`) once both `table1_runs.csv` (with the planner) and
-`table1_runs_noplanner.csv` exist in `out_dir`, i.e. after this notebook ran with both settings.
+Printed (and written to `planner_ablation` and, seed by seed, `planner_ablation_by_seed`) once both
+`table1_runs.csv` (with the planner) and `table1_runs_noplanner.csv` exist in `out_dir`, i.e. after this
+notebook ran with both settings.
 """),
     code('''\
 with_p, without_p = out_dir / "table1_runs.csv", out_dir / "table1_runs_noplanner.csv"
@@ -676,6 +677,11 @@ if with_p.is_file() and without_p.is_file():
                                      inputs={p.name: ex.file_sha256(p) for p in (with_p, without_p)},
                                      paper=ex.PAPER_PLANNER_ABLATION))
         display(ablation.round(2))
+        by_seed = ex.planner_ablation_by_seed(a, b)
+        outputs.save_table(by_seed, out_dir / "planner_ablation_by_seed",
+                           ex.record(PARAMS, [eval_drive(i) for i in drives], seed=seed, data_root=DATA_ROOT,
+                                     inputs={p.name: ex.file_sha256(p) for p in (with_p, without_p)}))
+        display(by_seed[by_seed.drive_index == 6].round(2))
         r6 = ablation[ablation.drive_index == 6]
         if len(r6):
             r6 = r6.iloc[0]

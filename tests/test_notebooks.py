@@ -60,7 +60,8 @@ ABLATION = [
     ("train", {"speed_planner": False},
      _files("training_curves_noplanner", FIG) + ["models/noplanner_seed0/model.zip"]),
     ("table1_mpg", {"speed_planner": False},
-     _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB) + _files("planner_ablation", TAB)),
+     _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB) + _files("planner_ablation", TAB)
+     + _files("planner_ablation_by_seed", TAB)),
 ]
 _first = [n for n in ("train", "lane_change_calibration") if n in NOTEBOOKS]
 _last = [n for n in ("table1_mpg",) if n in NOTEBOOKS]
@@ -307,6 +308,11 @@ def test_table1_shaping():
     ablation = ex.planner_ablation(runs, _fake_runs(offset=-3.0))
     six = ablation[ablation.drive_index == 6].iloc[0]
     assert six.difference_pp == pytest.approx(3.0) and six.paper_without_planner == 16.87
+    per_seed = ex.planner_ablation_by_seed(runs, _fake_runs(offset=-3.0))
+    six = per_seed[per_seed.drive_index == 6].set_index("model_seed")
+    assert list(six.index) == ["0", "1", "mean", "std"]
+    assert six.loc["1", "with_planner_pct"] == 7.0 and six.loc["1", "difference_pp"] == pytest.approx(3.0)
+    assert six.loc["std", "difference_pp"] == pytest.approx(0.0)
 
 
 def test_plot_helpers_label_every_axis():

@@ -572,3 +572,28 @@ def planner_ablation(runs_with: pd.DataFrame, runs_without: pd.DataFrame, av_eve
     })
     out.insert(3, "difference_pp", out["mpg_gain_pct_with_planner"] - out["mpg_gain_pct_without_planner"])
     return out
+
+
+def planner_ablation_by_seed(runs_with: pd.DataFrame, runs_without: pd.DataFrame, av_every: int = 25,
+                             lane_changes: str = "none") -> pd.DataFrame:
+    """The planner ablation seed by seed: per (drive, model seed) the MPG gain with and without the planner
+    (paper's definition; the same seed number is a different training run in each, started from the same
+    random state), their difference, and over seeds the mean and std of each in rows with ``model_seed``
+    "mean" and "std"."""
+    def gains(runs):
+        sel = runs[(runs["av_every"] == av_every) & (runs["lane_changes"] == lane_changes)]
+        return sel.pivot_table(index="drive_index", columns="model_seed", values="mpg_gain_pct", aggfunc="first")
+
+    w, wo = gains(runs_with), gains(runs_without)
+    rows = []
+    for i in sorted(set(w.index) | set(wo.index)):
+        seeds = sorted(set(w.columns) | set(wo.columns))
+        a = np.array([w.loc[i].get(s, np.nan) if i in w.index else np.nan for s in seeds], dtype=float)
+        b = np.array([wo.loc[i].get(s, np.nan) if i in wo.index else np.nan for s in seeds], dtype=float)
+        for s, x, y in zip(seeds, a, b, strict=True):
+            rows.append(dict(drive_index=int(i), model_seed=str(s), with_planner_pct=x, without_planner_pct=y,
+                             difference_pp=x - y))
+        for name, f in (("mean", np.nanmean), ("std", lambda z: np.nanstd(z, ddof=1))):
+            rows.append(dict(drive_index=int(i), model_seed=name, with_planner_pct=f(a), without_planner_pct=f(b),
+                             difference_pp=f(a - b)))
+    return pd.DataFrame(rows)

@@ -132,3 +132,18 @@ def test_horizon_as_time_limit_sets_truncated():
     single.reset(seed=0)
     single.step(np.zeros(1))
     assert single.step(np.zeros(1))[2:4] == (True, False)  # terminated, not truncated
+
+
+def test_gymnasium_make_with_config_fields():
+    import gymnasium
+
+    import trafficsmooth
+
+    env = gymnasium.make(trafficsmooth.ENV_ID, speed_planner=False, spawn="authors", horizon=5)
+    assert env.unwrapped.batch.config.spawn == "authors" and env.unwrapped.batch.config.horizon == 5
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == env.observation_space.shape
+    for _ in range(5):
+        obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+    assert terminated and not truncated and np.isfinite(reward)

@@ -448,7 +448,9 @@ class TrafficSmoothingEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: EnvConfig = EnvConfig(), fast: bool | None = None):
+    def __init__(self, config: EnvConfig | None = None, fast: bool | None = None, **overrides):
+        """``config``, or :class:`EnvConfig` fields as keywords (as ``gymnasium.make`` passes them)."""
+        config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
         self.batch = PlatoonBatch(1, config, fast=fast)
         self.observation_space = _observation_space(config)
         self.action_space = _action_space()

@@ -126,8 +126,8 @@ class EnvConfig:
     """One of :data:`EPISODE_ENDS`."""
     idm: str = DEFAULT_IDM
     reward: RewardWeights = RewardWeights()
-    spawn: str = "equilibrium"
-    """Start gaps of each chunk's platoon: "equilibrium" (IDM equilibrium) or "authors" (3 s / 1.1 s)."""
+    spawn: str = "authors"
+    """Start gaps of each chunk's platoon: "authors" (3 s / 1.1 s headways, the default) or "equilibrium"."""
     gap_closing_accel: float = GAP_CLOSING_ACCEL
     """Acceleration forced at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors' code."""
     data_root: str | None = None

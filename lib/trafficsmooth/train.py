@@ -66,8 +66,9 @@ class TrainSettings:
     n_humans: int = 24
     idm: str = DEFAULT_IDM
     """IDM set of the humans (idm.IDM_SETS)."""
-    spawn: str = "equilibrium"
-    """Start gaps of each training chunk: equilibrium or authors (sim.SPAWN_RULES)."""
+    spawn: str = "authors"
+    """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
+    or equilibrium (the IDM equilibrium gap, the first models' setting) (sim.SPAWN_RULES)."""
     reward: str = "paper"
     """Reward weight set (env.REWARD_SETS)."""
     gap_closing_accel: float = GAP_CLOSING_ACCEL

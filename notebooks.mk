@@ -3,7 +3,7 @@
 #   make figures                 every notebook in dependency order: outputs in figures/, models in models/,
 #                                executed copies of the notebooks in output/notebooks/ (gitignored)
 #   make figures SEEDS="0 1"     fewer model seeds (default 0 1 2 3; figures 2, 4, 5 use the first one)
-#   make figures ABLATION_SEEDS="0 1"  seeds of the no-planner ablation (default 0)
+#   make figures ABLATION_SEEDS="0 1"  seeds of the no-planner ablation (default 0 1 2)
 #   make figures ITERATIONS=500  PPO iterations of the models (paper 2500); a model trained with other settings
 #                                is resumed/retrained by train.ipynb when the curves are drawn
 #   make smoke-figures           every notebook with -p smoke True into output/smoke/ (a few minutes, no real model)
@@ -33,7 +33,7 @@ PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 # Library code and data a figure depends on (models do not depend on it: retraining takes hours).
 NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*.json) data/splits.json
 PLANNER_MODELS := $(foreach s,$(SEEDS),$(MODELS_DIR)/planner_seed$(s)/model.zip)
-ABLATION_SEEDS ?= 0
+ABLATION_SEEDS ?= 0 1 2
 NOPLANNER_MODELS := $(foreach s,$(ABLATION_SEEDS),$(MODELS_DIR)/noplanner_seed$(s)/model.zip)
 FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 

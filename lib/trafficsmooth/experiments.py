@@ -268,11 +268,10 @@ def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = Tr
 
 
 def model_settings(path: str | os.PathLike) -> dict:
-    """The training parameters recorded in a model's sidecar (empty if there is none)."""
-    import json
+    """The training parameters recorded in a model's sidecar, upgraded to today's settings (empty if none)."""
+    from .train import read_sidecar
 
-    sidecar = Path(path).with_suffix(".json")
-    return json.loads(sidecar.read_text()).get("parameters", {}) if sidecar.is_file() else {}
+    return read_sidecar(path).get("parameters", {})
 
 
 def warn_if_not_paper_settings(path: str | os.PathLike) -> list[str]:

@@ -120,3 +120,25 @@ def test_cli_json_last_line(capsys, tmp_path):
         assert key in last
     assert last["collisions"] == 0 and out.stat().st_size > 0
     assert np.isfinite(last["system_mpg"])
+
+
+def test_generated_outputs_do_not_mark_the_commit_dirty(tmp_path, monkeypatch):
+    import subprocess
+
+    from trafficsmooth import outputs
+
+    repo = tmp_path / "repo"
+    (repo / "lib").mkdir(parents=True)
+    (repo / "figures").mkdir()
+    (repo / "lib" / "a.py").write_text("x = 1\n")
+    (repo / "figures" / "t.csv").write_text("a\n")
+    git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run([*git, "add", "-A"], cwd=repo, check=True)
+    subprocess.run([*git, "commit", "-qm", "init"], cwd=repo, check=True)
+    monkeypatch.setattr(outputs, "REPO_ROOT", repo)
+    assert not outputs.git_commit().endswith("-dirty")
+    (repo / "figures" / "t.csv").write_text("b\n")
+    assert not outputs.git_commit().endswith("-dirty")
+    (repo / "lib" / "a.py").write_text("x = 2\n")
+    assert outputs.git_commit().endswith("-dirty")

@@ -62,13 +62,20 @@ def _jsonable(obj: Any) -> Any:
     raise TypeError(f"cannot write {type(obj).__name__} to JSON")
 
 
+SOURCE_PATHS = ("lib", "notebooks", "scripts", "grids", "data", "environment.lock", "pyproject.toml", "Makefile",
+                "notebooks.mk")
+"""What a result is computed from: a change there (not in figures/ or models/, which the runs write) marks
+the commit ``-dirty`` in the provenance."""
+
+
 def git_commit() -> str:
-    """The repository's HEAD commit, with ``-dirty`` when the work tree has changes; ``unknown`` outside git."""
+    """The repository's HEAD commit, with ``-dirty`` when a source file (:data:`SOURCE_PATHS`) differs from
+    it; generated outputs (figures/, models/) do not count. ``unknown`` outside git."""
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True,
                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
-                               capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *SOURCE_PATHS],
+                               cwd=REPO_ROOT, capture_output=True, text=True, check=True).stdout.strip()
         return sha + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

@@ -340,3 +340,4 @@ def test_plot_helpers_label_every_axis():
         assert len(lc.get_segments()) > 0
         plt.close(fig)
     assert list(plots.av_alphas(4)) == [1.0, pytest.approx(0.625), 0.25, 1.0]
+

@@ -795,7 +795,9 @@ counts (the same counts of the paper's own numbers are given as the reference: t
 pass "without ≥ with lane changes" everywhere).
 
 Evaluations are cached per configuration in `out_dir/fidelity/<configuration>/` (keyed by the models'
-checksums), so a rerun only evaluates what changed.
+checksums), so a rerun only evaluates what changed. The start gaps of the *evaluation* platoon are a
+convention the paper does not state: by default the IDM equilibrium; the configurations in
+`eval_spawn_authors` are also evaluated with the authors' spawn rule, as separate rows.
 
 Outputs: `fidelity_grid` (one row per configuration), `fidelity_cells` (every cell of every configuration,
 both MPG definitions), `fidelity_table1_dots` (Table I as a dot plot per configuration) and
@@ -806,6 +808,7 @@ both MPG definitions), `fidelity_table1_dots` (Table I as a dot plot per configu
 seed = 0  # random seed of the lane changes (the same for the RL platoon and its all-IDM reference)
 grid = "../grids/fidelity.toml"  # the grid file
 configurations = None  # evaluate only these configuration names (a list); None: every one with models
+eval_spawn_authors = ["spawn_authors"]  # also evaluate these with the authors' start gaps in evaluation
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 """),
@@ -822,10 +825,15 @@ if configurations is not None:
     unknown = [c for c in configurations if c not in [g.name for g in GRID.configs]]
     if unknown:
         raise ex.ParameterError(f"configurations: unknown {unknown}; the grid has {[g.name for g in GRID.configs]}")
+if isinstance(eval_spawn_authors, str):
+    eval_spawn_authors = eval_spawn_authors.split()
+if not isinstance(eval_spawn_authors, list | tuple):
+    raise ex.ParameterError(f"eval_spawn_authors: expected a list of configuration names, got {eval_spawn_authors!r}")
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, grid=grid,
-              configurations=configurations, n_vehicles=n_vehicles, n_steps=n_steps)
+              configurations=configurations, eval_spawn_authors=list(eval_spawn_authors), n_vehicles=n_vehicles,
+              n_steps=n_steps)
 """),
     code(COMMON_SETUP + """\
 from trafficsmooth import fidelity
@@ -837,7 +845,8 @@ CONFIGS = configurations
 if smoke and CONFIGS is None:
     CONFIGS = [c.name for c in GRID.configs if c.finished_models(DATA_ROOT)][:1]
 runs, smoothing, summary = fidelity.evaluate_grid(GRID, out_dir / "fidelity", DATA_ROOT, n_vehicles=N_VEHICLES,
-                                                  n_steps=STEPS, configs=CONFIGS, lc_seed=seed)
+                                                  n_steps=STEPS, configs=CONFIGS, lc_seed=seed,
+                                                  eval_spawn_authors=eval_spawn_authors)
 if summary.empty:
     raise RuntimeError(f"no configuration of {grid} has a finished model; train with "
                        f"python -m trafficsmooth.grid train {grid}")

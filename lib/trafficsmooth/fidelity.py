@@ -92,14 +92,16 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
                     av_every: Sequence[int] = TABLE1_AV_EVERY,
                     lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,
                     n_steps: int | None = None, lc_seed: int = 0, idm: str | None = None,
-                    data_root: str | None = None, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+                    data_root: str | None = None, progress: bool = True,
+                    spawn: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Table I runs and per-slot smoothing of the models ``{seed: model.zip}`` of one configuration.
 
     Returns ``(runs, smoothing)``: ``runs`` has the columns of :data:`trafficsmooth.experiments.RUN_COLUMNS`
     (``spawn`` is the start-gap rule used); ``smoothing`` one row per (controller, model seed, drive, AV
     spacing, slot) for the runs without lane changes, ``controller`` "idm" (model seed -1) or "rl". The
-    humans follow ``idm`` (default: the models' IDM set); the start gaps are the IDM equilibrium, or the
-    authors' rule for an IDM set without equilibrium at some drive's first speed (column ``spawn``).
+    humans follow ``idm`` (default: the models' IDM set); the start gaps follow ``spawn`` (default: the IDM
+    equilibrium, or the authors' rule for an IDM set without equilibrium at some drive's first speed;
+    column ``spawn``).
     """
     from .data import eval_drive, load_drive
     from .evaluate import baseline_metrics, compare_runs, make_controller, simulate
@@ -114,7 +116,8 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
             raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
         idm = sets.pop()
     drive_objs = {i: load_drive(eval_drive(i), data_root) for i in drives}
-    spawn = "equilibrium" if all(d.v[0] < idm_params(idm).v0 for d in drive_objs.values()) else "authors"
+    if spawn is None:
+        spawn = "equilibrium" if all(d.v[0] < idm_params(idm).v0 for d in drive_objs.values()) else "authors"
     kw = dict(idm=idm, seed=lc_seed, n_steps=n_steps, spawn=spawn)
     controllers = {s: make_controller("rl", str(p), data_root=data_root) for s, p in models.items()}
     jobs = [(s, k, lc) for k in av_every for lc in lane_changes for s in models]
@@ -272,7 +275,8 @@ def _model_sha(paths: Mapping[int, os.PathLike]) -> dict[str, str]:
 
 def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None, n_vehicles: int = 200,
                   n_steps: int | None = None, configs: Sequence[str] | None = None, lc_seed: int = 0,
-                  progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+                  progress: bool = True, eval_spawn_authors: Sequence[str] = ()
+                  ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Evaluate every configuration of ``grid`` (a :class:`trafficsmooth.grid.Grid`) whose models exist.
 
     Per configuration, ``out_dir/<config>/runs.csv`` and ``smoothing.csv`` are written, with ``result.json``
@@ -280,6 +284,10 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
     models and settings is read back, not rerun. Returns (runs, smoothing, summary) over all of them, with a
     ``configuration`` column; ``summary`` has one row per configuration: :func:`distance_to_paper` (paper
     MPG definition), its seeds and its overrides.
+
+    The configurations named in ``eval_spawn_authors`` are evaluated a second time with the authors' start
+    gaps in the evaluation platoon too (an evaluation convention the paper does not state), reported as
+    ``<configuration> [eval spawn: authors]``.
     """
     import json
     from pathlib import Path
@@ -288,31 +296,34 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
 
     out_dir = Path(out_dir)
     all_runs, all_smooth, summary = [], [], []
-    for cfg in grid.configs:
+    jobs = [(cfg, None) for cfg in grid.configs] + [(cfg, "authors") for cfg in grid.configs
+                                                     if cfg.name in eval_spawn_authors]
+    for cfg, spawn in jobs:
         if configs is not None and cfg.name not in configs:
             continue
         models = cfg.finished_models(data_root)
         if not models:
             continue
-        folder = out_dir / cfg.name
+        name = cfg.name if spawn is None else f"{cfg.name} [eval spawn: {spawn}]"
+        folder = out_dir / (cfg.name if spawn is None else f"{cfg.name}__eval_spawn_{spawn}")
         key = {"models_sha256": _model_sha(models), "n_vehicles": n_vehicles, "n_steps": n_steps,
-               "lc_seed": lc_seed, "overrides": cfg.overrides}
+               "lc_seed": lc_seed, "overrides": cfg.overrides, **({"eval_spawn": spawn} if spawn else {})}
         result = folder / "result.json"
         if result.is_file() and json.loads(result.read_text()).get("key") == json.loads(json.dumps(key)):
             runs = pd.read_csv(folder / "runs.csv", keep_default_na=False, na_values=[""])
             smoothing = pd.read_csv(folder / "smoothing.csv")
         else:
             runs, smoothing = evaluate_models(models, n_vehicles=n_vehicles, n_steps=n_steps, lc_seed=lc_seed,
-                                              data_root=data_root, progress=progress)
+                                              data_root=data_root, progress=progress, spawn=spawn)
             folder.mkdir(parents=True, exist_ok=True)
-            for frame, name in ((runs, "runs.csv"), (smoothing, "smoothing.csv")):
-                with atomic_path(folder / name) as tmp:
+            for frame, fname in ((runs, "runs.csv"), (smoothing, "smoothing.csv")):
+                with atomic_path(folder / fname) as tmp:
                     frame.to_csv(tmp, index=False, float_format="%.6g")
-            write_json(result, {"key": key, "configuration": cfg.name, "seeds": sorted(models)})
-        runs = runs.assign(configuration=cfg.name)
-        smoothing = smoothing.assign(configuration=cfg.name)
+            write_json(result, {"key": key, "configuration": name, "seeds": sorted(models)})
+        runs = runs.assign(configuration=name)
+        smoothing = smoothing.assign(configuration=name)
         dist = distance_to_paper(table1_cells(runs), smoothing)
-        summary.append({"configuration": cfg.name, "seeds": " ".join(map(str, sorted(models))),
+        summary.append({"configuration": name, "seeds": " ".join(map(str, sorted(models))),
                         "n_seeds": len(models), **dist, "collisions": int(np.nansum(runs["collisions"])),
                         "overrides": json.dumps(cfg.overrides, sort_keys=True)})
         all_runs.append(runs)

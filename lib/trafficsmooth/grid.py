@@ -234,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
     ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (one core each)")
     ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
+    ap.add_argument("--eval-spawn-authors", nargs="*", default=[],
+                    help="evaluate: also evaluate these configurations with the authors' start gaps")
     ap.add_argument("--out", default=str(REPO_ROOT / "figures" / "fidelity"),
                     help="evaluate: folder of the per-configuration results (default figures/fidelity)")
     ap.add_argument("--data-root", default=None)
@@ -247,7 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "evaluate":
         from .fidelity import evaluate_grid
 
-        _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only)
+        _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only,
+                                      eval_spawn_authors=args.eval_spawn_authors)
         print(summary.to_string(index=False))
         return 0
     train_grid(grid, args.jobs, args.data_root, args.only)

@@ -227,12 +227,16 @@ def gap_plot(ax, t: np.ndarray, gap: np.ndarray, h_min: np.ndarray, h_max: np.nd
              warmup: np.ndarray | None = None, label: str = "space gap $h$ of the AV"):
     """Space gap of an AV (blue) with the gap-closing threshold h_max (orange) and failsafe h_min (green).
 
-    ``h_min`` = 6 v_diff may be negative (when the leader is much faster); the axis starts at 0 m.
+    ``h_min`` = 6 v_diff may be negative (when the leader is much faster): the axis goes below 0 m to show
+    it, and the band [h_min, h_max] in which the policy's own action applies is shaded.
     ``warmup``: (n,) bool, True while the AV drives as a human; that time is shaded grey.
     """
+    ax.fill_between(t, h_min, h_max, color=H_MAX_COLOR, alpha=0.08, lw=0, zorder=1,
+                    label="policy acts (between the thresholds)")
     ax.plot(t, gap, color=FIRST_AV_COLOR, lw=1.0, label=label, zorder=4)
     ax.plot(t, h_max, color=H_MAX_COLOR, lw=0.9, label=r"$h^\mathrm{max}$ (gap-closing)")
     ax.plot(t, h_min, color=H_MIN_COLOR, lw=0.9, label=r"$h^\mathrm{min}$ (failsafe)")
+    ax.axhline(0.0, color="0.4", lw=0.6, zorder=2)
     if warmup is not None and np.any(warmup):
         w = np.asarray(warmup, dtype=bool)
         edges = np.diff(np.concatenate([[0], w.astype(int), [0]]))
@@ -244,7 +248,9 @@ def gap_plot(ax, t: np.ndarray, gap: np.ndarray, h_min: np.ndarray, h_max: np.nd
     ax.set_ylabel("Space gap (m)")
     ax.set_xlim(float(t[0]), float(t[-1]))
     top = np.nanmax(np.concatenate([np.asarray(gap, float), np.asarray(h_max, float)]))
-    ax.set_ylim(0, 1.05 * top if np.isfinite(top) and top > 0 else None)
+    low = np.nanmin(np.asarray(h_min, float)) if np.isfinite(np.asarray(h_min, float)).any() else 0.0
+    bottom = min(0.0, max(low, -0.5 * top if np.isfinite(top) else low))  # keep h_min readable, not dominant
+    ax.set_ylim(bottom * 1.05, 1.05 * top if np.isfinite(top) and top > 0 else None)
     ax.grid(True)
     return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=2, frameon=False, columnspacing=1.0)
 

@@ -144,7 +144,7 @@ def time_space(ax, t: np.ndarray, x: np.ndarray, v: np.ndarray, *, throughput: M
         ax.axhspan(lo - pad, warmup_end * scale, color="white", alpha=0.4, lw=0, zorder=2.5)
         ax.axhline(warmup_end * scale, color="0.3", lw=0.6, zorder=3)
         if warmup_label:
-            ax.text(0.01, 0.015, "warm-up: position < 0, AVs drive as IDM, not scored", transform=ax.transAxes,
+            ax.text(0.01, 0.015, "warm-up: position < 0, AVs drive as IDM", transform=ax.transAxes,
                     ha="left", va="bottom", fontsize=FONT_SIZE, color="0.15", zorder=4,
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))
     if throughput:

@@ -72,3 +72,28 @@ def test_smoke_training_checkpoints_and_resumes(tmp_path):
               "--model", str(path), "--json"])
     last = json.loads(buf.getvalue().strip().splitlines()[-1])
     assert last["collisions"] == 0 and np.isfinite(last["mpg_gain_pct"]) and "throughput_change_pct" in last
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kill_after_s", [1.5, 2.5, 3.5])
+def test_a_training_killed_anywhere_resumes_without_a_lost_or_repeated_iteration(tmp_path, kill_after_s):
+    """SIGKILL at a moment that falls inside iterations and checkpoint writes, then the same command again."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "trafficsmooth.train", "--out", str(tmp_path), "--iterations", "12",
+           "--n-envs", "4", "--n-steps", "50", "--batch-size", "100", "--n-epochs", "1", "--speed-planner", "false",
+           "--checkpoint-every", "1"]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(kill_after_s)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = (tmp_path / "progress.csv").read_text().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == list(range(1, 13))
+    record = json.loads((tmp_path / "model.json").read_text())
+    assert record["final"]["iteration"] == 12
+    assert (tmp_path / "checkpoints" / "iter_00012.zip").is_file()

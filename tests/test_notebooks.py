@@ -341,3 +341,20 @@ def test_plot_helpers_label_every_axis():
         plt.close(fig)
     assert list(plots.av_alphas(4)) == [1.0, pytest.approx(0.625), 0.25, 1.0]
 
+
+
+def test_committed_outputs_hold_no_absolute_paths_of_this_machine():
+    """Sidecars and tables in figures/ and models/ name paths relative to the repository or the data."""
+    from trafficsmooth.data import REPO_ROOT
+
+    if not (REPO_ROOT / "figures").is_dir():
+        pytest.skip("no figures folder")
+    roots = {str(REPO_ROOT.resolve()), str(REPO_ROOT.resolve().parent)}
+    offenders = []
+    for folder in ("figures", "models"):
+        for p in (REPO_ROOT / folder).rglob("*"):
+            if p.suffix in (".json", ".csv", ".md") and p.is_file() and p.stat().st_size < 5_000_000:
+                text = p.read_text(errors="replace")
+                if any(r + "/" in text for r in roots):
+                    offenders.append(str(p.relative_to(REPO_ROOT)))
+    assert not offenders, f"absolute paths in {offenders[:10]} (+{max(len(offenders) - 10, 0)} more)"

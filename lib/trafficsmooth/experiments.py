@@ -325,6 +325,8 @@ def _plain(v: Any) -> Any:
     """``v`` as JSON-ready data; paths inside the repository or the data folder become relative to it
     (``<data>/...`` for the data), so that no machine's absolute path lands in a committed sidecar."""
     if isinstance(v, Path) or (isinstance(v, str) and os.path.isabs(v)):
+        from .outputs import portable_path
+
         return portable_path(v)
     if isinstance(v, tuple | list):
         return [_plain(x) for x in v]
@@ -333,21 +335,6 @@ def _plain(v: Any) -> Any:
     if isinstance(v, np.generic):
         return v.item()
     return v
-
-
-def portable_path(path: str | os.PathLike) -> str:
-    """``path`` relative to the repository (or as ``<data>/...`` under the I-24 data folder) when inside it."""
-    from .data import DEFAULT_ROOT, REPO_ROOT
-
-    p = Path(path).resolve()
-    roots = [(REPO_ROOT.resolve(), "")]
-    data = os.environ.get("I24_DATA")
-    roots += [(Path(r).resolve(), "<data>/") for r in ([data] if data else []) + [str(DEFAULT_ROOT)]]
-    for root, prefix in roots:
-        if p == root or root in p.parents:
-            rel = p.relative_to(root).as_posix()
-            return (prefix + rel) if rel != "." else (prefix.rstrip("/") or ".")
-    return str(path)
 
 
 # --------------------------------------------------------------------------------------------------------------

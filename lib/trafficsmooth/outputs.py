@@ -91,11 +91,36 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+def portable_path(path: str | os.PathLike) -> str:
+    """``path`` relative to the repository (or as ``<data>/...`` under the I-24 data folder) when inside it."""
+    from .data import DEFAULT_ROOT
+
+    p = Path(path).resolve()
+    roots = [(REPO_ROOT.resolve(), "")]
+    data = os.environ.get("I24_DATA")
+    roots += [(Path(r).resolve(), "<data>/") for r in ([data] if data else []) + [str(DEFAULT_ROOT)]]
+    for root, prefix in roots:
+        if p == root or root in p.parents:
+            rel = p.relative_to(root).as_posix()
+            return (prefix + rel) if rel != "." else (prefix.rstrip("/") or ".")
+    return str(path)
+
+
+def _portable(v: Any) -> Any:
+    if isinstance(v, Path) or (isinstance(v, str) and os.path.isabs(v)):
+        return portable_path(v)
+    if isinstance(v, dict):
+        return {k: _portable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_portable(x) for x in v]
+    return v
+
+
 def provenance(parameters: Mapping[str, Any], data_checksums: Mapping[str, str] | None = None,
                seed: int | None = None) -> dict[str, Any]:
     """The record written next to an output: parameters, seed, data checksums, commit, versions, time."""
     return {
-        "parameters": dict(parameters),
+        "parameters": _portable(dict(parameters)),
         "seed": seed,
         "data_sha256": dict(data_checksums or {}),
         "git_commit": git_commit(),

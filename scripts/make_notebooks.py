@@ -886,7 +886,7 @@ controlled, mean over seeds, one line per configuration; the all-IDM platoon's v
 in grey.
 """),
     code("""\
-with plots.figure(plots.SINGLE_COLUMN, 2.6) as (fig, ax):
+with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
     base_drawn = False
     for name in names:
         table = fidelity.av_table(smoothing[smoothing["configuration"] == name], 6, 25)
@@ -897,11 +897,13 @@ with plots.figure(plots.SINGLE_COLUMN, 2.6) as (fig, ax):
             ax.plot(np.arange(len(table)), table["speed_std_m_s_all_idm"], color="0.6", lw=0.9, ls="--",
                     label="all IDM, same slots")
             base_drawn = True
-            ax.set_xticks(np.arange(len(table)), ["leader"] + [f"AV{i}" for i in range(1, len(table))])
+            ax.set_xticks(np.arange(len(table)), ["leader"] + [str(i) for i in range(1, len(table))])
+    ax.set_xlabel("Trajectory leader, then AV number in platoon order (drive 6, 4 %)")
     ax.set_ylabel("Speed std (m/s)")
     ax.set_ylim(bottom=0)
     ax.grid(True)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
     outputs.save_figure(fig, out_dir / "fidelity_av_smoothing", REC)
 plt.show()
 """),

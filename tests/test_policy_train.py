@@ -97,3 +97,15 @@ def test_a_training_killed_anywhere_resumes_without_a_lost_or_repeated_iteration
     record = json.loads((tmp_path / "model.json").read_text())
     assert record["final"]["iteration"] == 12
     assert (tmp_path / "checkpoints" / "iter_00012.zip").is_file()
+
+
+def test_a_training_killed_after_its_last_checkpoint_still_records_the_final_iteration(tmp_path):
+    """Killed between the last checkpoint and the model save: the rerun trains nothing and reports iteration N."""
+    settings = TrainSettings(**TINY, iterations=2)
+    train(settings, tmp_path)
+    (tmp_path / "model.zip").unlink()
+    (tmp_path / "model.json").unlink()
+    train(settings, tmp_path)
+    record = json.loads((tmp_path / "model.json").read_text())
+    assert record["final"]["iteration"] == 2 and record["resumed_from_iteration"] == 2
+    assert record["final"]["reward_per_step"] < 0

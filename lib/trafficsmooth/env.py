@@ -68,7 +68,15 @@ from . import fast as fast_kernel
 from .data import Drive, load_drive, load_splits
 from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from .idm import DEFAULT_IDM, free_road_term
-from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, failsafe_threshold, gap_closing_threshold
+from .safety import (
+    AV_MAX_ACCEL,
+    AV_MAX_DECEL,
+    GAP_CLOSING_ACCEL,
+    GAP_CLOSING_MIN,
+    GAP_CLOSING_TIME,
+    failsafe_threshold,
+    gap_closing_threshold,
+)
 from .sim import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 
 ACTION_REPEAT = 10
@@ -175,16 +183,18 @@ def make_planner_stack(drives: Sequence[Drive], enabled: bool, data_root: str | 
     return SpeedPlanner.stack([make_planner(d, True, data_root, seed=i) for i, d in enumerate(drives)])
 
 
-def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None) -> np.ndarray:
+def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,
+               gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME) -> np.ndarray:
     """The policy observation (n_avs, N_POLICY_OBS) from AV speeds, leader speeds, gaps (n_avs,),
     speed history (n_avs, HISTORY) most recent first, and planner targets (n_avs, 4); see module docstring.
-    ``out`` (n_avs, N_POLICY_OBS), float64, receives it when given."""
+    ``out`` (n_avs, N_POLICY_OBS), float64, receives it when given. Entry 4 is the h_max in force
+    (g = ``gap_closing_min``, τ = ``gap_closing_time``; the paper's in training)."""
     obs = np.empty((len(v), N_POLICY_OBS)) if out is None else out
     obs[:, 0] = v / SPEED_SCALE
     obs[:, 1] = v_lead / SPEED_SCALE
     obs[:, 2] = gap / GAP_SCALE
     obs[:, 3] = failsafe_threshold(v, v_lead) / GAP_SCALE
-    obs[:, 4] = gap_closing_threshold(v) / GAP_SCALE
+    obs[:, 4] = gap_closing_threshold(v, gap_closing_min, gap_closing_time) / GAP_SCALE
     obs[:, 5:5 + HISTORY] = history / SPEED_SCALE
     obs[:, 5 + HISTORY:] = targets / SPEED_SCALE
     return np.clip(obs, -1.0, 1.0, out=obs)

@@ -29,7 +29,7 @@ from .data import Drive, eval_drive, load_drive, load_splits
 from .idm import DEFAULT_IDM, IDM_SETS
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 from .outputs import atomic_path
-from .safety import GAP_CLOSING_ACCEL
+from .safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from .sim import LeaderSchedule, Platoon, Simulator
 
 
@@ -63,26 +63,50 @@ class RunResult:
     lane_change_counts: tuple[int, int] = (0, 0)
 
 
+CONTROLLERS = ("idm", "rl", "onnx", "fs", "pi")
+"""Controller names: all-human IDM, a trained policy (SB3 ``.zip``, or its ONNX export), the FollowerStopper
+and the PI controller with saturation (:mod:`trafficsmooth.classic`)."""
+
+
 def make_controller(name: str, model: str | None = None, **kwargs) -> Controller:
-    """Controller by name: "idm", or "rl" with ``model`` = path of a trained policy."""
+    """Controller by name (:data:`CONTROLLERS`); "rl" and "onnx" need ``model``, the policy file.
+
+    ``kwargs`` go to the controller: ``data_root`` (where the speed planner reads INRIX) for rl, onnx and fs.
+    """
     if name == "idm":
         return IDMController()
-    if name == "rl":
+    if name in ("rl", "onnx"):
         if model is None:
-            raise ValueError("--controller rl needs --model PATH (a policy saved by trafficsmooth.train)")
-        from .policy import PolicyController
+            kind = "a policy saved by trafficsmooth.train" if name == "rl" else "an ONNX export (trafficsmooth.export)"
+            raise ValueError(f"--controller {name} needs --model PATH ({kind})")
+        if name == "rl":
+            from .policy import PolicyController
 
-        return PolicyController.load(model, **kwargs)
-    raise ValueError(f"unknown controller {name!r}; choose 'idm' or 'rl'")
+            return PolicyController.load(model, **kwargs)
+        from .export import OnnxController
+
+        return OnnxController(model, **kwargs)
+    if name == "fs":
+        from .classic import FollowerStopperController
+
+        return FollowerStopperController(**kwargs)
+    if name == "pi":
+        from .classic import PISaturationController
+
+        kwargs.pop("data_root", None)
+        return PISaturationController(**kwargs)
+    raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
 
 
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = "authors",
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
-             warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium") -> RunResult:
+             warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
+             gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME) -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.spawn_gaps`): the IDM equilibrium by default;
-    "authors" for an IDM set that has no equilibrium at the drive's first speed.
+    "authors" for an IDM set that has no equilibrium at the drive's first speed. ``gap_closing_min`` and
+    ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v) (the paper's 120 m and 6 s by default).
     """
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     changer = None
@@ -92,7 +116,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
 
         capacity = int(len(platoon.kinds) * 1.6) + 10
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
-                    gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL))
+                    gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL),
+                    gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time)
     if lane_changes is not None:
         changer = LaneChanger(load_lane_change_params(lane_changes), np.random.default_rng(seed),
                               np.array([platoon.n_followers]))
@@ -131,7 +156,9 @@ def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller
 
     Throughput is compared at the positions of the baseline run (where every follower passed in both).
     ``mpg_gain_pct`` is by the run's MPG definition (the paper's by default); ``mpg_gain_pct_<definition>``
-    is given for every definition of :data:`~trafficsmooth.metrics.MPG_DEFINITIONS`.
+    is given for every definition of :data:`~trafficsmooth.metrics.MPG_DEFINITIONS`. ``distance_change_pct``
+    is the change of the total distance the scored vehicles cover in the same time (a platoon that opens
+    gaps drives less far, and slower driving is cheaper per mile in this fuel model).
     """
     base = baseline_metrics(drive, n_vehicles, **kwargs)
     run = simulate(drive, Platoon.build(n_vehicles, av_every=av_every), controller, **kwargs)
@@ -153,6 +180,7 @@ def compare_runs(base: dict, run: RunResult) -> dict:
         baseline_system_mpg=base["system_mpg"],
         mpg_gain_pct=100.0 * (run.metrics["system_mpg"] / base["system_mpg"] - 1.0),
         throughput_change_pct=float(100.0 * (tp_r / tp_b - 1.0)),
+        distance_change_pct=float(100.0 * (run.metrics["total_miles"] / base["total_miles"] - 1.0)),
         baseline_collisions=base["collisions"],
     )
     return out
@@ -179,8 +207,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
     ap.add_argument("--vehicles", type=int, default=200, help="followers behind the trajectory leader")
     ap.add_argument("--av-every", type=int, default=25, help="one AV every N vehicles (25 = 4%%, 10 = 10%%)")
-    ap.add_argument("--controller", default="idm", choices=["idm", "rl"])
-    ap.add_argument("--model", default=None, help="trained policy (.zip) for --controller rl")
+    ap.add_argument("--controller", default="idm", choices=CONTROLLERS,
+                    help="idm (all humans), rl (trained policy), onnx (exported policy), fs (FollowerStopper), "
+                         "pi (PI with saturation)")
+    ap.add_argument("--model", default=None, help="policy file: .zip for --controller rl, .onnx for onnx")
     ap.add_argument("--idm", default=DEFAULT_IDM, choices=sorted(IDM_SETS), help="IDM parameter set of the humans")
     ap.add_argument("--lane-changes", default="none", choices=["none", "paper", "calibrated"],
                     help="cut-in / cut-out model: none, the authors' coefficients (paper) or ours (calibrated)")
@@ -192,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.drive is None and args.eval_index is None:
         ap.error("give --drive NAME_OR_PATH or --eval-index 1..6|all")
     lane = None if args.lane_changes == "none" else args.lane_changes
-    extra = {"data_root": args.data_root} if args.controller == "rl" else {}  # the planner reads INRIX there
+    extra = {"data_root": args.data_root} if args.controller != "idm" else {}  # the planner reads INRIX there
     controller = make_controller(args.controller, args.model, **extra)
     for name in _drives_from_args(args):
         drive = load_drive(name, args.data_root)

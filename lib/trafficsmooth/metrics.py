@@ -24,7 +24,8 @@ import numpy as np
 import pandas as pd
 
 from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, FuelModel, load_fuel_model
-from .sim import EMPTY, LEADER, VEHICLE_LENGTH, Simulator
+from .safety import failsafe_threshold
+from .sim import AV, EMPTY, LEADER, VEHICLE_LENGTH, Simulator
 
 WARMUP_END = 0.0
 """Position (m) behind which AVs drive as humans (and the ``x_ge_0`` definition scores nothing)."""
@@ -144,6 +145,20 @@ def _miles_and_gallons(v: np.ndarray, a: np.ndarray, counted: np.ndarray, dt: fl
     return miles, gallons
 
 
+def av_failsafe_share(rec: Recorder, warmup_end: float = WARMUP_END) -> float:
+    """Share of the AV samples at position >= ``warmup_end`` whose space gap is at or below the failsafe
+    threshold h_min = 6 v_diff (the TTC failsafe brakes there); NaN without such samples."""
+    n = rec.n
+    kind, x, v = rec.kind[1:n], rec.x[1:n], rec.v[1:n]
+    gaps = rec.gaps()[1:n]
+    v_lead = np.full_like(v, np.nan)
+    v_lead[:, 1:] = v[:, :-1]
+    controlled = (kind == AV) & (x >= warmup_end)
+    if not controlled.any():
+        return float("nan")
+    return float(np.mean(gaps[controlled] <= failsafe_threshold(v[controlled], v_lead[controlled])))
+
+
 def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=None,
           warmup_end: float = WARMUP_END, mpg_definition: str = DEFAULT_MPG_DEFINITION) -> dict:
     """Metrics of one recorded run. Keys:
@@ -152,7 +167,8 @@ def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=Non
     :data:`MPG_DEFINITIONS`, ``mpg_definition``, ``total_miles``, ``total_gallons`` and ``mean_vehicle_mpg``
     and ``vehicle_mpg`` (array over vehicle ids, NaN where nothing counted) by ``mpg_definition``,
     ``throughput_veh_per_h`` (mean over positions), ``throughput_by_position`` (dict m -> veh/h),
-    ``collisions`` (follower samples with a space gap <= 0), ``min_gap_m``, ``n_vehicles`` (distinct followers).
+    ``collisions`` (follower samples with a space gap <= 0), ``min_gap_m``, ``n_vehicles`` (distinct followers),
+    ``av_failsafe_share`` (:func:`av_failsafe_share`).
     """
     if mpg_definition not in MPG_DEFINITIONS:
         raise ValueError(f"mpg_definition must be one of {MPG_DEFINITIONS}, got {mpg_definition!r}")
@@ -182,6 +198,7 @@ def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=Non
         collisions=int(np.sum(gaps <= 0.0)),
         min_gap_m=float(np.nanmin(gaps)),
         n_vehicles=int(followers.sum()),
+        av_failsafe_share=av_failsafe_share(rec, warmup_end),
     )
     return out
 

@@ -132,17 +132,21 @@ class PolicyController:
         v, v_lead, gap, x = sim.av_view()
         targets = self.planner.targets(np.full(len(x), sim.k * sim.dt), x, PLANNER_OFFSETS)
         obs = np.zeros((len(v), self.n_obs), dtype=np.float32)
-        obs[:, :N_POLICY_OBS] = observe_av(v, v_lead, gap, self.recent[:, -2::-1], targets)
+        obs[:, :N_POLICY_OBS] = observe_av(v, v_lead, gap, self.recent[:, -2::-1], targets,
+                                           gap_closing_min=sim.gap_closing_min, gap_closing_time=sim.gap_closing_time)
         return obs
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        """Mean actions (m/s^2), (n_avs,), of the policy for observations (n_avs, n_obs) float32."""
+        with th.no_grad():
+            return self.policy._predict(th.as_tensor(obs), deterministic=True).numpy().reshape(-1).astype(float)
 
     def act(self, sim: Simulator) -> np.ndarray:
         v = sim.state.v[sim.av_rows, sim.av_cols]
         if self.steps > 0:
             self.recent = np.concatenate([self.recent[:, 1:], v[:, None]], axis=1)
         if self.steps % self.action_repeat == 0:
-            with th.no_grad():
-                obs = th.as_tensor(self.observe(sim))
-                self.action = self.policy._predict(obs, deterministic=True).numpy().reshape(-1).astype(float)
+            self.action = self.actions(self.observe(sim))
         self.steps += 1
         return self.action
 

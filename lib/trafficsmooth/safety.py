@@ -44,19 +44,22 @@ def failsafe_threshold(v, v_lead):
     return TTC_THRESHOLD * (v * TTC_SPEED_FACTOR + TTC_SPEED_MARGIN - v_lead)
 
 
-def gap_closing_threshold(v):
-    """h_max = max(120, 6 v) (m), the gap at or above which the AV accelerates at 1.5 m/s^2."""
-    return np.maximum(GAP_CLOSING_MIN, GAP_CLOSING_TIME * v)
+def gap_closing_threshold(v, min_gap: float = GAP_CLOSING_MIN, time_gap: float = GAP_CLOSING_TIME):
+    """h_max = max(g, τ v) (m), the gap at or above which the AV is forced to accelerate; the paper's
+    (g, τ) = (120 m, 6 s) by default (other values: the evaluation-time threshold sweep)."""
+    return np.maximum(min_gap, time_gap * v)
 
 
-def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel: float = GAP_CLOSING_ACCEL):
+def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel: float = GAP_CLOSING_ACCEL,
+                     gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME):
     """The AV's acceleration (m/s^2) after the gap-closing and failsafe wrappers, before speed clipping.
 
     ``gap_closing_accel`` is the acceleration forced at or beyond h_max: 1.5 m/s^2 in the paper, 1.0 in
-    the authors' code (a named variant of the fidelity grid).
+    the authors' code (a named variant of the fidelity grid); ``gap_closing_min`` and ``gap_closing_time``
+    are g and τ of h_max = max(g, τ v).
     """
     h_min = failsafe_threshold(v, v_lead)
-    h_max = gap_closing_threshold(v)
+    h_max = gap_closing_threshold(v, gap_closing_min, gap_closing_time)
     a = np.clip(a_cmd, AV_MAX_DECEL, AV_MAX_ACCEL)
     a = np.where(gap >= h_max, gap_closing_accel, a)
     return np.where(gap <= h_min, AV_MAX_DECEL, a)

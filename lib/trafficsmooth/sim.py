@@ -23,7 +23,7 @@ import numpy as np
 
 from .data import DT, Drive
 from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, free_road_term, idm_params
-from .safety import AV_MAX_SPEED, GAP_CLOSING_ACCEL, av_wrapped_accel, safe_speed
+from .safety import AV_MAX_SPEED, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, av_wrapped_accel, safe_speed
 
 LEADER, HUMAN, AV, EMPTY = 0, 1, 2, -1
 VEHICLE_LENGTH = 5.0
@@ -218,16 +218,23 @@ class Simulator:
         dt: time step (s).
         spawn: start-gap rule, "equilibrium" or "authors" (:func:`spawn_gaps`).
         gap_closing_accel: acceleration the AV wrapper forces at or beyond h_max (m/s^2).
+        gap_closing_min, gap_closing_time: g (m) and τ (s) of h_max = max(g, τ v) (the paper's 120 m, 6 s).
     """
 
     def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = DEFAULT_IDM,
                  capacity: int | None = None, dt: float = DT, spawn: str = "equilibrium",
-                 gap_closing_accel: float = GAP_CLOSING_ACCEL):
+                 gap_closing_accel: float = GAP_CLOSING_ACCEL, gap_closing_min: float = GAP_CLOSING_MIN,
+                 gap_closing_time: float = GAP_CLOSING_TIME):
+        if not (gap_closing_min > 0 and gap_closing_time > 0):
+            raise ValueError(f"h_max = max(g, τ v) needs g > 0 m and τ > 0 s, got g={gap_closing_min}, "
+                             f"τ={gap_closing_time}")
         self.platoon = platoon
         self.leader = leader
         self.idm = idm_params(idm)
         self.dt = dt
         self.gap_closing_accel = gap_closing_accel
+        self.gap_closing_min = gap_closing_min
+        self.gap_closing_time = gap_closing_time
         self.state = initial_state(platoon, leader.x[:, 0], leader.v[:, 0], self.idm, capacity, spawn)
         self.k = 0
         self._has_empty = bool((self.state.kind == EMPTY).any())
@@ -281,7 +288,7 @@ class Simulator:
             r, c = self.av_rows, self.av_cols - 1
             if av_accel is not None:
                 wrapped = av_wrapped_accel(np.asarray(av_accel, dtype=float), vf[r, c], vl[r, c], gap[r, c],
-                                           self.gap_closing_accel)
+                                           self.gap_closing_accel, self.gap_closing_min, self.gap_closing_time)
                 if av_as_human is not None:
                     wrapped = np.where(av_as_human, acc[r, c], wrapped)
                     v_cap[r, c] = np.where(av_as_human, v_cap[r, c], np.minimum(v_cap[r, c], AV_MAX_SPEED))

@@ -222,6 +222,17 @@ def _trim_progress(csv_path: Path, iteration: int) -> None:
         tmp.write_text("\n".join(keep) + "\n")
 
 
+def _last_progress_row(csv_path: Path) -> dict:
+    """The last row of ``progress.csv`` as numbers ({} without one)."""
+    if not csv_path.is_file():
+        return {}
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+    return {k: (int(v) if k in ("iteration", "timesteps") else float(v)) for k, v in rows[-1].items()}
+
+
 class _IterationHook(BaseCallback):
     """Calls the logger after each PPO update (SB3 has no after-train callback, so we hook the next rollout)."""
 
@@ -274,6 +285,8 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=[logger_cb, hook], reset_num_timesteps=ckpt is None)
         logger_cb.on_iteration_end()  # the last update has no following rollout
+    else:  # killed after the last checkpoint, before the model was saved: its row is the final one
+        logger_cb.last_row = _last_progress_row(out_dir / "progress.csv")
     logger_cb.bar.close()
     model_path = out_dir / "model.zip"
     with atomic_path(model_path) as tmp:

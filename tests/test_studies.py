@@ -1,0 +1,94 @@
+"""The beyond-the-paper evaluations: controllers in the evaluation CLI, the gap-closing threshold, the study
+runners (serial and in worker processes) and the failsafe share."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.test_classic import constant_drive
+from trafficsmooth import cli, evaluate, studies
+from trafficsmooth.data import REPO_ROOT
+from trafficsmooth.env import GAP_SCALE, observe_av
+from trafficsmooth.metrics import Recorder, av_failsafe_share
+from trafficsmooth.safety import av_wrapped_accel, gap_closing_threshold
+from trafficsmooth.sim import LeaderSchedule, Platoon, Simulator
+
+MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
+
+
+def test_gap_closing_threshold_is_configurable():
+    assert gap_closing_threshold(10.0) == 120.0 and gap_closing_threshold(30.0) == 180.0
+    assert gap_closing_threshold(10.0, 60.0, 3.0) == 60.0 and gap_closing_threshold(30.0, 60.0, 3.0) == 90.0
+    # at 150 m and 10 m/s the paper's h_max (120 m) forces +1.5; with g = 200 m the command passes (clipped)
+    assert av_wrapped_accel(-1.0, 10.0, 10.0, 150.0) == 1.5
+    assert av_wrapped_accel(-1.0, 10.0, 10.0, 150.0, gap_closing_min=200.0) == -1.0
+    obs = observe_av(np.array([30.0]), np.array([30.0]), np.array([50.0]), np.full((1, 5), 30.0),
+                     np.full((1, 4), 30.0), gap_closing_min=60.0, gap_closing_time=3.0)
+    assert obs[0, 4] == pytest.approx(90.0 / GAP_SCALE)
+    with pytest.raises(ValueError, match="g > 0"):
+        Simulator(Platoon.build(3, av_every=2), LeaderSchedule.from_drive(constant_drive(20.0, 5.0)),
+                  gap_closing_min=0.0)
+
+
+def test_failsafe_share_by_hand():
+    drive = constant_drive(20.0, 5.0)
+    sim = Simulator(Platoon.from_spec("1 AV + 1 humans"), LeaderSchedule.from_drive(drive))
+    rec = Recorder(sim, 3)
+    # h_min = 6 (20 * 34/30 + 1 - 20) = 22 m: a 10 m gap is inside, a 50 m gap outside
+    sim.state.x[0, 0] = 200.0  # the AV ahead of the warm-up line x = 0
+    for gap in (10.0, 50.0, 50.0):
+        sim.state.x[0, 1] = sim.state.x[0, 0] - 5.0 - gap
+        rec.record(sim)
+    assert av_failsafe_share(rec) == pytest.approx(1 / 3)
+
+
+def test_penetration_av_every():
+    assert [studies.penetration_av_every(p) for p in studies.PENETRATIONS_PCT] == [100, 50, 25, 14, 10, 7, 5, 1]
+    with pytest.raises(ValueError, match="penetration"):
+        studies.penetration_av_every(0)
+
+
+@pytest.mark.parametrize("name", ["fs", "pi"])
+def test_evaluate_cli_runs_the_classic_controllers(capsys, name):
+    assert cli.run(evaluate.main, ["--eval-index", "6", "--controller", name, "--vehicles", "30", "--steps", "600",
+                                   "--json"]) == 0
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert row["controller"] == name and np.isfinite(row["mpg_gain_pct"]) and row["collisions"] == 0
+
+
+def test_evaluate_cli_onnx_needs_a_model(capsys):
+    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "onnx"]) == 2
+    assert "needs --model" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")
+def test_study_runs_are_the_same_in_worker_processes():
+    jobs = [studies.Job(name, spec, 10, 30, 400, tags=(("i", i),))
+            for i, name in enumerate(["2021-04-22-12-47-13_2T3MWRFVXLW056972_masterArray_0_7050"])
+            for spec in [studies.ControllerSpec("rl", str(MODEL), 0), studies.ControllerSpec("fs")]]
+    serial = studies.run_jobs(jobs, workers=1, progress=False)
+    parallel = studies.run_jobs(jobs, workers=2, progress=False)
+    assert list(serial["controller"]) == ["rl", "fs"]
+    cols = ["mpg_gain_pct", "throughput_change_pct", "av_failsafe_share"]
+    np.testing.assert_array_equal(serial[cols].to_numpy(), parallel[cols].to_numpy())
+    assert (serial["n_avs"] == 3).all() and serial["penetration_pct"].iloc[0] == pytest.approx(10.0)
+
+
+@pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")
+def test_gap_threshold_changes_what_the_policy_does():
+    runs = studies.gap_threshold_runs({0: str(MODEL)}, thresholds=[(120.0, 6.0), (30.0, 1.0)], drives=[6],
+                                      n_vehicles=30, n_steps=1500, progress=False)
+    assert list(runs["gap_closing_min_m"]) == [120.0, 30.0]
+    assert runs["mpg_gain_pct"].iloc[0] != runs["mpg_gain_pct"].iloc[1]
+
+
+def test_negative_gain_table():
+    runs = studies.pd.DataFrame(dict(
+        drive=["a", "a", "b", "b", "c", "c", "d", "d"], direction="east", role="unseen",
+        waviness_m_s_per_s=[0.01, 0.01, 0.5, 0.5, 0.4, 0.4, 0.3, 0.3], mean_speed_m_s=30.0, has_inrix=False,
+        mpg_gain_pct=[-1.0, -2.0, 5.0, 6.0, -0.5, -0.1, 2.0, 2.0], throughput_change_pct=0.0,
+        distance_change_pct=0.0))
+    neg = studies.negative_gain_drives(runs)
+    assert list(neg["drive"]) == ["a", "c"]
+    assert neg["likely_reason"].iloc[0].startswith("free flow") and not neg["likely_reason"].iloc[1].startswith("free")

@@ -39,7 +39,7 @@ FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 
 # Notebooks written by scripts/make_notebooks.py, in the order smoke-figures runs them (train first).
 OWN_NOTEBOOKS := train data_overview models_overview fig2_av_speeds fig4_time_space fig5_av_gap table1_mpg \
-                 smoothing fidelity
+                 smoothing fidelity classic_controllers penetration_sweep gap_threshold_sweep generalisation
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 OTHER_NOTEBOOKS := $(filter-out $(OWN_NOTEBOOKS) lane_change_calibration,$(ALL_NOTEBOOKS))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
@@ -60,6 +60,10 @@ FIGURE_TARGETS := \
 	$(FIG)/table1_mpg_noplanner.csv \
 	$(FIG)/smoothing_drive6.png \
 	$(FIG)/fidelity_grid.csv \
+	$(FIG)/classic_controllers.png \
+	$(FIG)/penetration_sweep.png \
+	$(FIG)/gap_threshold_sweep.png \
+	$(FIG)/generalisation.png \
 	$(foreach n,$(OTHER_NOTEBOOKS),$(NB_OUT)/$(n).done)
 
 figures: $(FIGURE_TARGETS)
@@ -126,6 +130,21 @@ GRID_MODELS := $(wildcard $(MODELS_DIR)/fidelity/*/*/model.zip)
 $(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NB)/fidelity.ipynb $(NB_LIB) | $(STAMP)
 	$(call run_nb,fidelity,fidelity,)
 
+# ---- beyond the paper: classical controllers and the bound, penetration, gap thresholds, generalisation ------
+# each X.png stands for X.{png,pdf,json} and the notebook's tables (X_runs.*, X_summary.*, ...)
+SWEEP_SEEDS := $(wordlist 1,2,$(SEEDS))
+$(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipynb $(NB_LIB) | $(STAMP)
+	$(call run_nb,classic_controllers,classic_controllers,-p seeds "$(SEEDS)")
+
+$(FIG)/penetration_sweep.png: $(FIG_MODEL) $(NB)/penetration_sweep.ipynb $(NB_LIB) | $(STAMP)
+	$(call run_nb,penetration_sweep,penetration_sweep,-p seeds $(MODEL_SEED))
+
+$(FIG)/gap_threshold_sweep.png: $(PLANNER_MODELS) $(NB)/gap_threshold_sweep.ipynb $(NB_LIB) | $(STAMP)
+	$(call run_nb,gap_threshold_sweep,gap_threshold_sweep,-p seeds "$(SWEEP_SEEDS)")
+
+$(FIG)/generalisation.png: $(PLANNER_MODELS) $(NB)/generalisation.ipynb $(NB_LIB) | $(STAMP)
+	$(call run_nb,generalisation,generalisation,-p seeds "$(SWEEP_SEEDS)")
+
 # ---- any other notebook in notebooks/ (e.g. speed_planner.ipynb): run it with its defaults -------------------
 $(NB_OUT)/%.done: $(NB)/%.ipynb $(NB_LIB) | $(STAMP)
 	$(call run_nb,$*,$*,) && touch $@
@@ -149,7 +168,9 @@ smoke-figures: $(STAMP)
 GENERATED_STEMS := fig2_av_speeds fig3_eval_drives fig4_time_space fig5_av_gap training_drives drive_catalogue \
 	fuel_map idm_string_stability training_curves training_summary table1_mpg table1_mpg_layout table1_runs \
 	mpg_by_seed planner_ablation table1_summary smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
-	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing
+	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing \
+	classic_controllers penetration_sweep gap_threshold_sweep gap_threshold_runs gap_threshold_summary \
+	generalisation
 clean-figures:
 	rm -rf $(NB_OUT) $(SMOKE_OUT)
 	rm -f $(foreach s,$(GENERATED_STEMS),$(FIG)/$(s).* $(FIG)/$(s)_*.*)

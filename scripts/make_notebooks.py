@@ -1008,6 +1008,270 @@ print(f"speed std decreases from one AV to the next in {k} of {n} pairs")
 ]
 
 
+# --------------------------------------------------------------------------------------------------------------
+# Beyond the paper (issue 11): classical controllers and the physical bound, penetration, gap thresholds,
+# generalisation. Shared parameters: the model seeds, the worker processes.
+
+BEYOND_PARAMS = COMMON_PARAMS + """\
+seed = 0  # unused (no lane changes here); kept for the common interface
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
+workers = 2  # worker processes for the runs (smoke: 1)
+"""
+
+BEYOND_CHECKS = COMMON_CHECKS + """\
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+workers = ex.check_int("workers", workers, minimum=1, maximum=64)
+"""
+
+BEYOND_SETUP = COMMON_SETUP + """\
+from trafficsmooth import studies
+from trafficsmooth.data import eval_drive
+
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+WORKERS = 1 if smoke else workers
+SEEDS = seeds[:1] if smoke else seeds
+MODEL_PATHS = {s: ex.get_model(MODELS, s, True, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s): p for s, p in MODEL_PATHS.items()}
+EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
+"""
+
+CLASSIC = [
+    md("""
+# Classical controllers and the physical bound, side by side with the RL policy
+
+The paper compares its policy only with all-human traffic. Here the two wave-dampening controllers of the
+ring experiment (Stern et al. 2018, *Transportation Research Part C* 89: FollowerStopper and PI with
+saturation, their published constants, `trafficsmooth.classic`) drive the same AVs on the same cells as
+Table I without lane changes, under the same AV wrappers (gap closing, TTC failsafe). U of the
+FollowerStopper is the speed planner's target at the AV.
+
+Each drive's **physical bound** (`trafficsmooth.bounds`) is the paper-definition MPG if every follower
+drove at the leader's mean speed for the whole drive (same distance as the leader, no accelerations); the
+**share of the bound** is (MPG − MPG all IDM) / (bound − MPG all IDM).
+
+Outputs: `classic_controllers` (Table I layout: MPG gain ± std over seeds and throughput change per cell),
+`classic_controllers_summary` (every cell and controller: gains by both MPG definitions, throughput and
+distance changes, share of the bound, time at the failsafe), `classic_controllers_runs` (every run) and
+the figure `classic_controllers` (gain per drive and controller at 4 % and 10 %, bound marked).
+
+""" + run_line("classic_controllers")),
+    params(BEYOND_PARAMS + """\
+seeds = [0, 1, 2, 3]  # RL model seeds (a list, one integer, or "0 1 2 3"); smoke: the first
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
+classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI with saturation
+"""),
+    code(BEYOND_CHECKS + """\
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
+classic = [ex.check_choice(f"classic[{i}]", c, ["fs", "pi"]) for i, c in enumerate(classic)]
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
+              av_every=av_every, classic=classic)
+"""),
+    code(BEYOND_SETUP + """\
+DRIVE_IDS = drives[:2] if smoke else drives
+runs = studies.controller_runs(MODEL_PATHS, DRIVE_IDS, av_every, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+summary = studies.summarize_controllers(runs)
+layout = studies.controller_layout(summary)
+REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=EFFECTIVE, mpg_definition="paper")
+outputs.save_table(runs, out_dir / "classic_controllers_runs", REC)
+outputs.save_table(summary, out_dir / "classic_controllers_summary", REC)
+outputs.save_table(layout, out_dir / "classic_controllers", REC)
+display(layout)
+display(summary[["drive_index", "penetration_pct", "controller", "mpg_gain_pct_mean", "throughput_change_pct_mean",
+                 "distance_change_pct_mean", "share_of_bound_mean", "av_failsafe_share_mean"]].round(3))
+"""),
+    md("""
+## MPG gain per drive and controller, the bound marked
+"""),
+    code("""\
+bound = summary.groupby("drive_index")["bound_gain_pct"].first().to_dict()
+with plots.figure(plots.DOUBLE_COLUMN, 2.4, ncols=len(av_every), squeeze=False, sharey=True) as (fig, axes):
+    for ax, k in zip(axes[0], av_every, strict=True):
+        plots.controller_bars(ax, summary, k, bound)
+        ax.set_title(f"{100 / k:.0f} % AVs, no lane changes", loc="left")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    outputs.save_figure(fig, out_dir / "classic_controllers", REC)
+plt.show()
+"""),
+]
+
+PENETRATION = [
+    md("""
+# Penetration sweep: energy against throughput
+
+The paper says that its policy trades some throughput for energy, in words only. Here the policy (and the
+FollowerStopper for reference) drives 1 to 100 % of the platoon on every evaluation drive without lane
+changes: MPG gain (paper's definition) and throughput change for each penetration. A penetration p % is
+one AV every round(100 / p) followers (7 % is one in 14, 15 % one in 7).
+
+Outputs: `penetration_sweep` (the figure: gain against penetration, and gain against throughput change),
+`penetration_sweep_runs` (every run) and `penetration_sweep_summary` (mean over drives per penetration).
+
+""" + run_line("penetration_sweep")),
+    params(BEYOND_PARAMS + """\
+seeds = [0]  # RL model seeds; smoke: the first
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+penetrations = [1, 2, 4, 7, 10, 15, 20, 100]  # AV penetration rates (%)
+classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none)
+"""),
+    code(BEYOND_CHECKS + """\
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
+classic = [ex.check_choice(f"classic[{i}]", c, ["fs", "pi"]) for i, c in enumerate(classic)]
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
+              penetrations=penetrations, classic=classic)
+"""),
+    code(BEYOND_SETUP + """\
+DRIVE_IDS = drives[:2] if smoke else drives
+PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
+runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, DRIVE_IDS, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+summary = runs.groupby(["controller", "target_pct"], sort=True)[
+    ["penetration_pct", "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct", "distance_change_pct",
+     "collisions", "av_failsafe_share"]].mean().reset_index()
+REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(EFFECTIVE, penetrations=PENETRATIONS), mpg_definition="paper")
+outputs.save_table(runs, out_dir / "penetration_sweep_runs", REC)
+outputs.save_table(summary, out_dir / "penetration_sweep_summary", REC)
+display(summary.round(3))
+"""),
+    code("""\
+with plots.figure(plots.DOUBLE_COLUMN, 2.5, ncols=2) as (fig, (ax_gain, ax_tradeoff)):
+    plots.penetration_curves(ax_gain, ax_tradeoff, runs)
+    ax_gain.set_title(f"Drives {', '.join(map(str, DRIVE_IDS))}, mean", loc="left")
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / "penetration_sweep", REC)
+plt.show()
+"""),
+]
+
+GAP_THRESHOLD = [
+    md("""
+# Gap-closing threshold sweep: h_max = max(g, τ v) at evaluation time
+
+The paper says that a larger maximum gap h_max gives larger savings and less throughput (§III-A.2). The
+trained policies are evaluated here under other thresholds (g, τ) around the paper's (120 m, 6 s), at 4 %
+without lane changes: the AV wrapper forces the gap-closing acceleration at the new h_max and the policy
+sees the new h_max in its observation (entry 4). The policies were trained with (120 m, 6 s) only, so this
+measures what the threshold does to a fixed policy, not what a policy trained for it would do.
+
+Outputs: `gap_threshold_sweep` (MPG gain against throughput change per threshold), `gap_threshold_runs`
+and `gap_threshold_summary`.
+
+""" + run_line("gap_threshold_sweep")),
+    params(BEYOND_PARAMS + """\
+seeds = [0, 1]  # RL model seeds; smoke: the first
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+av_every = 25  # one AV every N vehicles (25 = 4 %)
+thresholds = [[60, 3], [60, 6], [120, 3], [120, 6], [120, 9], [240, 6], [240, 12]]  # (g m, τ s) pairs
+"""),
+    code(BEYOND_CHECKS + """\
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
+if not isinstance(thresholds, list | tuple) or not thresholds:
+    raise ex.ParameterError(f"thresholds: expected a non-empty list of [g, τ] pairs, got {thresholds!r}")
+for i, t in enumerate(thresholds):
+    if not isinstance(t, list | tuple) or len(t) != 2:
+        raise ex.ParameterError(f"thresholds[{i}]: expected a [g, τ] pair (m, s), got {t!r}")
+thresholds = [(ex.check_float(f"thresholds[{i}][0]", g, minimum=1.0),
+               ex.check_float(f"thresholds[{i}][1]", tau, minimum=0.1)) for i, (g, tau) in enumerate(thresholds)]
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
+              av_every=av_every, thresholds=thresholds)
+"""),
+    code(BEYOND_SETUP + """\
+DRIVE_IDS = drives[:2] if smoke else drives
+THRESHOLDS = thresholds[:2] + [(120.0, 6.0)] if smoke else thresholds
+runs = studies.gap_threshold_runs(MODEL_PATHS, THRESHOLDS, DRIVE_IDS, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+summary = runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).agg(
+    mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_x_ge_0_mean=("mpg_gain_pct_x_ge_0", "mean"),
+    throughput_change_pct_mean=("throughput_change_pct", "mean"),
+    distance_change_pct_mean=("distance_change_pct", "mean"), collisions=("collisions", "sum"),
+    n_runs=("mpg_gain_pct", "count")).reset_index()
+REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(EFFECTIVE, thresholds=THRESHOLDS), mpg_definition="paper")
+outputs.save_table(runs, out_dir / "gap_threshold_runs", REC)
+outputs.save_table(summary, out_dir / "gap_threshold_summary", REC)
+display(summary.round(3))
+"""),
+    code("""\
+with plots.figure(plots.SINGLE_COLUMN, 2.6) as (fig, ax):
+    plots.threshold_tradeoff(ax, runs)
+    ax.set_title(f"{100 / av_every:.0f} % AVs, {len(SEEDS)} seed(s); paper's threshold in red", loc="left")
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / "gap_threshold_sweep", REC)
+plt.show()
+"""),
+]
+
+GENERALISATION = [
+    md("""
+# Generalisation: every drive the policies were not trained on, both directions
+
+The policies were trained on four westbound drives. Here they drive at 4 % (no lane changes) behind every
+other westbound drive (51, the six evaluation drives among them) and every eastbound one (60, the other
+direction of the same road). Drives without real INRIX data get the synthetic INRIX of
+`trafficsmooth.synthetic_inrix` for the speed planner (column `has_inrix`).
+
+Outputs: `generalisation` (MPG gain against the drive's waviness, one dot per drive and seed),
+`generalisation_runs` (every run) and `generalisation_negative` (the drives whose mean gain is negative,
+with what may explain it).
+
+""" + run_line("generalisation")),
+    params(BEYOND_PARAMS + """\
+seeds = [0, 1]  # RL model seeds; smoke: the first
+directions = ["west", "east"]  # which drives
+av_every = 25  # one AV every N vehicles (25 = 4 %)
+"""),
+    code(BEYOND_CHECKS + """\
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+if isinstance(directions, str):
+    directions = directions.split()
+if not isinstance(directions, list | tuple) or not directions:
+    raise ex.ParameterError(f"directions: expected a non-empty list of 'west' / 'east', got {directions!r}")
+directions = [ex.check_choice(f"directions[{i}]", d, ["west", "east"]) for i, d in enumerate(directions)]
+av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, directions=directions,
+              av_every=av_every)
+"""),
+    code(BEYOND_SETUP + """\
+DRIVES = studies.generalisation_drives(directions, DATA_ROOT)
+if smoke:
+    DRIVES = DRIVES.groupby("direction", sort=False).head(2).reset_index(drop=True)
+runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+negative = studies.negative_gain_drives(runs)
+REC = ex.record(PARAMS, list(DRIVES["drive"]), models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(EFFECTIVE, n_drives=len(DRIVES)), mpg_definition="paper")
+outputs.save_table(runs, out_dir / "generalisation_runs", REC)
+outputs.save_table(negative, out_dir / "generalisation_negative", REC)
+by_dir = runs.groupby(["direction", "role"]).agg(drives=("drive", "nunique"), gain_mean=("mpg_gain_pct", "mean"),
+                                                 gain_min=("mpg_gain_pct", "min"), gain_max=("mpg_gain_pct", "max"))
+display(by_dir.round(2))
+display(negative.round(3))
+"""),
+    code("""\
+with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):
+    plots.generalisation_scatter(ax, runs)
+    ax.set_title(f"{runs['drive'].nunique()} drives x {len(SEEDS)} seed(s), {100 / av_every:.0f} % AVs", loc="left")
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / "generalisation", REC)
+plt.show()
+"""),
+]
+
+
 NOTEBOOKS = {
     "data_overview": DATA_OVERVIEW,
     "train": TRAIN_NB,
@@ -1018,6 +1282,10 @@ NOTEBOOKS = {
     "models_overview": MODELS_OVERVIEW,
     "fidelity": FIDELITY,
     "smoothing": SMOOTHING,
+    "classic_controllers": CLASSIC,
+    "penetration_sweep": PENETRATION,
+    "gap_threshold_sweep": GAP_THRESHOLD,
+    "generalisation": GENERALISATION,
 }
 """Notebooks written by this script (other notebooks in notebooks/ are maintained by hand)."""
 

@@ -133,3 +133,16 @@ def test_fast_path_is_bit_for_bit(monkeypatch, idm):
             np.testing.assert_array_equal(out_ref[3][k], out_new[3][k])
         for f in ("x", "v", "a"):
             np.testing.assert_array_equal(getattr(ref.sim.state, f), getattr(new.sim.state, f))
+
+
+def test_fast_path_matches_the_reference_under_another_gap_closing_threshold():
+    """h_max = max(60 m, 3 s v): both paths apply it in the wrapper, the reward band and the observation."""
+    config = EnvConfig(speed_planner=False, horizon=20, gap_closing_min=60.0, gap_closing_time=3.0)
+    closing = 0
+    for ep, t, ref, new, (o1, r1, _, _), (o2, r2, _, _), (v, _, gap) in run_pair(config):
+        assert_close(o1, o2, f"episode {ep}, action {t}: observation")
+        assert_close(r1, r2, f"episode {ep}, action {t}: reward")
+        assert_same_state(ref, new, f"episode {ep}, action {t}")
+        np.testing.assert_allclose(o1[:, 4], np.maximum(60.0, 3.0 * ref._av_state()[0]) / 200.0, atol=1e-6)
+        closing += int(np.sum((gap >= gap_closing_threshold(v, 60.0, 3.0)) & (gap < gap_closing_threshold(v))))
+    assert closing > 0, "no step fell between the two thresholds: the test would not see a wrong one"

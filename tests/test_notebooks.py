@@ -51,8 +51,17 @@ EXPECTED: dict[str, list[str]] = {
     + _files("fidelity_av_smoothing", FIG),
     "smoothing": _files("smoothing_drive6", FIG) + _files("smoothing_all_drives", FIG)
     + _files("fig2_smoothing_table", TAB) + _files("smoothing_slots", TAB),
+    "classic_controllers": _files("classic_controllers", FIG) + _files("classic_controllers", TAB)
+    + _files("classic_controllers_summary", TAB) + _files("classic_controllers_runs", TAB),
+    "penetration_sweep": _files("penetration_sweep", FIG) + _files("penetration_sweep_runs", TAB)
+    + _files("penetration_sweep_summary", TAB),
+    "gap_threshold_sweep": _files("gap_threshold_sweep", FIG) + _files("gap_threshold_runs", TAB)
+    + _files("gap_threshold_summary", TAB),
+    "generalisation": _files("generalisation", FIG) + _files("generalisation_runs", TAB)
+    + _files("generalisation_negative", TAB),
 }
-USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing"}
+USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing",
+               "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation"}
 
 # Smoke runs in dependency order: train first (the others reuse its tiny models), table1 last, then the
 # ablation (no-planner training and table, which also writes the planner ablation table).
@@ -194,6 +203,10 @@ BAD_PARAMETERS = [
     ("table1_mpg", {"seeds": "zero one"}, ["seeds"]),
     ("fidelity", {"configurations": ["no_such_configuration"]}, ["configurations"]),
     ("smoothing", {"drives": [7]}, ["drives"]),
+    ("classic_controllers", {"classic": ["mpc"]}, ["classic[0]"]),
+    ("penetration_sweep", {"penetrations": [0]}, ["penetrations"]),
+    ("gap_threshold_sweep", {"thresholds": [[120, 6, 1]]}, ["thresholds[0]", "pair"]),
+    ("generalisation", {"directions": ["north"]}, ["directions[0]"]),
 ]
 
 

@@ -138,6 +138,10 @@ class EnvConfig:
     """Start gaps of each chunk's platoon: "authors" (3 s / 1.1 s headways, the default) or "equilibrium"."""
     gap_closing_accel: float = GAP_CLOSING_ACCEL
     """Acceleration forced at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors' code."""
+    gap_closing_min: float = GAP_CLOSING_MIN
+    """g of h_max = max(g, τ v) (m); the paper's 120 m."""
+    gap_closing_time: float = GAP_CLOSING_TIME
+    """τ of h_max = max(g, τ v) (s); the paper's 6 s."""
     data_root: str | None = None
 
     def __post_init__(self) -> None:
@@ -200,12 +204,14 @@ def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,
     return np.clip(obs, -1.0, 1.0, out=obs)
 
 
-def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights) -> dict[str, np.ndarray]:
+def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights, gap_closing_min: float = GAP_CLOSING_MIN,
+                 gap_closing_time: float = GAP_CLOSING_TIME) -> dict[str, np.ndarray]:
     """The four penalty terms of §III-A.3 (positive numbers, subtracted from the reward), each (n_envs,).
 
-    ``energy_gph`` is (n_envs, n) fuel rates in gal/h of the AV and its followers.
+    ``energy_gph`` is (n_envs, n) fuel rates in gal/h of the AV and its followers; the band is
+    [h_min, h_max] with h_max = max(``gap_closing_min``, ``gap_closing_time`` v).
     """
-    h_min, h_max = failsafe_threshold(v, v_lead), gap_closing_threshold(v)
+    h_min, h_max = failsafe_threshold(v, v_lead), gap_closing_threshold(v, gap_closing_min, gap_closing_time)
     out_of_band = (gap < h_min) | (gap > h_max)
     with np.errstate(divide="ignore", invalid="ignore"):
         time_gap = np.where((gap > 10.0) & (v > 1.0), gap / np.maximum(v, 1.0), 0.0)
@@ -246,6 +252,8 @@ class PlatoonBatch:
         self.fuel = load_fuel_model()
         self._fuel_coeffs = fast_kernel.fuel_array(self.fuel)
         self._constants = fast_kernel.constants_array()
+        self._constants[fast_kernel.C_CLOSE_MIN] = config.gap_closing_min
+        self._constants[fast_kernel.C_CLOSE_TIME] = config.gap_closing_time
         self._drive_rows = np.array([d.n_steps for d in self.drives])
         self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
         self.sim: Simulator | None = None
@@ -271,7 +279,8 @@ class PlatoonBatch:
         self._rows = np.empty(self.n_envs, dtype=np.int64)
         self._rows[order] = np.arange(self.n_envs)
         self.sim = Simulator(self.platoon, leader, idm=self.config.idm, spawn=self.config.spawn,
-                             gap_closing_accel=self.config.gap_closing_accel)
+                             gap_closing_accel=self.config.gap_closing_accel,
+                             gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
         self.t_action = 0
         v0 = self.sim.state.v[self._rows, 1]
         self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # AV speeds, oldest first, current last
@@ -297,7 +306,8 @@ class PlatoonBatch:
         """The observations (n_envs, n_obs), float32; see the module docstring."""
         v, v_lead, gap, x = self._av_state()
         obs = np.empty((self.n_envs, self.config.n_obs))
-        observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS])
+        observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
+                   gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
         if self.config.augmented:
             extra = obs[:, N_POLICY_OBS:]
             extra[:, 0] = self.t_action / self.config.horizon
@@ -325,7 +335,8 @@ class PlatoonBatch:
             s = sim.state
             vf, af = s.v[rows, 1:], s.a[rows, 1:]
             energy = self.fuel.gallons_per_hour(vf, af)
-            step_terms = reward_terms(energy, af[:, 0], gap_before, v_before, v_lead_before, w)
+            step_terms = reward_terms(energy, af[:, 0], gap_before, v_before, v_lead_before, w,
+                                      self.config.gap_closing_min, self.config.gap_closing_time)
             for k in terms:
                 terms[k] += step_terms[k] / n_rep
             self.cum_miles += vf.mean(axis=1) * sim.dt / METERS_PER_MILE

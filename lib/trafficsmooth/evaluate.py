@@ -101,13 +101,18 @@ def make_controller(name: str, model: str | None = None, **kwargs) -> Controller
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = "authors",
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
-             gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME) -> RunResult:
+             gap_closing_min: float | None = None, gap_closing_time: float | None = None) -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.spawn_gaps`): the IDM equilibrium by default;
     "authors" for an IDM set that has no equilibrium at the drive's first speed. ``gap_closing_min`` and
-    ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v) (the paper's 120 m and 6 s by default).
+    ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v); None takes the controller's (a policy's
+    training values), else the paper's 120 m and 6 s.
     """
+    if gap_closing_min is None:
+        gap_closing_min = getattr(controller, "gap_closing_min", GAP_CLOSING_MIN)
+    if gap_closing_time is None:
+        gap_closing_time = getattr(controller, "gap_closing_time", GAP_CLOSING_TIME)
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     changer = None
     capacity = None

@@ -5,7 +5,8 @@ clipped to [-1, 1]; with a value-augmented model only its first ``n_policy_obs``
 ``accel`` (batch, 1) float32, the mean commanded acceleration in m/s^2 before the AV wrappers. The ONNX
 metadata carries what a car needs to build the input and interpret the output (JSON strings):
 ``observation_layout`` (index, entry, unit, scale), ``action`` (unit and wrapper bounds), ``speed_planner``,
-``gap_closing_accel``, ``action_repeat``, the source model's SHA-256 and its training parameters.
+``gap_closing_accel``, ``gap_closing_min`` and ``gap_closing_time`` (h_max), ``action_repeat``, the source
+model's SHA-256 and its training parameters.
 
 Command line::
 
@@ -30,7 +31,7 @@ from .data import file_sha256
 from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from .outputs import atomic_path
 from .policy import PolicyController
-from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL
+from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 
 OPSET = 17
 INPUT_NAME = "obs"
@@ -85,6 +86,7 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
             action=dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
                         wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL]),
             speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing_accel,
+            gap_closing_min=controller.gap_closing_min, gap_closing_time=controller.gap_closing_time,
             action_repeat=ACTION_REPEAT, source_model=Path(model_path).name,
             source_model_sha256=file_sha256(model_path), training_parameters=record.get("parameters", {}),
         )
@@ -126,6 +128,8 @@ class OnnxController(PolicyController):
         self.gap_closing_accel = float(kwargs.pop("gap_closing_accel",
                                                   meta.get("gap_closing_accel", GAP_CLOSING_ACCEL)))
         self.action_repeat = int(kwargs.pop("action_repeat", meta.get("action_repeat", ACTION_REPEAT)))
+        self.gap_closing_min = float(kwargs.pop("gap_closing_min", meta.get("gap_closing_min", GAP_CLOSING_MIN)))
+        self.gap_closing_time = float(kwargs.pop("gap_closing_time", meta.get("gap_closing_time", GAP_CLOSING_TIME)))
         if kwargs:
             raise TypeError(f"unexpected arguments {sorted(kwargs)}")
         self.data_root = data_root

@@ -488,3 +488,107 @@ def table1_dots(ax, cells: Sequence[str], values: Mapping[str, np.ndarray], pape
     ax.grid(True, axis="y")
     if title:
         ax.set_title(title, loc="left")
+
+
+CONTROLLER_COLORS = {"rl": "tab:blue", "fs": "tab:orange", "pi": "tab:purple", "onnx": "tab:cyan"}
+CONTROLLER_LABELS = {"rl": "RL (ours)", "fs": "FollowerStopper", "pi": "PI with saturation", "onnx": "RL (ONNX)"}
+
+
+def controller_bars(ax, summary, av_every: int, bound: Mapping[int, float] | None = None):
+    """MPG gain per evaluation drive (x) and controller (bars, mean ± std over seeds) at one AV spacing;
+    ``bound`` (drive index -> gain %) marks the physical bound of each drive with a black tick.
+
+    ``summary`` has the columns of :func:`trafficsmooth.studies.summarize_controllers`.
+    """
+    sub = summary[summary["av_every"] == av_every]
+    drives = sorted(sub["drive_index"].unique())
+    names = [c for c in CONTROLLER_COLORS if c in set(sub["controller"])]
+    width = 0.8 / max(len(names), 1)
+    for j, name in enumerate(names):
+        rows = sub[sub["controller"] == name].set_index("drive_index").reindex(drives)
+        x = np.arange(len(drives)) + (j - (len(names) - 1) / 2) * width
+        err = rows["mpg_gain_pct_std"].to_numpy(dtype=float)
+        ax.bar(x, rows["mpg_gain_pct_mean"], width, yerr=err if np.isfinite(err).any() else None,
+               color=CONTROLLER_COLORS[name],
+               label=CONTROLLER_LABELS[name], error_kw=dict(lw=0.6, capsize=1.0))
+    if bound:
+        for i, d in enumerate(drives):
+            ax.plot([i - 0.45, i + 0.45], [bound[d]] * 2, color="black", lw=1.0,
+                    label="constant-speed bound" if i == 0 else None)
+    ax.set_xticks(np.arange(len(drives)), [str(d) for d in drives])
+    ax.set_xlabel("Evaluation drive (1 = free flow, 6 = heaviest waves)")
+    ax.set_ylabel("MPG gain (%)")
+    ax.axhline(0.0, color="0.4", lw=0.6)
+    ax.grid(True, axis="y")
+
+
+def penetration_curves(ax_gain, ax_tradeoff, runs):
+    """The penetration sweep: MPG gain against penetration (log x) and MPG gain against throughput change,
+    one line per controller, mean over drives (and seeds) at each penetration.
+
+    ``runs`` has the columns of :func:`trafficsmooth.studies.penetration_runs`.
+    """
+    mean = runs.groupby(["controller", "target_pct"], sort=True)[
+        ["penetration_pct", "mpg_gain_pct", "throughput_change_pct"]].mean().reset_index()
+    for name, sub in mean.groupby("controller", sort=False):
+        style = dict(color=CONTROLLER_COLORS.get(name), label=CONTROLLER_LABELS.get(name, name), marker="o", ms=3,
+                     lw=0.9)
+        ax_gain.plot(sub["penetration_pct"], sub["mpg_gain_pct"], **style)
+        ax_tradeoff.plot(sub["throughput_change_pct"], sub["mpg_gain_pct"], **style)
+        for _, r in sub.iterrows() if name == "rl" else ():  # labels on the policy's curve only (legible)
+            ax_tradeoff.annotate(f"{r['target_pct']:g}%", (r["throughput_change_pct"], r["mpg_gain_pct"]),
+                                 textcoords="offset points", xytext=(3, 2), fontsize=FONT_SIZE - 1,
+                                 color=style["color"])
+    ax_gain.set_xscale("log")
+    ticks = sorted(mean["target_pct"].unique())
+    ax_gain.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax_gain.minorticks_off()
+    ax_gain.set_xlabel("AV penetration (%)")
+    ax_gain.set_ylabel("MPG gain, mean over drives (%)")
+    ax_tradeoff.set_xlabel("Throughput change (%)")
+    ax_tradeoff.set_ylabel("MPG gain (%)")
+    for ax in (ax_gain, ax_tradeoff):
+        ax.axhline(0.0, color="0.4", lw=0.6)
+        ax.grid(True)
+    ax_tradeoff.axvline(0.0, color="0.4", lw=0.6)
+    ax_gain.legend(loc="best", frameon=False)
+
+
+def threshold_tradeoff(ax, runs, paper: tuple[float, float] = (120.0, 6.0)):
+    """MPG gain against throughput change for each gap-closing threshold (g, τ), mean ± std over seeds of
+    the mean over drives; the paper's threshold in red."""
+    per_seed = runs.groupby(["gap_closing_min_m", "gap_closing_time_s", "model_seed"])[
+        ["mpg_gain_pct", "throughput_change_pct"]].mean()
+    agg = per_seed.groupby(level=[0, 1]).agg(["mean", "std"]).reset_index()
+    for _, r in agg.iterrows():
+        g, tau = r[("gap_closing_min_m", "")], r[("gap_closing_time_s", "")]
+        is_paper = (g, tau) == paper
+        ax.errorbar(r[("throughput_change_pct", "mean")], r[("mpg_gain_pct", "mean")],
+                    xerr=np.nan_to_num(r[("throughput_change_pct", "std")]),
+                    yerr=np.nan_to_num(r[("mpg_gain_pct", "std")]), fmt="o", ms=3.5, lw=0.7, capsize=1.5,
+                    color=LEADER_COLOR if is_paper else "tab:blue")
+        ax.annotate(f"{g:g} m, {tau:g} s", (r[("throughput_change_pct", "mean")], r[("mpg_gain_pct", "mean")]),
+                    textcoords="offset points", xytext=(4, 3), fontsize=FONT_SIZE - 1,
+                    color=LEADER_COLOR if is_paper else "0.2")
+    ax.set_xlabel("Throughput change, mean over drives (%)")
+    ax.set_ylabel("MPG gain, mean over drives (%)")
+    ax.grid(True)
+
+
+def generalisation_scatter(ax, runs):
+    """MPG gain against the drive's waviness, one dot per (drive, seed): west and east in two colours,
+    the evaluation drives as stars."""
+    colors = {"west": "tab:blue", "east": "tab:orange"}
+    for direction, sub in runs.groupby("direction", sort=False):
+        unseen = sub[~sub["role"].str.startswith("eval")]
+        ev = sub[sub["role"].str.startswith("eval")]
+        ax.plot(unseen["waviness_m_s_per_s"], unseen["mpg_gain_pct"], ".", ms=3, alpha=0.7,
+                color=colors.get(direction), label=f"{direction} drives")
+        if len(ev):
+            ax.plot(ev["waviness_m_s_per_s"], ev["mpg_gain_pct"], "*", ms=6, color=colors.get(direction),
+                    mec="black", mew=0.4, label=f"{direction}: evaluation drives 1-6")
+    ax.axhline(0.0, color="0.4", lw=0.6)
+    ax.set_xlabel("Waviness of the drive, mean |Δv| per second (m/s$^2$)")
+    ax.set_ylabel("MPG gain at 4 % (%)")
+    ax.grid(True)
+    ax.legend(loc="upper left", frameon=False)

@@ -18,7 +18,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
 from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, make_planner, observe_av
-from .safety import GAP_CLOSING_ACCEL
+from .safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from .sim import Simulator
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
@@ -84,19 +84,23 @@ class PolicyController:
     name = "rl"
 
     def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
-                 data_root: str | None = None, gap_closing_accel: float = GAP_CLOSING_ACCEL):
+                 data_root: str | None = None, gap_closing_accel: float = GAP_CLOSING_ACCEL,
+                 gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME):
         self.policy = policy.eval()
         self.speed_planner = speed_planner
         self.action_repeat = action_repeat
         self.data_root = data_root
         self.gap_closing_accel = gap_closing_accel
         """The AV wrapper's forced acceleration at h_max the policy was trained with (the simulator applies it)."""
+        self.gap_closing_min = gap_closing_min
+        self.gap_closing_time = gap_closing_time
+        """g and τ of the h_max = max(g, τ v) the policy was trained with (the evaluation's default h_max)."""
         self.n_obs = int(np.prod(policy.observation_space.shape))
 
     @classmethod
     def load(cls, path: str | Path, **kwargs) -> PolicyController:
         """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch
-        and the gap-closing acceleration."""
+        and the gap-closing acceleration and threshold."""
         from stable_baselines3 import PPO
 
         from .train import read_sidecar
@@ -108,7 +112,8 @@ class PolicyController:
         if record:
             params = record["parameters"]
             kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
-            kwargs.setdefault("gap_closing_accel", float(params["gap_closing_accel"]))
+            for key in ("gap_closing_accel", "gap_closing_min", "gap_closing_time"):
+                kwargs.setdefault(key, float(params[key]))
         elif "speed_planner" not in kwargs:
             import warnings
 

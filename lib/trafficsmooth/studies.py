@@ -61,8 +61,10 @@ class Job:
     av_every: int
     n_vehicles: int = 200
     n_steps: int | None = None
-    gap_closing_min: float = GAP_CLOSING_MIN
-    gap_closing_time: float = GAP_CLOSING_TIME
+    gap_closing_min: float | None = None
+    """g of h_max (m); None: the controller's own (a policy's training value), else the paper's."""
+    gap_closing_time: float | None = None
+    """τ of h_max (s); None as for ``gap_closing_min``."""
     data_root: str | None = None
     tags: tuple = field(default_factory=tuple)
 
@@ -104,15 +106,20 @@ def run_job(job: Job) -> dict:
     from .evaluate import compare
 
     drive = load_drive(job.drive, job.data_root)
-    m = compare(drive, job.n_vehicles, job.av_every, _controller(job.controller, job.data_root),
-                n_steps=job.n_steps, gap_closing_min=job.gap_closing_min, gap_closing_time=job.gap_closing_time)
+    controller = _controller(job.controller, job.data_root)
+    g = job.gap_closing_min if job.gap_closing_min is not None else getattr(controller, "gap_closing_min",
+                                                                              GAP_CLOSING_MIN)
+    tau = job.gap_closing_time if job.gap_closing_time is not None else getattr(controller, "gap_closing_time",
+                                                                                 GAP_CLOSING_TIME)
+    m = compare(drive, job.n_vehicles, job.av_every, controller, n_steps=job.n_steps, gap_closing_min=g,
+                gap_closing_time=tau)
     n_avs = len(range(0, job.n_vehicles, job.av_every))
     m["n_avs"] = n_avs
     row = dict(job.tags)
     row.update(drive=drive.name, controller=job.controller.name, model_seed=job.controller.model_seed,
                av_every=job.av_every, penetration_pct=100.0 * n_avs / job.n_vehicles, n_vehicles=job.n_vehicles,
                n_steps=job.n_steps if job.n_steps is not None else drive.n_steps - 1,
-               gap_closing_min_m=job.gap_closing_min, gap_closing_time_s=job.gap_closing_time)
+               gap_closing_min_m=g, gap_closing_time_s=tau)
     row.update({k: m.get(k) for k in RUN_METRICS})
     return row
 

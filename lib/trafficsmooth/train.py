@@ -40,7 +40,7 @@ from .env import EPISODE_ENDS, REWARD_SETS, REWARD_TERMS, EnvConfig, TrafficSmoo
 from .idm import DEFAULT_IDM, IDM_SETS
 from .outputs import atomic_path, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
-from .safety import GAP_CLOSING_ACCEL
+from .safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from .sim import SPAWN_RULES
 
 
@@ -73,6 +73,10 @@ class TrainSettings:
     """Reward weight set (env.REWARD_SETS)."""
     gap_closing_accel: float = GAP_CLOSING_ACCEL
     """Acceleration the AV wrapper forces at or beyond h_max (m/s^2)."""
+    gap_closing_min: float = GAP_CLOSING_MIN
+    """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
+    gap_closing_time: float = GAP_CLOSING_TIME
+    """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
     checkpoint_every: int = 100
     torch_threads: int = 1
 
@@ -84,7 +88,9 @@ class TrainSettings:
         return EnvConfig(n_humans=self.n_humans, horizon=self.horizon, episode_end=self.episode_end,
                          action_repeat=self.action_repeat, speed_planner=self.speed_planner,
                          augmented=self.augmented_value, idm=self.idm, reward=REWARD_SETS[self.reward],
-                         spawn=self.spawn, gap_closing_accel=self.gap_closing_accel, data_root=data_root)
+                         spawn=self.spawn, gap_closing_accel=self.gap_closing_accel,
+                         gap_closing_min=self.gap_closing_min, gap_closing_time=self.gap_closing_time,
+                         data_root=data_root)
 
     def validate(self) -> None:
         for f in ("iterations", "n_envs", "n_steps", "batch_size", "n_epochs", "horizon", "action_repeat"):
@@ -97,15 +103,17 @@ class TrainSettings:
         for f, allowed in SETTING_CHOICES.items():
             if getattr(self, f) not in allowed:
                 raise ValueError(f"{f} must be one of {allowed}, got {getattr(self, f)!r}")
-        if self.gap_closing_accel <= 0:
-            raise ValueError(f"gap_closing_accel must be > 0 m/s^2, got {self.gap_closing_accel}")
+        for f, unit in (("gap_closing_accel", "m/s^2"), ("gap_closing_min", "m"), ("gap_closing_time", "s")):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"{f} must be > 0 {unit}, got {getattr(self, f)}")
 
 
 SETTING_CHOICES = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "reward": tuple(REWARD_SETS),
                    "idm": tuple(IDM_SETS)}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
 
-LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL}
+LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
+                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME}
 """Values of settings added after the first models were trained, as those models implicitly had them."""
 
 

@@ -1225,8 +1225,8 @@ direction of the same road). Drives without real INRIX data get the synthetic IN
 `trafficsmooth.synthetic_inrix` for the speed planner (column `has_inrix`).
 
 Outputs: `generalisation` (MPG gain against the drive's waviness, one dot per drive and seed),
-`generalisation_runs` (every run) and `generalisation_negative` (the drives whose mean gain is negative,
-with what may explain it).
+`generalisation_runs` (every run) and `generalisation_weakest` (every drive whose mean gain over seeds is
+negative, and at least the five smallest gains, with what may explain them).
 
 """ + run_line("generalisation")),
     params(BEYOND_PARAMS + """\
@@ -1251,15 +1251,16 @@ DRIVES = studies.generalisation_drives(directions, DATA_ROOT)
 if smoke:
     DRIVES = DRIVES.groupby("direction", sort=False).head(2).reset_index(drop=True)
 runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
-negative = studies.negative_gain_drives(runs)
+weakest = studies.weakest_drives(runs)
 REC = ex.record(PARAMS, list(DRIVES["drive"]), models=TAGS, seed=seed, data_root=DATA_ROOT,
                 effective=dict(EFFECTIVE, n_drives=len(DRIVES)), mpg_definition="paper")
 outputs.save_table(runs, out_dir / "generalisation_runs", REC)
-outputs.save_table(negative, out_dir / "generalisation_negative", REC)
+outputs.save_table(weakest, out_dir / "generalisation_weakest", REC)
 by_dir = runs.groupby(["direction", "role"]).agg(drives=("drive", "nunique"), gain_mean=("mpg_gain_pct", "mean"),
                                                  gain_min=("mpg_gain_pct", "min"), gain_max=("mpg_gain_pct", "max"))
 display(by_dir.round(2))
-display(negative.round(3))
+print(f"{int(weakest['negative'].sum())} drive(s) with a negative mean gain")
+display(weakest.round(3))
 """),
     code("""\
 with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):

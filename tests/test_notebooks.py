@@ -58,7 +58,7 @@ EXPECTED: dict[str, list[str]] = {
     "gap_threshold_sweep": _files("gap_threshold_sweep", FIG) + _files("gap_threshold_runs", TAB)
     + _files("gap_threshold_summary", TAB),
     "generalisation": _files("generalisation", FIG) + _files("generalisation_runs", TAB)
-    + _files("generalisation_negative", TAB),
+    + _files("generalisation_weakest", TAB),
 }
 USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing",
                "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation"}

@@ -83,12 +83,15 @@ def test_gap_threshold_changes_what_the_policy_does():
     assert runs["mpg_gain_pct"].iloc[0] != runs["mpg_gain_pct"].iloc[1]
 
 
-def test_negative_gain_table():
+def test_weakest_drives_table():
     runs = studies.pd.DataFrame(dict(
         drive=["a", "a", "b", "b", "c", "c", "d", "d"], direction="east", role="unseen",
         waviness_m_s_per_s=[0.01, 0.01, 0.5, 0.5, 0.4, 0.4, 0.3, 0.3], mean_speed_m_s=30.0, has_inrix=False,
         mpg_gain_pct=[-1.0, -2.0, 5.0, 6.0, -0.5, -0.1, 2.0, 2.0], throughput_change_pct=0.0,
         distance_change_pct=0.0))
-    neg = studies.negative_gain_drives(runs)
-    assert list(neg["drive"]) == ["a", "c"]
-    assert neg["likely_reason"].iloc[0].startswith("free flow") and not neg["likely_reason"].iloc[1].startswith("free")
+    weak = studies.weakest_drives(runs, n=1)
+    assert list(weak["drive"]) == ["a", "c"] and weak["negative"].all()
+    reasons = list(weak["likely_reason"])
+    assert reasons[0].startswith("free flow") and not reasons[1].startswith("free")
+    weak3 = studies.weakest_drives(runs, n=3)
+    assert list(weak3["drive"]) == ["a", "c", "d"] and list(weak3["negative"]) == [True, True, False]

@@ -9,7 +9,8 @@ changes. A controller is a :class:`ControllerSpec`: "rl" (a trained policy, ``mo
   the physical bound of each drive (:mod:`trafficsmooth.bounds`) and the share of it each run captures;
 * :func:`penetration_runs` - the same controllers over penetration rates;
 * :func:`gap_threshold_runs` - the policies under other gap-closing thresholds h_max = max(g, τ v);
-* :func:`generalisation_runs` - the policies on every drive they were not trained on, both directions.
+* :func:`generalisation_runs` - the policies on every drive they were not trained on, both directions;
+  :func:`weakest_drives` - the drives where they gain least.
 
 :func:`run_jobs` runs any list of :class:`Job` on ``workers`` processes (one torch thread each), with a
 progress bar; the results come back in the order of the jobs.
@@ -277,20 +278,23 @@ def generalisation_runs(models: Mapping[int, str | os.PathLike], drives: pd.Data
     return run_jobs(jobs, workers, progress, desc="drives")
 
 
-def negative_gain_drives(runs: pd.DataFrame) -> pd.DataFrame:
-    """Drives where the mean gain over seeds is negative, with what may explain it: waviness, mean speed,
-    whether real INRIX was available to the planner, the throughput and distance changes."""
+def weakest_drives(runs: pd.DataFrame, n: int = 5) -> pd.DataFrame:
+    """Every drive whose mean gain over seeds is negative, and at least the ``n`` smallest gains, with what
+    may explain them: waviness (a drive in the lowest quarter is called free flow), mean speed, whether real
+    INRIX reached the planner, the throughput and distance changes. Column ``negative`` marks the former."""
     g = runs.groupby("drive", sort=False).agg(
         direction=("direction", "first"), role=("role", "first"), waviness_m_s_per_s=("waviness_m_s_per_s", "first"),
         mean_speed_m_s=("mean_speed_m_s", "first"), has_inrix=("has_inrix", "first"),
         mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_min=("mpg_gain_pct", "min"),
         throughput_change_pct_mean=("throughput_change_pct", "mean"),
         distance_change_pct_mean=("distance_change_pct", "mean"), n_seeds=("mpg_gain_pct", "count")).reset_index()
-    neg = g[g["mpg_gain_pct_mean"] < 0].copy()
-    free_flow = neg["waviness_m_s_per_s"] < np.nanpercentile(g["waviness_m_s_per_s"], 25)
-    neg["likely_reason"] = np.where(free_flow, "free flow: little wave energy to remove",
-                                    "waves, but the policy loses more than it saves")
-    return neg.sort_values("mpg_gain_pct_mean").reset_index(drop=True)
+    g = g.sort_values("mpg_gain_pct_mean").reset_index(drop=True)
+    g["negative"] = g["mpg_gain_pct_mean"] < 0
+    out = g[g["negative"] | (g.index < n)].copy()
+    free_flow = out["waviness_m_s_per_s"] < np.nanpercentile(g["waviness_m_s_per_s"], 25)
+    out["likely_reason"] = np.where(free_flow, "free flow: little wave energy to remove",
+                                    "waves, but the policy removes little of them")
+    return out.reset_index(drop=True)
 
 
 def job_parameters(job: Job) -> dict:

@@ -1163,10 +1163,13 @@ The paper says that a larger maximum gap h_max gives larger savings and less thr
 trained policies are evaluated here under other thresholds (g, τ) around the paper's (120 m, 6 s), at 4 %
 without lane changes: the AV wrapper forces the gap-closing acceleration at the new h_max and the policy
 sees the new h_max in its observation (entry 4). The policies were trained with (120 m, 6 s) only, so this
-measures what the threshold does to a fixed policy, not what a policy trained for it would do.
+measures what the threshold does to a fixed policy, not what a policy trained for it would do; the
+policies of `grids/gap_threshold.toml` (the default settings retrained with (60 m, 3 s) and (240 m, 12 s),
+`python -m trafficsmooth.grid train grids/gap_threshold.toml`) show that, each evaluated under its own
+threshold, when they are trained.
 
-Outputs: `gap_threshold_sweep` (MPG gain against throughput change per threshold), `gap_threshold_runs`
-and `gap_threshold_summary`.
+Outputs: `gap_threshold_sweep` (MPG gain against throughput change per threshold), `gap_threshold_runs`,
+`gap_threshold_summary` and `gap_threshold_retrained` (the retrained policies).
 
 """ + run_line("gap_threshold_sweep")),
     params(BEYOND_PARAMS + """\
@@ -1174,6 +1177,7 @@ seeds = [0, 1]  # RL model seeds; smoke: the first
 drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
 av_every = 25  # one AV every N vehicles (25 = 4 %)
 thresholds = [[60, 3], [60, 6], [120, 3], [120, 6], [120, 9], [240, 6], [240, 12]]  # (g m, τ s) pairs
+retrained = "../grids/gap_threshold.toml"  # grid of policies retrained for a threshold; None: skip them
 """),
     code(BEYOND_CHECKS + """\
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
@@ -1186,9 +1190,16 @@ for i, t in enumerate(thresholds):
         raise ex.ParameterError(f"thresholds[{i}]: expected a [g, τ] pair (m, s), got {t!r}")
 thresholds = [(ex.check_float(f"thresholds[{i}][0]", g, minimum=1.0),
                ex.check_float(f"thresholds[{i}][1]", tau, minimum=0.1)) for i, (g, tau) in enumerate(thresholds)]
+retrained = ex.check_str("retrained", retrained, optional=True)
+if retrained is not None:
+    from pathlib import Path
+
+    retrained = Path(retrained) if Path(retrained).is_absolute() else (ex.notebook_dir() / retrained).resolve()
+    if not retrained.is_file():
+        raise ex.ParameterError(f"retrained: no grid file {retrained}")
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
               n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
-              av_every=av_every, thresholds=thresholds)
+              av_every=av_every, thresholds=thresholds, retrained=retrained)
 """),
     code(BEYOND_SETUP + """\
 DRIVE_IDS = drives[:2] if smoke else drives
@@ -1204,10 +1215,18 @@ REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=se
 outputs.save_table(runs, out_dir / "gap_threshold_runs", REC)
 outputs.save_table(summary, out_dir / "gap_threshold_summary", REC)
 display(summary.round(3))
+RETRAINED = (studies.retrained_threshold_runs(retrained, DRIVE_IDS, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+             if retrained is not None and not smoke else pd.DataFrame())
+if len(RETRAINED):
+    outputs.save_table(RETRAINED, out_dir / "gap_threshold_retrained", REC)
+    display(RETRAINED.groupby(["trained_for", "gap_closing_min_m", "gap_closing_time_s"])[
+        ["mpg_gain_pct", "throughput_change_pct", "distance_change_pct"]].mean().round(3))
+else:
+    print("no retrained policy evaluated (smoke mode, retrained=None, or none trained yet)")
 """),
     code("""\
 with plots.figure(plots.SINGLE_COLUMN, 2.6) as (fig, ax):
-    plots.threshold_tradeoff(ax, runs)
+    plots.threshold_tradeoff(ax, runs, retrained=RETRAINED)
     ax.set_title(f"{100 / av_every:.0f} % AVs, {len(SEEDS)} seed(s); paper's threshold in red", loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / "gap_threshold_sweep", REC)

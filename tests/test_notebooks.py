@@ -206,6 +206,7 @@ BAD_PARAMETERS = [
     ("classic_controllers", {"classic": ["mpc"]}, ["classic[0]"]),
     ("penetration_sweep", {"penetrations": [0]}, ["penetrations"]),
     ("gap_threshold_sweep", {"thresholds": [[120, 6, 1]]}, ["thresholds[0]", "pair"]),
+    ("gap_threshold_sweep", {"retrained": "no/such/grid.toml"}, ["retrained", "no grid file"]),
     ("generalisation", {"directions": ["north"]}, ["directions[0]"]),
 ]
 

@@ -95,3 +95,27 @@ def test_weakest_drives_table():
     assert reasons[0].startswith("free flow") and not reasons[1].startswith("free")
     weak3 = studies.weakest_drives(runs, n=3)
     assert list(weak3["drive"]) == ["a", "c", "d"] and list(weak3["negative"]) == [True, True, False]
+
+
+TINY_TOML = ("gap_closing_min = 60.0, gap_closing_time = 3.0, iterations = 1, n_envs = 4, n_steps = 50, "
+             "batch_size = 100, n_epochs = 1, speed_planner = false")
+
+
+def test_retrained_policies_are_evaluated_under_their_own_threshold(tmp_path):
+    from trafficsmooth.grid import load_grid
+    from trafficsmooth.train import train
+
+    grid_file = tmp_path / "g.toml"
+    grid_file.write_text(f'''name = "t"
+dir = "{tmp_path}/{{config}}/seed{{seed}}"
+[[config]]
+name = "g60_tau3"
+overrides = {{ {TINY_TOML} }}
+seeds = [0]
+''')
+    assert studies.retrained_threshold_runs(grid_file, drives=[6], progress=False).empty  # nothing trained yet
+    cfg = load_grid(grid_file).configs[0]
+    train(cfg.settings(0), cfg.out_dir(0))
+    runs = studies.retrained_threshold_runs(grid_file, drives=[6], n_vehicles=30, n_steps=300, progress=False)
+    assert list(runs["trained_for"]) == ["g60_tau3"]
+    assert runs["gap_closing_min_m"].iloc[0] == 60.0 and runs["gap_closing_time_s"].iloc[0] == 3.0

@@ -554,9 +554,11 @@ def penetration_curves(ax_gain, ax_tradeoff, runs):
     ax_gain.legend(loc="best", frameon=False)
 
 
-def threshold_tradeoff(ax, runs, paper: tuple[float, float] = (120.0, 6.0)):
+def threshold_tradeoff(ax, runs, paper: tuple[float, float] = (120.0, 6.0), retrained=None):
     """MPG gain against throughput change for each gap-closing threshold (g, τ), mean ± std over seeds of
-    the mean over drives; the paper's threshold in red."""
+    the mean over drives; the paper's threshold in red. ``retrained`` (rows of
+    :func:`trafficsmooth.studies.retrained_threshold_runs`) adds the policies trained for a threshold as
+    green squares."""
     per_seed = runs.groupby(["gap_closing_min_m", "gap_closing_time_s", "model_seed"])[
         ["mpg_gain_pct", "throughput_change_pct"]].mean()
     agg = per_seed.groupby(level=[0, 1]).agg(["mean", "std"]).reset_index()
@@ -570,6 +572,15 @@ def threshold_tradeoff(ax, runs, paper: tuple[float, float] = (120.0, 6.0)):
         ax.annotate(f"{g:g} m, {tau:g} s", (r[("throughput_change_pct", "mean")], r[("mpg_gain_pct", "mean")]),
                     textcoords="offset points", xytext=(4, 3), fontsize=FONT_SIZE - 1,
                     color=LEADER_COLOR if is_paper else "0.2")
+    if retrained is not None and len(retrained):
+        for name, sub in retrained.groupby("trained_for", sort=False):
+            x, y = sub["throughput_change_pct"].mean(), sub["mpg_gain_pct"].mean()
+            ax.plot(x, y, "s", ms=4, color="tab:green", label="retrained for its h_max" if name ==
+                    retrained["trained_for"].iloc[0] else None)
+            g, tau = sub["gap_closing_min_m"].iloc[0], sub["gap_closing_time_s"].iloc[0]
+            ax.annotate(f"{g:g} m, {tau:g} s", (x, y), textcoords="offset points", xytext=(4, -9),
+                        fontsize=FONT_SIZE - 1, color="tab:green")
+        ax.legend(loc="best", frameon=False)
     ax.set_xlabel("Throughput change, mean over drives (%)")
     ax.set_ylabel("MPG gain, mean over drives (%)")
     ax.grid(True)

@@ -8,7 +8,8 @@ changes. A controller is a :class:`ControllerSpec`: "rl" (a trained policy, ``mo
 * :func:`controller_runs` - the RL seeds, the FollowerStopper and the PI controller on the same cells, with
   the physical bound of each drive (:mod:`trafficsmooth.bounds`) and the share of it each run captures;
 * :func:`penetration_runs` - the same controllers over penetration rates;
-* :func:`gap_threshold_runs` - the policies under other gap-closing thresholds h_max = max(g, τ v);
+* :func:`gap_threshold_runs` - the policies under other gap-closing thresholds h_max = max(g, τ v), and
+  :func:`retrained_threshold_runs` - policies retrained for some of them;
 * :func:`generalisation_runs` - the policies on every drive they were not trained on, both directions;
   :func:`weakest_drives` - the drives where they gain least.
 
@@ -249,6 +250,22 @@ def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
                 tags=(("drive_index", i),))
             for i in drives for g, tau in thresholds for spec in rl_specs(models)]
     return run_jobs(jobs, workers, progress, desc="gap thresholds")
+
+
+def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
+                             av_every: int = 25, n_vehicles: int = 200, n_steps: int | None = None,
+                             data_root: str | None = None, workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """The finished models of a grid file of h_max retrainings (``grids/gap_threshold.toml``), each evaluated
+    under the threshold it was trained with (column ``trained_for``: the configuration's name). Empty when
+    no model of the grid is finished."""
+    from .data import eval_drive
+    from .grid import load_grid
+
+    grid = load_grid(grid_file)
+    jobs = [Job(eval_drive(i), ControllerSpec("rl", str(path), seed), av_every, n_vehicles, n_steps,
+                data_root=data_root, tags=(("drive_index", i), ("trained_for", cfg.name)))
+            for cfg in grid.configs for seed, path in cfg.finished_models(data_root).items() for i in drives]
+    return run_jobs(jobs, workers, progress, desc="retrained") if jobs else pd.DataFrame()
 
 
 def generalisation_drives(directions: Sequence[str] = ("west", "east"), data_root: str | None = None,

@@ -127,8 +127,8 @@ def resolve_drive(name_or_path: str | os.PathLike, root: str | os.PathLike | Non
         return p / "trajectory.csv"
     text = str(name_or_path)
     if p.is_absolute() or os.sep in text or (os.altsep and os.altsep in text) or text.endswith(".csv"):
-        what = "folder without a trajectory.csv" if p.is_dir() else "file or folder"
-        raise DataNotFoundError(f"no such {what}: {p} (a drive is a trajectory.csv, its folder, or a drive name)")
+        what = f"no trajectory.csv in the folder {p}" if p.is_dir() else f"no such file or folder: {p}"
+        raise DataNotFoundError(f"{what} (a drive is a trajectory.csv, its folder, or a drive name)")
     base = data_root(root)
     for direction in DIRECTIONS:
         f = base / direction / str(name_or_path) / "trajectory.csv"
@@ -166,6 +166,20 @@ def read_columns(path: Path, columns: tuple[str, ...], required: tuple[str, ...]
     """
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except UnicodeDecodeError:
+        raw = Path(path).read_bytes()
+        try:
+            raw.decode("utf-8")
+            start = 0
+        except UnicodeDecodeError as e:  # pandas reports offsets within its buffer; find the byte in the file
+            start = e.start
+        line = raw[:start].count(b"\n") + 1
+        raise DriveFormatError(
+            f"{path}: line {line}: not UTF-8 text (byte 0x{raw[start]:02x} at offset {start}); expected a CSV "
+            "file of numbers"
+        ) from None
+    except IsADirectoryError:
+        raise DriveFormatError(f"{path}: is a folder; expected a CSV file") from None
     except pd.errors.EmptyDataError:
         raise DriveFormatError(
             f"{path}: the file is empty; expected a CSV header with columns {list(required)}"
@@ -274,10 +288,14 @@ def _load_drive_cached(path: Path, _mtime_ns: int) -> Drive:
     if out_of_range.size:
         k = int(out_of_range[0])
         where = _line(k) if n == len(time) else f"sample {k}"
+        value = f"{speed[k]:.2f}" if abs(speed[k]) < 1e6 else f"{speed[k]:.4g}"
         raise DriveFormatError(
-            f"{path}: column 'Velocity', {where} (t = {k * DT:.1f} s): speed {speed[k]:.2f} m/s is outside "
+            f"{path}: column 'Velocity', {where} (t = {k * DT:.1f} s): speed {value} m/s is outside "
             f"[0, {MAX_SPEED}] m/s (the column is in km/h)"
         )
+    if not (speed > 0).any():
+        raise DriveFormatError(f"{path}: column 'Velocity' is 0 in all {n} samples: the leader never moves, so "
+                               "there is no distance to score (MPG and throughput are undefined)")
     x = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * DT)])
     accel = np.empty_like(speed)
     accel[:-1] = np.diff(speed) / DT

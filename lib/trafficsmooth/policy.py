@@ -17,7 +17,7 @@ import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, make_planner, observe_av
+from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, make_planner, observe_av
 from .safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from .sim import Simulator
 
@@ -72,6 +72,19 @@ class AugmentedValuePolicy(ActorCriticPolicy):
         return data
 
 
+def check_policy(policy, path: str | Path) -> None:
+    """Raise ValueError naming ``path`` unless ``policy`` can drive an AV: a Box observation of at least the
+    :data:`~trafficsmooth.env.N_POLICY_OBS` policy entries and one continuous action (m/s^2)."""
+    from gymnasium import spaces
+
+    obs, act = policy.observation_space, policy.action_space
+    if not isinstance(obs, spaces.Box) or len(obs.shape) != 1 or obs.shape[0] < N_POLICY_OBS:
+        raise ValueError(f"{path}: the policy observes {obs}; an AV policy observes a vector of at least "
+                         f"{N_POLICY_OBS} entries (trafficsmooth.env)")
+    if not isinstance(act, spaces.Box) or act.shape != (1,):
+        raise ValueError(f"{path}: the policy acts in {act}; an AV policy gives one acceleration, Box shape (1,)")
+
+
 class PolicyController:
     """Drives every AV of a simulator with a trained policy (deterministic: the mean action).
 
@@ -109,8 +122,16 @@ class PolicyController:
         if not path.is_file():
             raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
         record = read_sidecar(path)
+        model = PPO.load(path, device="cpu")
+        check_policy(model.policy, path)
         if record:
             params = record["parameters"]
+            n_obs = int(np.prod(model.policy.observation_space.shape))
+            expected = N_POLICY_OBS + (N_VALUE_ONLY_OBS if params.get("augmented_value", True) else 0)
+            if n_obs != expected:
+                raise ValueError(f"{path.with_suffix('.json')}: the sidecar describes a model with {expected} "
+                                 f"observations (augmented_value={params.get('augmented_value', True)}), but "
+                                 f"{path.name} has {n_obs}: the sidecar belongs to another model")
             kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
             for key in ("gap_closing_accel", "gap_closing_min", "gap_closing_time"):
                 kwargs.setdefault(key, float(params[key]))
@@ -119,7 +140,6 @@ class PolicyController:
 
             warnings.warn(f"{path}: no sidecar {path.with_suffix('.json').name}; assuming the policy was trained "
                           "with the speed planner (pass speed_planner=False otherwise)", stacklevel=2)
-        model = PPO.load(path, device="cpu")
         return cls(model.policy, **kwargs)
 
     def reset(self, sim: Simulator, drive=None) -> None:

@@ -133,7 +133,12 @@ def read_sidecar(model_path: str | os.PathLike) -> dict:
     sidecar = Path(model_path).with_suffix(".json")
     if not sidecar.is_file():
         return {}
-    record = json.loads(sidecar.read_text())
+    try:
+        record = json.loads(sidecar.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{sidecar}: not a model sidecar (invalid JSON: {e}); delete it or retrain") from None
+    if not isinstance(record, dict) or not isinstance(record.get("parameters", {}), dict):
+        raise ValueError(f"{sidecar}: not a model sidecar (expected a JSON object with 'parameters')")
     record["parameters"] = upgrade_parameters(record.get("parameters", {}))
     return record
 

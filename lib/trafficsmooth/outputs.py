@@ -129,6 +129,10 @@ def provenance(parameters: Mapping[str, Any], data_checksums: Mapping[str, str] 
     }
 
 
+_FIXED_METADATA = {"pdf": {"CreationDate": None, "ModDate": None}, "svg": {"Date": None}}
+"""Metadata that would embed the time of writing, removed so that a rerun writes the same bytes."""
+
+
 def save_figure(fig, stem: str | os.PathLike, record: Mapping[str, Any] | None = None,
                 formats: tuple[str, ...] = ("png", "pdf"), dpi: int = 200) -> list[Path]:
     """Save a matplotlib figure as ``stem.png`` and ``stem.pdf`` (atomically), and ``stem.json`` if ``record``."""
@@ -137,7 +141,7 @@ def save_figure(fig, stem: str | os.PathLike, record: Mapping[str, Any] | None =
     for ext in formats:
         target = stem.with_suffix(f".{ext}")
         with atomic_path(target) as tmp:
-            fig.savefig(tmp, format=ext, dpi=dpi, bbox_inches="tight")
+            fig.savefig(tmp, format=ext, dpi=dpi, bbox_inches="tight", metadata=_FIXED_METADATA.get(ext))
         written.append(target)
     if record is not None:
         written.append(write_json(stem.with_suffix(".json"), record))

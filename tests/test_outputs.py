@@ -37,3 +37,63 @@ def test_a_failed_write_leaves_nothing(tmp_path):
     with pytest.raises(RuntimeError, match="disk full"):
         save_table(Broken(), tmp_path / "t")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stale_temporary_file_of_a_killed_writer_is_removed(tmp_path):
+    from trafficsmooth.outputs import write_text
+
+    stale = tmp_path / ".t.csv.abc123.tmp.csv"
+    stale.write_text("half")
+    other = tmp_path / ".u.csv.abc123.tmp.csv"
+    other.write_text("another target's")
+    write_text(tmp_path / "t.csv", "whole\n")
+    assert not stale.exists() and other.exists() and (tmp_path / "t.csv").read_text() == "whole\n"
+
+
+def _complete(path) -> bool:
+    """Whether an output file is whole: parseable JSON / CSV, PNG ending in IEND, PDF ending in %%EOF."""
+    import json
+
+    import pandas as pd
+
+    data = path.read_bytes()
+    if path.suffix == ".json":
+        json.loads(data)
+    elif path.suffix == ".csv":
+        pd.read_csv(path)
+    elif path.suffix == ".png":
+        return data.startswith(b"\x89PNG") and data[-12:].find(b"IEND") >= 0
+    elif path.suffix == ".pdf":
+        return data.rstrip().endswith(b"%%EOF")
+    return len(data) > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kill_after_s", [6.0, 11.0])
+def test_a_notebook_run_killed_anywhere_leaves_whole_files_and_a_rerun_completes(tmp_path, kill_after_s):
+    """SIGKILL a smoke run of a notebook (its papermill and kernel), then run it again: every file present
+    after the kill is whole, and after the rerun every output is there, whole, with no temporary file."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from trafficsmooth.data import REPO_ROOT
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "papermill", "--cwd", str(REPO_ROOT / "notebooks"), "--no-progress-bar", "-k",
+           "python3", str(REPO_ROOT / "notebooks" / "classic_controllers.ipynb"), str(tmp_path / "run.ipynb"),
+           "-p", "smoke", "True", "-p", "out_dir", str(out), "-p", "models_dir", str(tmp_path / "models")]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    time.sleep(kill_after_s)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    visible = [f for f in out.rglob("*") if f.is_file() and not f.name.startswith(".")] if out.exists() else []
+    assert all(_complete(f) for f in visible), [f.name for f in visible if not _complete(f)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    expected = [f"classic_controllers{s}.{e}" for s, exts in (("", ("png", "pdf", "json", "csv", "md")),
+                                                              ("_summary", ("csv", "md", "json")),
+                                                              ("_runs", ("csv", "md", "json"))) for e in exts]
+    assert all(_complete(out / f) for f in expected)
+    assert not [f.name for f in out.rglob(".*.tmp*")], "temporary files left behind"

@@ -25,6 +25,7 @@ import os
 import re
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -151,9 +152,11 @@ def data_checksums(data_root: str | None = None) -> dict[str, str]:
 class ProgressLogger(BaseCallback):
     """One CSV row per PPO iteration (reward terms, episode MPG, losses), a progress bar, checkpoints."""
 
-    def __init__(self, settings: TrainSettings, out_dir: Path, start_iteration: int, wall_offset: float = 0.0):
+    def __init__(self, settings: TrainSettings, out_dir: Path, start_iteration: int, wall_offset: float = 0.0,
+                 report: Callable[[dict], None] | None = None):
         super().__init__()
         self.s, self.out_dir = settings, out_dir
+        self.report = report
         self.iteration = start_iteration
         self.wall0 = time.perf_counter() - wall_offset
         self.bar = tqdm(total=settings.iterations, initial=start_iteration, desc="PPO iterations", unit="it",
@@ -196,6 +199,8 @@ class ProgressLogger(BaseCallback):
                 w.writeheader()
             w.writerow(row)
         self.last_row = row
+        if self.report is not None:
+            self.report(row)
         self.bar.update(1)
         self.bar.set_postfix(reward=f"{row['reward_per_step']:.3f}", mpg=f"{row['episode_mpg']:.1f}")
         if self.iteration % self.s.checkpoint_every == 0 or self.iteration == self.s.iterations:
@@ -274,8 +279,9 @@ def build_model(settings: TrainSettings, env: TrafficSmoothingVecEnv) -> PPO:
 
 
 def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None,
-          resume: bool = True) -> Path:
-    """Train (or resume) and return the path of the saved ``model.zip``."""
+          resume: bool = True, report: Callable[[dict], None] | None = None) -> Path:
+    """Train (or resume) and return the path of the saved ``model.zip``; ``report`` receives each
+    iteration's row of ``progress.csv`` (e.g. to pass it on to Ray Tune)."""
     settings.validate()
     th.set_num_threads(settings.torch_threads)
     out_dir = Path(out_dir)
@@ -292,7 +298,7 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     else:
         model = build_model(settings, env)
         (out_dir / "progress.csv").unlink(missing_ok=True)
-    logger_cb = ProgressLogger(settings, out_dir, start_it, wall_offset)
+    logger_cb = ProgressLogger(settings, out_dir, start_it, wall_offset, report)
     hook = _IterationHook(logger_cb)
     remaining = (settings.iterations - start_it) * settings.steps_per_iteration
     if remaining > 0:

@@ -77,7 +77,7 @@ from .safety import (
     failsafe_threshold,
     gap_closing_threshold,
 )
-from .sim import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
+from .sim import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 
 ACTION_REPEAT = 10
 HORIZON = 50
@@ -295,7 +295,7 @@ class PlatoonBatch:
     def _av_state(self):
         s, rows = self.sim.state, self._rows
         v, v_lead = s.v[rows, 1], s.v[rows, 0]
-        gap = s.x[rows, 0] - s.x[rows, 1] - 5.0
+        gap = s.x[rows, 0] - s.x[rows, 1] - VEHICLE_LENGTH
         return v, v_lead, gap, s.x[rows, 1]
 
     def _targets(self, x_av: np.ndarray) -> np.ndarray:

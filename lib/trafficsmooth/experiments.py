@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .idm import DEFAULT_IDM
+
 # --------------------------------------------------------------------------------------------------------------
 # The paper's numbers
 
@@ -458,10 +460,10 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
     if idm is None:
         from .train import read_sidecar
 
-        sets = {read_sidecar(p).get("parameters", {}).get("idm", "authors") for p in models.values()}
+        sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
         if len(sets) > 1:
             raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
-        idm = sets.pop() if sets else "authors"
+        idm = sets.pop() if sets else DEFAULT_IDM
     jobs = [(s, i, k, lc) for s in models for i in drives for k in av_every for lc in lane_changes]
     rows = []
     controllers = {s: make_controller("rl", str(p), data_root=data_root) for s, p in models.items()}

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from .idm import DEFAULT_IDM
 from .metrics import MPG_DEFINITIONS, Recorder
 from .sim import AV
 
@@ -111,7 +112,7 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     from .train import read_sidecar
 
     if idm is None:
-        sets = {read_sidecar(p).get("parameters", {}).get("idm", "authors") for p in models.values()}
+        sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
         if len(sets) != 1:
             raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
         idm = sets.pop()

@@ -37,7 +37,7 @@ from tqdm.auto import tqdm
 
 from . import cli
 from .data import load_drive, load_splits
-from .env import EPISODE_ENDS, REWARD_SETS, REWARD_TERMS, EnvConfig, TrafficSmoothingVecEnv
+from .env import EPISODE_ENDS, N_POLICY_OBS, REWARD_SETS, REWARD_TERMS, EnvConfig, TrafficSmoothingVecEnv
 from .idm import DEFAULT_IDM, IDM_SETS
 from .outputs import atomic_path, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
@@ -274,7 +274,7 @@ def build_model(settings: TrainSettings, env: TrafficSmoothingVecEnv) -> PPO:
         batch_size=settings.batch_size, n_epochs=settings.n_epochs, gamma=settings.gamma,
         gae_lambda=settings.gae_lambda, seed=settings.seed, device="cpu", verbose=0,
         policy_kwargs=dict(net_arch=NET_ARCH, activation_fn=th.nn.Tanh,
-                           n_policy_obs=14 if settings.augmented_value else env.observation_space.shape[0]),
+                           n_policy_obs=N_POLICY_OBS if settings.augmented_value else env.observation_space.shape[0]),
     )
 
 

@@ -1068,6 +1068,10 @@ classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI w
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
+if isinstance(classic, str):
+    classic = classic.split()
+if not isinstance(classic, list | tuple):
+    raise ex.ParameterError(f"classic: expected a list of 'fs' / 'pi', got {classic!r}")
 classic = [ex.check_choice(f"classic[{i}]", c, ["fs", "pi"]) for i, c in enumerate(classic)]
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
               n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
@@ -1127,6 +1131,10 @@ classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
+if isinstance(classic, str):
+    classic = classic.split()
+if not isinstance(classic, list | tuple):
+    raise ex.ParameterError(f"classic: expected a list of 'fs' / 'pi', got {classic!r}")
 classic = [ex.check_choice(f"classic[{i}]", c, ["fs", "pi"]) for i, c in enumerate(classic)]
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
               n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,

@@ -60,3 +60,13 @@ def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
     assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", "m.zip",
                                    "--data-root", root]) == 2
     assert seen == {"data_root": root}
+
+
+@pytest.mark.parametrize("module", ["evaluate", "train", "grid", "data", "stress", "export", "sweep"])
+def test_every_command_has_help(module, capsys):
+    import importlib
+
+    main = importlib.import_module(f"trafficsmooth.{module}").main
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and "usage: python -m trafficsmooth." in capsys.readouterr().out

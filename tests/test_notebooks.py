@@ -372,3 +372,45 @@ def test_committed_outputs_hold_no_absolute_paths_of_this_machine():
                 if any(r + "/" in text for r in roots):
                     offenders.append(str(p.relative_to(REPO_ROOT)))
     assert not offenders, f"absolute paths in {offenders[:10]} (+{max(len(offenders) - 10, 0)} more)"
+
+
+def _wrong_values(default):
+    """Values of the wrong type for a parameter whose default is ``default``."""
+    if isinstance(default, bool):
+        return ["maybe", 2]
+    if isinstance(default, int):
+        return ["three", 2.5, True]
+    if isinstance(default, float):
+        return ["fast", [1.0]]
+    if isinstance(default, list | tuple):
+        return [2.5, {"a": 1}]
+    if isinstance(default, str):
+        return [12, ["x"]]
+    return [{"a": 1}]  # None: an optional value of some type; a dict is never one
+
+
+PARAMETER_CASES = []
+for _nb in NOTEBOOKS:
+    _cells = [c for c in _read(_nb).cells if c.cell_type == "code"]
+    _i = next(i for i, c in enumerate(_cells) if "parameters" in c.metadata.get("tags", []))
+    _ns: dict = {}
+    exec(_cells[_i].source, _ns)  # noqa: S102 - the notebook's own parameters cell
+    for _name in _parameter_names(_cells[_i].source):
+        for _value in _wrong_values(_ns[_name]):
+            PARAMETER_CASES.append((_nb, _name, _value))
+
+
+@pytest.mark.parametrize(("name", "parameter", "value"), PARAMETER_CASES,
+                         ids=[f"{n}-{p}-{type(v).__name__}" for n, p, v in PARAMETER_CASES])
+def test_every_parameter_of_a_wrong_type_is_named_by_the_validation_cell(monkeypatch, name, parameter, value):
+    """Exec the parameters cell, override one parameter with a value of the wrong type, exec the validation
+    cell: it must raise ValueError naming the parameter (no kernel: the cells' own code, in process, from
+    the notebooks' folder as papermill --cwd notebooks runs them)."""
+    monkeypatch.chdir(NB_DIR)
+    cells = [c for c in _read(name).cells if c.cell_type == "code"]
+    i = next(k for k, c in enumerate(cells) if "parameters" in c.metadata.get("tags", []))
+    ns: dict = {}
+    exec(cells[i].source, ns)  # noqa: S102
+    ns[parameter] = value
+    with pytest.raises(ValueError, match=parameter):
+        exec(cells[i + 1].source, ns)  # noqa: S102

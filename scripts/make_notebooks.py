@@ -1233,7 +1233,7 @@ else:
     print("no retrained policy evaluated (smoke mode, retrained=None, or none trained yet)")
 """),
     code("""\
-with plots.figure(plots.SINGLE_COLUMN, 2.6) as (fig, ax):
+with plots.figure(plots.SINGLE_COLUMN, 3.4) as (fig, ax):
     plots.threshold_tradeoff(ax, runs, retrained=RETRAINED)
     ax.set_title(f"{100 / av_every:.0f} % AVs, {len(SEEDS)} seed(s); paper's threshold in red", loc="left")
     fig.tight_layout()

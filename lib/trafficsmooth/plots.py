@@ -556,34 +556,42 @@ def penetration_curves(ax_gain, ax_tradeoff, runs):
 
 def threshold_tradeoff(ax, runs, paper: tuple[float, float] = (120.0, 6.0), retrained=None):
     """MPG gain against throughput change for each gap-closing threshold (g, τ), mean ± std over seeds of
-    the mean over drives; the paper's threshold in red. ``retrained`` (rows of
-    :func:`trafficsmooth.studies.retrained_threshold_runs`) adds the policies trained for a threshold as
-    green squares."""
+    the mean over drives, one marker per threshold (the paper's in red) named in the legend. ``retrained``
+    (rows of :func:`trafficsmooth.studies.retrained_threshold_runs`) adds the policies trained for their
+    threshold as filled squares."""
     per_seed = runs.groupby(["gap_closing_min_m", "gap_closing_time_s", "model_seed"])[
         ["mpg_gain_pct", "throughput_change_pct"]].mean()
     agg = per_seed.groupby(level=[0, 1]).agg(["mean", "std"]).reset_index()
-    for _, r in agg.iterrows():
+    markers = ["v", "^", "<", ">", "D", "P", "X", "h", "*"]
+    others = iter(c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c not in ("#d62728",))
+    for k, (_, r) in enumerate(agg.iterrows()):
         g, tau = r[("gap_closing_min_m", "")], r[("gap_closing_time_s", "")]
         is_paper = (g, tau) == paper
         ax.errorbar(r[("throughput_change_pct", "mean")], r[("mpg_gain_pct", "mean")],
                     xerr=np.nan_to_num(r[("throughput_change_pct", "std")]),
-                    yerr=np.nan_to_num(r[("mpg_gain_pct", "std")]), fmt="o", ms=3.5, lw=0.7, capsize=1.5,
-                    color=LEADER_COLOR if is_paper else "tab:blue")
-        ax.annotate(f"{g:g} m, {tau:g} s", (r[("throughput_change_pct", "mean")], r[("mpg_gain_pct", "mean")]),
-                    textcoords="offset points", xytext=(4, 3), fontsize=FONT_SIZE - 1,
-                    color=LEADER_COLOR if is_paper else "0.2")
+                    yerr=np.nan_to_num(r[("mpg_gain_pct", "std")]), fmt="o" if is_paper else markers[k % 9],
+                    ms=4, lw=0.6, capsize=1.5, mfc="none" if not is_paper else None,
+                    color=LEADER_COLOR if is_paper else next(others),
+                    label=f"{g:g} m, {tau:g} s" + (" (paper)" if is_paper else ""))
     if retrained is not None and len(retrained):
-        for name, sub in retrained.groupby("trained_for", sort=False):
-            x, y = sub["throughput_change_pct"].mean(), sub["mpg_gain_pct"].mean()
-            ax.plot(x, y, "s", ms=4, color="tab:green", label="retrained for its h_max" if name ==
-                    retrained["trained_for"].iloc[0] else None)
-            g, tau = sub["gap_closing_min_m"].iloc[0], sub["gap_closing_time_s"].iloc[0]
-            ax.annotate(f"{g:g} m, {tau:g} s", (x, y), textcoords="offset points", xytext=(4, -9),
-                        fontsize=FONT_SIZE - 1, color="tab:green")
-        ax.legend(loc="best", frameon=False)
+        points = retrained.groupby("trained_for", sort=False).agg(
+            x=("throughput_change_pct", "mean"), y=("mpg_gain_pct", "mean"), g=("gap_closing_min_m", "first"),
+            tau=("gap_closing_time_s", "first"))
+        middle = 0.5 * (min(points["x"].min(), agg[("throughput_change_pct", "mean")].min())
+                        + max(points["x"].max(), agg[("throughput_change_pct", "mean")].max()))
+        level = 0.5 * (min(points["y"].min(), agg[("mpg_gain_pct", "mean")].min())
+                       + max(points["y"].max(), agg[("mpg_gain_pct", "mean")].max()))
+        for _, r in points.iterrows():
+            ax.plot(r["x"], r["y"], "s", ms=4.5, color="black")
+            right, high = r["x"] > middle, r["y"] > level  # label towards the middle, so that it stays inside
+            ax.annotate(f"retrained\n{r['g']:g} m, {r['tau']:g} s", (r["x"], r["y"]), textcoords="offset points",
+                        xytext=(-5 if right else 5, -4 if high else 4), ha="right" if right else "left",
+                        va="top" if high else "bottom", fontsize=FONT_SIZE - 1)
     ax.set_xlabel("Throughput change, mean over drives (%)")
     ax.set_ylabel("MPG gain, mean over drives (%)")
     ax.grid(True)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=3, frameon=False, fontsize=FONT_SIZE - 1,
+              title="h_max = max(g, τ v), evaluation time; ■ retrained", title_fontsize=FONT_SIZE - 1)
 
 
 def generalisation_scatter(ax, runs):

@@ -36,11 +36,17 @@ def main():
         t0 = time.perf_counter()
         train(s, out)
         wall = time.perf_counter() - t0
-    loop = args.iterations * s.steps_per_iteration / wall
-    projected_min = 2500 * s.steps_per_iteration / loop / 60
+        # steady state from the iterations' own clock (progress.csv): the setup (planners, model, data
+        # checksums) and the final save are paid once per training, not per iteration
+        stamps = np.loadtxt(f"{out}/progress.csv", delimiter=",", skiprows=1, usecols=2, ndmin=1)
+    per_iteration = float(np.diff(stamps).mean()) if len(stamps) > 1 else wall / args.iterations
+    fixed = max(wall - args.iterations * per_iteration, 0.0)
+    loop = s.steps_per_iteration / per_iteration
+    projected_min = (2500 * per_iteration + fixed) / 60
     print(f"collection only: {collect:,.0f} environment steps/s ({s.n_envs} platoons, speed planner "
           f"{'on' if s.speed_planner else 'off'})")
-    print(f"whole PPO loop: {loop:,.0f} environment steps/s over {args.iterations} iterations ({wall:.1f} s)")
+    print(f"whole PPO loop: {loop:,.0f} environment steps/s, {per_iteration:.3f} s per iteration in steady state "
+          f"over {args.iterations} iterations ({wall:.1f} s with {fixed:.1f} s of setup and saving)")
     print(f"projected 2,500 iterations: {projected_min:.1f} min")
     print(f"bench ppo {loop:.0f} {projected_min:.1f}")
 

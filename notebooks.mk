@@ -31,7 +31,7 @@ SMOKE_OUT ?= output/smoke
 PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 
 # Library code and data a figure depends on (models do not depend on it: retraining takes hours).
-NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*.json) data/splits.json
+NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*.json) data/splits.json
 PLANNER_MODELS := $(foreach s,$(SEEDS),$(MODELS_DIR)/planner_seed$(s)/model.zip)
 ABLATION_SEEDS ?= 0 1 2
 NOPLANNER_MODELS := $(foreach s,$(ABLATION_SEEDS),$(MODELS_DIR)/noplanner_seed$(s)/model.zip)
@@ -105,7 +105,7 @@ $(FIG)/fig5_av_gap.png: $(FIG_MODEL) $(NB)/fig5_av_gap.ipynb $(NB_LIB) | $(STAMP
 # ---- lane-change calibration (its own notebook writes data/lane_change_calibrated.json) ----------------------
 ifneq ($(filter lane_change_calibration,$(ALL_NOTEBOOKS)),)
 CALIBRATED := data/lane_change_calibrated.json
-$(CALIBRATED): $(NB)/lane_change_calibration.ipynb lib/trafficsmooth/lane_calibration.py lib/trafficsmooth/lanes.py | $(STAMP)
+$(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) lib/trafficsmooth/lanes.py | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,)
 endif
 

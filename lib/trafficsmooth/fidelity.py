@@ -2,7 +2,7 @@
 one distance to the paper per configuration.
 
 * :func:`evaluate_models` runs every (model seed, drive, penetration, lane-change set) of Table I against the
-  all-IDM platoon (the rows of :func:`trafficsmooth.experiments.table1`, both MPG definitions), and, for the
+  all-IDM platoon (the rows of :func:`trafficsmooth.table1.table1`, both MPG definitions), and, for the
   runs without lane changes, the smoothing metrics of every platoon slot (:func:`slot_smoothing`).
 * :func:`table1_cells`: one row per cell and MPG definition, the machine-readable Table I.
 * :func:`distance_to_paper`: mean |ours - paper| over the 24 cells, the cells within tolerance, and the
@@ -97,7 +97,7 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
                     spawn: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Table I runs and per-slot smoothing of the models ``{seed: model.zip}`` of one configuration.
 
-    Returns ``(runs, smoothing)``: ``runs`` has the columns of :data:`trafficsmooth.experiments.RUN_COLUMNS`
+    Returns ``(runs, smoothing)``: ``runs`` has the columns of :data:`trafficsmooth.table1.RUN_COLUMNS`
     (``spawn`` is the start-gap rule used); ``smoothing`` one row per (controller, model seed, drive, AV
     spacing, slot) for the runs without lane changes, ``controller`` "idm" (model seed -1) or "rl". The
     humans follow ``idm`` (default: the models' IDM set); the start gaps follow ``spawn`` (default: the IDM
@@ -106,9 +106,9 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     """
     from .data import eval_drive, load_drive
     from .evaluate import baseline_metrics, compare_runs, make_controller, simulate
-    from .experiments import RUN_COLUMNS, config_label, paper_value, penetration_label
     from .idm import idm_params
     from .sim import Platoon
+    from .table1 import RUN_COLUMNS, config_label, paper_value, penetration_label
     from .train import read_sidecar
 
     if idm is None:
@@ -387,7 +387,7 @@ def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) 
 def dot_plot_data(runs: pd.DataFrame, definition: str = "paper") -> tuple[list[str], dict, dict]:
     """Cells of Table I in the paper's order as labels ("6 · 4% w/o LC"), the per-seed gains of each cell
     (by ``definition``) and the paper's value, for :func:`trafficsmooth.plots.table1_dots`."""
-    from .experiments import PAPER_TABLE1
+    from .table1 import PAPER_TABLE1
 
     col = f"mpg_gain_pct_{definition}"
     labels, values, paper = [], {}, {}

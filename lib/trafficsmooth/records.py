@@ -1,0 +1,55 @@
+"""The provenance written next to every output: the notebook's parameters, the seed, the SHA-256 of every
+drive and model used (:func:`record`), with no absolute path of the machine that wrote it."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    from .data import file_sha256 as _sha
+
+    return _sha(path)
+
+
+def drive_checksums(names: Iterable[str], data_root: str | None = None) -> dict[str, str]:
+    from .data import load_drive
+
+    return {n: load_drive(n, data_root).sha256 for n in names}
+
+
+def record(parameters: Mapping[str, Any], drives: Iterable[str] = (), models: Mapping[str, Path] | None = None,
+           seed: int | None = None, data_root: str | None = None, **extra) -> dict:
+    """Provenance for an output: the notebook's parameters, the seed, and the SHA-256 of every drive used and
+    of every model (keys ``model:<tag>``); ``extra`` entries are added at the top level."""
+    from .outputs import provenance
+
+    sums = drive_checksums(drives, data_root)
+    for tag, path in (models or {}).items():
+        sums[f"model:{tag}"] = file_sha256(path)
+    rec = provenance({k: _plain(v) for k, v in parameters.items()}, sums, seed=seed)
+    rec.update({k: _plain(v) for k, v in extra.items()})
+    return rec
+
+
+def _plain(v: Any) -> Any:
+    """``v`` as JSON-ready data; paths inside the repository or the data folder become relative to it
+    (``<data>/...`` for the data), so that no machine's absolute path lands in a committed sidecar."""
+    if isinstance(v, Path) or (isinstance(v, str) and os.path.isabs(v)):
+        from .outputs import portable_path
+
+        return portable_path(v)
+    if isinstance(v, tuple | list):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+

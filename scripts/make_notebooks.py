@@ -1068,11 +1068,7 @@ classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI w
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
-if isinstance(classic, str):
-    classic = classic.split()
-if not isinstance(classic, list | tuple):
-    raise ex.ParameterError(f"classic: expected a list of 'fs' / 'pi', got {classic!r}")
-classic = [ex.check_choice(f"classic[{i}]", c, ["fs", "pi"]) for i, c in enumerate(classic)]
+classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
               n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
               av_every=av_every, classic=classic)
@@ -1131,11 +1127,7 @@ classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
-if isinstance(classic, str):
-    classic = classic.split()
-if not isinstance(classic, list | tuple):
-    raise ex.ParameterError(f"classic: expected a list of 'fs' / 'pi', got {classic!r}")
-classic = [ex.check_choice(f"classic[{i}]", c, ["fs", "pi"]) for i, c in enumerate(classic)]
+classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
               n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
               penetrations=penetrations, classic=classic)
@@ -1263,11 +1255,7 @@ av_every = 25  # one AV every N vehicles (25 = 4 %)
 """),
     code(BEYOND_CHECKS + """\
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
-if isinstance(directions, str):
-    directions = directions.split()
-if not isinstance(directions, list | tuple) or not directions:
-    raise ex.ParameterError(f"directions: expected a non-empty list of 'west' / 'east', got {directions!r}")
-directions = [ex.check_choice(f"directions[{i}]", d, ["west", "east"]) for i, d in enumerate(directions)]
+directions = ex.check_choice_list("directions", directions, ["west", "east"])
 av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
               n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, directions=directions,

@@ -17,6 +17,7 @@ from .params import (  # noqa: F401
     _fail,
     check_bool,
     check_choice,
+    check_choice_list,
     check_dir,
     check_float,
     check_int,

@@ -80,6 +80,15 @@ def check_int_list(name: str, value: Any, minimum: int | None = None, maximum: i
     return out
 
 
+def check_choice_list(name: str, value: Any, choices: Iterable[Any], allow_empty: bool = False) -> list:
+    """A list of allowed values; also accepts one value or a string such as ``"fs pi"``."""
+    if isinstance(value, str):
+        value = value.split()
+    if not isinstance(value, list | tuple) or (not value and not allow_empty):
+        raise _fail(name, value, f"expected a {'' if allow_empty else 'non-empty '}list of {list(choices)}")
+    return [check_choice(f"{name}[{i}]", v, choices) for i, v in enumerate(value)]
+
+
 def check_str(name: str, value: Any, optional: bool = False) -> str | None:
     if value is None and optional:
         return None

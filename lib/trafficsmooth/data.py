@@ -20,14 +20,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .paths import CHECKSUMS_FILE, DEFAULT_DATA_ROOT, REPO_ROOT, SPLITS_FILE  # noqa: F401 (re-exported)
+
 DT = 0.1
 """Sampling period of the drives and time step of the simulator (s)."""
 
 DATA_ENV = "I24_DATA"
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_ROOT = REPO_ROOT.parent / "shared" / "data" / "i24"
-SPLITS_FILE = REPO_ROOT / "data" / "splits.json"
-CHECKSUMS_FILE = REPO_ROOT / "data" / "SHA256SUMS"
+DEFAULT_ROOT = DEFAULT_DATA_ROOT
 DIRECTIONS = ("west", "east")
 
 KMH_TO_MS = 1.0 / 3.6

@@ -32,7 +32,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from . import cli
-from .data import REPO_ROOT
+from .paths import FIGURES_DIR, REPO_ROOT
 from .train import TrainSettings, cached_model
 
 
@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
     ap.add_argument("--eval-spawn-authors", nargs="*", default=[],
                     help="evaluate: also evaluate these configurations with the authors' start gaps")
-    ap.add_argument("--out", default=str(REPO_ROOT / "figures" / "fidelity"),
+    ap.add_argument("--out", default=str(FIGURES_DIR / "fidelity"),
                     help="evaluate: folder of the per-configuration results (default figures/fidelity)")
     ap.add_argument("--data-root", default=None)
     args = ap.parse_args(argv)

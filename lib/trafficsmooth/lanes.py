@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import REPO_ROOT
+from .paths import DATA_DIR
 from .safety import safe_speed
 from .sim import EMPTY, HUMAN, VEHICLE_LENGTH, Simulator, insert_vehicle, remove_vehicle
 
@@ -47,7 +47,7 @@ BALANCE_RATE = 10.0
 
 PARAM_FILES: dict[str, Path] = {
     "paper": Path(__file__).resolve().parent / "lane_change_paper.json",
-    "calibrated": REPO_ROOT / "data" / "lane_change_calibrated.json",
+    "calibrated": DATA_DIR / "lane_change_calibrated.json",
 }
 """Named coefficient sets and the files they are read from."""
 

@@ -19,7 +19,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from .data import REPO_ROOT
+from .paths import DEFAULT_DATA_ROOT, REPO_ROOT
 
 TRACKED_PACKAGES = ("numpy", "pandas", "torch", "stable_baselines3", "gymnasium", "matplotlib", "trafficsmooth")
 
@@ -97,12 +97,11 @@ def package_versions() -> dict[str, str]:
 
 def portable_path(path: str | os.PathLike) -> str:
     """``path`` relative to the repository (or as ``<data>/...`` under the I-24 data folder) when inside it."""
-    from .data import DEFAULT_ROOT
 
     p = Path(path).resolve()
     roots = [(REPO_ROOT.resolve(), "")]
     data = os.environ.get("I24_DATA")
-    roots += [(Path(r).resolve(), "<data>/") for r in ([data] if data else []) + [str(DEFAULT_ROOT)]]
+    roots += [(Path(r).resolve(), "<data>/") for r in ([data] if data else []) + [str(DEFAULT_DATA_ROOT)]]
     for root, prefix in roots:
         if p == root or root in p.parents:
             rel = p.relative_to(root).as_posix()

@@ -99,9 +99,9 @@ def check_str(name: str, value: Any, optional: bool = False) -> str | None:
 
 def notebook_dir() -> Path:
     """The folder of the notebooks: relative notebook paths are resolved from here, whatever the cwd."""
-    from .data import REPO_ROOT
+    from .paths import NOTEBOOKS_DIR
 
-    return REPO_ROOT / "notebooks"
+    return NOTEBOOKS_DIR
 
 
 def check_dir(name: str, value: Any, must_exist: bool = False, optional: bool = False,

@@ -24,10 +24,10 @@ def models_root(models_dir: str | os.PathLike, out_dir: str | os.PathLike, smoke
     """Where a notebook reads and writes models: ``models_dir``; but in smoke mode, when ``models_dir`` is the
     repository's models/ folder, the tiny smoke models go to ``out_dir/smoke_models`` instead, so that they
     never sit next to (or replace) real ones."""
-    from .data import REPO_ROOT
+    from .paths import MODELS_DIR
 
     models_dir = Path(models_dir).resolve()
-    if smoke and models_dir == (REPO_ROOT / "models").resolve():
+    if smoke and models_dir == MODELS_DIR.resolve():
         return Path(out_dir).resolve() / "smoke_models"
     return models_dir
 

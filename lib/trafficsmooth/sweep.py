@@ -42,7 +42,7 @@ from typing import Any
 import pandas as pd
 
 from . import cli
-from .data import REPO_ROOT
+from .paths import OUTPUT_DIR, REPO_ROOT
 from .train import SETTING_CHOICES, TrainSettings, cached_model
 
 SETTING_TYPES = {f.name: type(getattr(TrainSettings(), f.name)) for f in fields(TrainSettings)}
@@ -207,7 +207,7 @@ def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = Non
             t = by_name[config["trial"]]
             _train_trial({"settings": asdict(t.settings), "out_dir": str(t.out_dir), "data_root": root})
 
-        storage = Path(storage) if storage is not None else REPO_ROOT / "output" / "ray"
+        storage = Path(storage) if storage is not None else OUTPUT_DIR / "ray"
         tuner = tune.Tuner(
             tune.with_resources(trainable, {"cpu": 1}), param_space=space,
             tune_config=tune.TuneConfig(max_concurrent_trials=cpus or 0),

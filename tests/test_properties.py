@@ -86,4 +86,8 @@ def test_a_committed_policy_behind_fuzzed_leaders(seed, lane_changes):
                    lane_changes=lane_changes, seed=seed, spawn="authors")
     m = run.metrics
     assert m["collisions"] == 0 and m["min_gap_m"] > 0
-    assert np.isfinite([m["system_mpg"], m["system_mpg_x_ge_0"]]).all() or m["total_miles"] == 0.0
+    assert np.isfinite(m["system_mpg"]) or m["total_miles"] == 0.0
+    # the x_ge_0 variant scores only followers' samples at x >= 0: NaN by definition when none got there
+    rec = run.recorder
+    reached = ((rec.x[1:rec.n] >= 0.0) & (rec.kind[1:rec.n] > 0)).any()
+    assert np.isfinite(m["system_mpg_x_ge_0"]) or not reached

@@ -1017,12 +1017,16 @@ seed = 0  # unused (no lane changes here); kept for the common interface
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 workers = 2  # worker processes for the runs (smoke: 1)
+speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
 """
 
 BEYOND_CHECKS = COMMON_CHECKS + """\
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 workers = ex.check_int("workers", workers, minimum=1, maximum=64)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
 """
 
 BEYOND_SETUP = COMMON_SETUP + """\
@@ -1033,8 +1037,8 @@ N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
 STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
 WORKERS = 1 if smoke else workers
 SEEDS = seeds[:1] if smoke else seeds
-MODEL_PATHS = {s: ex.get_model(MODELS, s, True, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s): p for s, p in MODEL_PATHS.items()}
+MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
 """
 
@@ -1070,7 +1074,8 @@ drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
 classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
               av_every=av_every, classic=classic)
 """),
     code(BEYOND_SETUP + """\
@@ -1080,9 +1085,9 @@ summary = studies.summarize_controllers(runs)
 layout = studies.controller_layout(summary)
 REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
                 effective=EFFECTIVE, mpg_definition="paper")
-outputs.save_table(runs, out_dir / "classic_controllers_runs", REC)
-outputs.save_table(summary, out_dir / "classic_controllers_summary", REC)
-outputs.save_table(layout, out_dir / "classic_controllers", REC)
+outputs.save_table(runs, out_dir / f"classic_controllers_runs{suffix}", REC)
+outputs.save_table(summary, out_dir / f"classic_controllers_summary{suffix}", REC)
+outputs.save_table(layout, out_dir / f"classic_controllers{suffix}", REC)
 display(layout)
 display(summary[["drive_index", "penetration_pct", "controller", "mpg_gain_pct_mean", "throughput_change_pct_mean",
                  "distance_change_pct_mean", "share_of_bound_mean", "av_failsafe_share_mean"]].round(3))
@@ -1099,7 +1104,7 @@ with plots.figure(plots.DOUBLE_COLUMN, 2.4, ncols=len(av_every), squeeze=False, 
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    outputs.save_figure(fig, out_dir / "classic_controllers", REC)
+    outputs.save_figure(fig, out_dir / f"classic_controllers{suffix}", REC)
 plt.show()
 """),
 ]
@@ -1129,7 +1134,8 @@ drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
 classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
               penetrations=penetrations, classic=classic)
 """),
     code(BEYOND_SETUP + """\
@@ -1141,8 +1147,8 @@ summary = runs.groupby(["controller", "target_pct"], sort=True)[
      "collisions", "av_failsafe_share"]].mean().reset_index()
 REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
                 effective=dict(EFFECTIVE, penetrations=PENETRATIONS), mpg_definition="paper")
-outputs.save_table(runs, out_dir / "penetration_sweep_runs", REC)
-outputs.save_table(summary, out_dir / "penetration_sweep_summary", REC)
+outputs.save_table(runs, out_dir / f"penetration_sweep_runs{suffix}", REC)
+outputs.save_table(summary, out_dir / f"penetration_sweep_summary{suffix}", REC)
 display(summary.round(3))
 """),
     code("""\
@@ -1150,7 +1156,7 @@ with plots.figure(plots.DOUBLE_COLUMN, 2.5, ncols=2) as (fig, (ax_gain, ax_trade
     plots.penetration_curves(ax_gain, ax_tradeoff, runs)
     ax_gain.set_title(f"Drives {', '.join(map(str, DRIVE_IDS))}, mean", loc="left")
     fig.tight_layout()
-    outputs.save_figure(fig, out_dir / "penetration_sweep", REC)
+    outputs.save_figure(fig, out_dir / f"penetration_sweep{suffix}", REC)
 plt.show()
 """),
 ]
@@ -1198,7 +1204,8 @@ if retrained is not None:
     if not retrained.is_file():
         raise ex.ParameterError(f"retrained: no grid file {retrained}")
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
               av_every=av_every, thresholds=thresholds, retrained=retrained)
 """),
     code(BEYOND_SETUP + """\
@@ -1212,13 +1219,13 @@ summary = runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).a
     n_runs=("mpg_gain_pct", "count")).reset_index()
 REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
                 effective=dict(EFFECTIVE, thresholds=THRESHOLDS), mpg_definition="paper")
-outputs.save_table(runs, out_dir / "gap_threshold_runs", REC)
-outputs.save_table(summary, out_dir / "gap_threshold_summary", REC)
+outputs.save_table(runs, out_dir / f"gap_threshold_runs{suffix}", REC)
+outputs.save_table(summary, out_dir / f"gap_threshold_summary{suffix}", REC)
 display(summary.round(3))
 RETRAINED = (studies.retrained_threshold_runs(retrained, DRIVE_IDS, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
              if retrained is not None and not smoke else pd.DataFrame())
 if len(RETRAINED):
-    outputs.save_table(RETRAINED, out_dir / "gap_threshold_retrained", REC)
+    outputs.save_table(RETRAINED, out_dir / f"gap_threshold_retrained{suffix}", REC)
     display(RETRAINED.groupby(["trained_for", "gap_closing_min_m", "gap_closing_time_s"])[
         ["mpg_gain_pct", "throughput_change_pct", "distance_change_pct"]].mean().round(3))
 else:
@@ -1229,7 +1236,7 @@ with plots.figure(plots.SINGLE_COLUMN, 3.4) as (fig, ax):
     plots.threshold_tradeoff(ax, runs, retrained=RETRAINED)
     ax.set_title(f"{100 / av_every:.0f} % AVs, {len(SEEDS)} seed(s); paper's threshold in red", loc="left")
     fig.tight_layout()
-    outputs.save_figure(fig, out_dir / "gap_threshold_sweep", REC)
+    outputs.save_figure(fig, out_dir / f"gap_threshold_sweep{suffix}", REC)
 plt.show()
 """),
 ]
@@ -1258,7 +1265,8 @@ seeds = ex.check_int_list("seeds", seeds, minimum=0)
 directions = ex.check_choice_list("directions", directions, ["west", "east"])
 av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, directions=directions,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, directions=directions,
               av_every=av_every)
 """),
     code(BEYOND_SETUP + """\
@@ -1269,8 +1277,8 @@ runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, N_VEHICLES, ST
 weakest = studies.weakest_drives(runs)
 REC = ex.record(PARAMS, list(DRIVES["drive"]), models=TAGS, seed=seed, data_root=DATA_ROOT,
                 effective=dict(EFFECTIVE, n_drives=len(DRIVES)), mpg_definition="paper")
-outputs.save_table(runs, out_dir / "generalisation_runs", REC)
-outputs.save_table(weakest, out_dir / "generalisation_weakest", REC)
+outputs.save_table(runs, out_dir / f"generalisation_runs{suffix}", REC)
+outputs.save_table(weakest, out_dir / f"generalisation_weakest{suffix}", REC)
 by_dir = runs.groupby(["direction", "role"]).agg(drives=("drive", "nunique"), gain_mean=("mpg_gain_pct", "mean"),
                                                  gain_min=("mpg_gain_pct", "min"), gain_max=("mpg_gain_pct", "max"))
 display(by_dir.round(2))
@@ -1282,7 +1290,7 @@ with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):
     plots.generalisation_scatter(ax, runs)
     ax.set_title(f"{runs['drive'].nunique()} drives x {len(SEEDS)} seed(s), {100 / av_every:.0f} % AVs", loc="left")
     fig.tight_layout()
-    outputs.save_figure(fig, out_dir / "generalisation", REC)
+    outputs.save_figure(fig, out_dir / f"generalisation{suffix}", REC)
 plt.show()
 """),
 ]

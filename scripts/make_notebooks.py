@@ -1288,7 +1288,8 @@ display(weakest.round(3))
     code("""\
 with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):
     plots.generalisation_scatter(ax, runs)
-    ax.set_title(f"{runs['drive'].nunique()} drives x {len(SEEDS)} seed(s), {100 / av_every:.0f} % AVs", loc="left")
+    ax.set_title(f"{runs['drive'].nunique()} drives x {len(SEEDS)} seed(s), {100 / av_every:.0f} % AVs"
+                 + ("" if speed_planner else ", no planner"), loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"generalisation{suffix}", REC)
 plt.show()

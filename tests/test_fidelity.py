@@ -136,7 +136,7 @@ seeds = [3]
 @pytest.mark.parametrize("body, message", [
     ('[[config]]\nname = "a"\noverrides = { spwan = "authors" }', "unknown setting 'spwan'"),
     ('[[config]]\nname = "a"\noverrides = { iterations = "many" }', "must be int"),
-    ('[[config]]\nname = "a"\noverrides = { spawn = "nearest" }', "spawn must be one of"),
+    ('[[config]]\nname = "a"\noverrides = { spawn = "nearest" }', "setting 'spawn' must be one of"),
     ('[[config]]\nname = "a"\nseeds = []', "non-empty list"),
     ('name = "empty"', "no \\[\\[config\\]\\]"),
     ('[[config]]\nname = "a"\n[[config]]\nname = "a"', "repeat"),

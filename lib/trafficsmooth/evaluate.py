@@ -98,6 +98,16 @@ def make_controller(name: str, model: str | None = None, **kwargs) -> Controller
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
 
 
+def gap_closing_of(controller: Controller, gap_closing_min: float | None = None,
+                   gap_closing_time: float | None = None) -> tuple[float, float]:
+    """(g m, τ s) of the h_max = max(g, τ v) a run uses: the given values, else the controller's own (a
+    policy's training values), else the paper's 120 m and 6 s."""
+    g = gap_closing_min if gap_closing_min is not None else getattr(controller, "gap_closing_min", GAP_CLOSING_MIN)
+    tau = (gap_closing_time if gap_closing_time is not None
+           else getattr(controller, "gap_closing_time", GAP_CLOSING_TIME))
+    return float(g), float(tau)
+
+
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = "authors",
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
@@ -109,10 +119,7 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v); None takes the controller's (a policy's
     training values), else the paper's 120 m and 6 s.
     """
-    if gap_closing_min is None:
-        gap_closing_min = getattr(controller, "gap_closing_min", GAP_CLOSING_MIN)
-    if gap_closing_time is None:
-        gap_closing_time = getattr(controller, "gap_closing_time", GAP_CLOSING_TIME)
+    gap_closing_min, gap_closing_time = gap_closing_of(controller, gap_closing_min, gap_closing_time)
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     changer = None
     capacity = None

@@ -30,10 +30,11 @@ import time
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 from . import cli
 from .paths import FIGURES_DIR, REPO_ROOT
-from .train import TrainSettings, cached_model
+from .train import SETTING_CHOICES, TrainSettings, cached_model
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,23 @@ class Grid:
         return [Trial(c.name, s, c.settings(s), c.out_dir(s)) for c, s in first + rest]
 
 
-_SETTING_TYPES = {f.name: type(getattr(TrainSettings(), f.name)) for f in fields(TrainSettings)}
+SETTING_TYPES = {f.name: type(getattr(TrainSettings(), f.name)) for f in fields(TrainSettings)}
+"""The type of every setting a grid or sweep file may set (a float setting also takes an integer)."""
+
+
+def check_setting(key: str, value: Any) -> Any:
+    """``value`` for the TrainSettings field ``key`` (an integer made float where a float is wanted), or
+    ValueError naming the setting and what is allowed; shared by grid files and sweep files."""
+    if key not in SETTING_TYPES:
+        raise ValueError(f"unknown setting {key!r}; allowed: {', '.join(sorted(SETTING_TYPES))}")
+    want = SETTING_TYPES[key]
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if type(value) is not want:
+        raise ValueError(f"setting {key!r} must be {want.__name__}, got {value!r}")
+    if key in SETTING_CHOICES and value not in SETTING_CHOICES[key]:
+        raise ValueError(f"setting {key!r} must be one of {SETTING_CHOICES[key]}, got {value!r}")
+    return value
 
 
 def _check_overrides(path: Path, cname: str, overrides: dict) -> dict:
@@ -95,14 +112,10 @@ def _check_overrides(path: Path, cname: str, overrides: dict) -> dict:
     for k, v in overrides.items():
         if k == "seed":
             raise ValueError(f"{path}: config {cname!r}: give seeds in 'seeds', not in overrides")
-        if k not in _SETTING_TYPES:
-            raise ValueError(f"{path}: config {cname!r}: unknown setting {k!r}; allowed: {sorted(_SETTING_TYPES)}")
-        want = _SETTING_TYPES[k]
-        if want is float and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if type(v) is not want:
-            raise ValueError(f"{path}: config {cname!r}: setting {k!r} must be {want.__name__}, got {v!r}")
-        out[k] = v
+        try:
+            out[k] = check_setting(k, v)
+        except ValueError as e:
+            raise ValueError(f"{path}: config {cname!r}: {e}") from None
     TrainSettings(**out).validate()
     return out
 

@@ -23,13 +23,11 @@ import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
-
-from .safety import GAP_CLOSING_MIN, GAP_CLOSING_TIME
 
 PENETRATIONS_PCT = (1, 2, 4, 7, 10, 15, 20, 100)
 """Penetration rates of the sweep (%); each is realised as one AV every round(100 / p) followers."""
@@ -47,11 +45,6 @@ class ControllerSpec:
     name: str
     model: str | None = None
     model_seed: int = -1
-
-    @property
-    def label(self) -> str:
-        return {"rl": "RL", "fs": "FollowerStopper", "pi": "PI with saturation", "onnx": "RL (ONNX)"}.get(
-            self.name, self.name)
 
 
 @dataclass(frozen=True)
@@ -105,14 +98,11 @@ def _controller(spec: ControllerSpec, data_root: str | None):
 def run_job(job: Job) -> dict:
     """The metrics row of one job: its tags, drive, controller, AV spacing, h_max and :data:`RUN_METRICS`."""
     from .data import load_drive
-    from .evaluate import compare
+    from .evaluate import compare, gap_closing_of
 
     drive = load_drive(job.drive, job.data_root)
     controller = _controller(job.controller, job.data_root)
-    g = job.gap_closing_min if job.gap_closing_min is not None else getattr(controller, "gap_closing_min",
-                                                                              GAP_CLOSING_MIN)
-    tau = job.gap_closing_time if job.gap_closing_time is not None else getattr(controller, "gap_closing_time",
-                                                                                 GAP_CLOSING_TIME)
+    g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
     m = compare(drive, job.n_vehicles, job.av_every, controller, n_steps=job.n_steps, gap_closing_min=g,
                 gap_closing_time=tau)
     n_avs = len(range(0, job.n_vehicles, job.av_every))
@@ -312,10 +302,3 @@ def weakest_drives(runs: pd.DataFrame, n: int = 5) -> pd.DataFrame:
     out["likely_reason"] = np.where(free_flow, "free flow: little wave energy to remove",
                                     "waves, but the policy removes little of them")
     return out.reset_index(drop=True)
-
-
-def job_parameters(job: Job) -> dict:
-    """A job as plain data (for provenance records)."""
-    d = asdict(job)
-    d["controller"] = asdict(job.controller)
-    return d

@@ -35,18 +35,17 @@ import json
 import math
 import os
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from . import cli
+from .grid import check_setting
 from .paths import OUTPUT_DIR, REPO_ROOT
-from .train import SETTING_CHOICES, TrainSettings, cached_model
+from .train import TrainSettings, cached_model
 
-SETTING_TYPES = {f.name: type(getattr(TrainSettings(), f.name)) for f in fields(TrainSettings)}
-"""The type of every setting a sweep may set (a float setting also takes an integer)."""
 FILE_KEYS = ("name", "description", "grid", "fixed", "seeds", "evaluation", "dir")
 EVALUATION_KEYS = ("n_vehicles", "n_steps", "drives", "av_every", "lane_changes")
 
@@ -74,17 +73,10 @@ class Sweep:
 
 
 def _check_value(path: Path, key: str, value: Any) -> Any:
-    if key not in SETTING_TYPES:
-        raise SweepError(f"{path}: unknown setting {key!r}; allowed: {', '.join(sorted(SETTING_TYPES))}")
-    want = SETTING_TYPES[key]
-    ok = isinstance(value, want) and not (want is not bool and isinstance(value, bool))
-    if want is float and isinstance(value, int) and not isinstance(value, bool):
-        value, ok = float(value), True
-    if not ok:
-        raise SweepError(f"{path}: setting {key!r} must be {want.__name__}, got {value!r}")
-    if key in SETTING_CHOICES and value not in SETTING_CHOICES[key]:
-        raise SweepError(f"{path}: setting {key!r} must be one of {SETTING_CHOICES[key]}, got {value!r}")
-    return value
+    try:
+        return check_setting(key, value)
+    except ValueError as e:
+        raise SweepError(f"{path}: {e}") from None
 
 
 def _trial_name(overrides: dict, seed: int) -> str:

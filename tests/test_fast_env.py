@@ -112,6 +112,29 @@ def test_per_env_infos_are_python_floats_per_environment():
     assert all(type(v) is float for d in infos for v in d.values())
 
 
+def test_batched_infos_carry_the_same_step_as_per_environment_infos():
+    """per_env_info=False (the trainer's mode): empty info dicts but the terminal keys, the same
+    observations and rewards, and last_info holds what the per-environment dicts held."""
+    config = EnvConfig(speed_planner=False, horizon=3)
+    full = TrafficSmoothingVecEnv(N_ENVS, config, seed=4)
+    lean = TrafficSmoothingVecEnv(N_ENVS, config, seed=4, per_env_info=False)
+    np.testing.assert_array_equal(full.reset(), lean.reset())
+    actions = np.random.default_rng(0).uniform(AV_MAX_DECEL, AV_MAX_ACCEL, (config.horizon, N_ENVS, 1))
+    for t, act in enumerate(actions):
+        o1, r1, d1, i1 = full.step(act)
+        o2, r2, d2, i2 = lean.step(act)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        if t < config.horizon - 1:
+            assert i1 == per_env_infos(full.last_info)
+        assert [{k: v for k, v in d.items() if k in REWARD_TERMS} for d in i1] == \
+            [{k: d[k] for k in REWARD_TERMS} for d in per_env_infos(lean.last_info)]
+        terminal = {"terminal_observation", "TimeLimit.truncated"}
+        assert all(set(d) == (terminal if t == config.horizon - 1 else set()) for d in i2)
+    assert "episode_mpg" in lean.last_info and len(lean.last_info["episode_mpg"]) == N_ENVS
+
+
 def test_environment_variable_selects_the_reference_path(monkeypatch):
     config = EnvConfig(speed_planner=False)
     monkeypatch.setenv(fast.FAST_ENV_VAR, "0")

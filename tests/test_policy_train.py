@@ -39,6 +39,19 @@ def test_network_shapes_are_the_papers():
     assert all(isinstance(m, th.nn.Tanh) for m in ext.policy_net[1::2])
 
 
+def test_distribution_checks_are_off_only_inside_training():
+    from trafficsmooth.train import _fast_torch
+
+    before = th.distributions.Distribution._validate_args
+    with _fast_torch():
+        assert th.distributions.Distribution._validate_args is False
+        th.distributions.Normal(th.zeros(1), -th.ones(1))  # an invalid std passes unchecked
+    assert th.distributions.Distribution._validate_args == before
+    if before:
+        with pytest.raises(ValueError):
+            th.distributions.Normal(th.zeros(1), -th.ones(1))
+
+
 def test_settings_validation_names_the_parameter():
     with pytest.raises(ValueError, match="batch_size 7 must divide"):
         TrainSettings(batch_size=7).validate()

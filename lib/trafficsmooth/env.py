@@ -406,14 +406,20 @@ class TrafficSmoothingVecEnv(VecEnv):
     is finite-horizon and SB3 must not bootstrap past its end. With "continuing" the end is not
     signalled (``dones`` stay False). In every case the batch then auto-resets. ``fast`` selects the
     kernel or the numpy path of :class:`PlatoonBatch` (same results).
+
+    The step's reward terms and metrics are always in :attr:`last_info` (dict of (n_envs,) arrays). With
+    ``per_env_info`` (the default) each per-environment info dict holds them too, as SB3's contract
+    suggests; the trainer turns it off and reads :attr:`last_info`, which saves building 100 dicts per step.
     """
 
     def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
-                 fast: bool | None = None):
+                 fast: bool | None = None, per_env_info: bool = True):
         self.batch = PlatoonBatch(n_envs, config, seed, fast=fast)
         super().__init__(n_envs, _observation_space(config), _action_space())
         self._actions = np.zeros(n_envs)
         self._seed = seed
+        self.per_env_info = per_env_info
+        self.last_info: dict[str, np.ndarray] = {}
 
     def reset(self) -> np.ndarray:
         if self._seed is not None:
@@ -428,7 +434,8 @@ class TrafficSmoothingVecEnv(VecEnv):
     def step_wait(self):
         obs, reward, done, info = self.batch.step(self._actions)
         n = self.num_envs
-        infos = per_env_infos(info)
+        self.last_info = info
+        infos = per_env_infos(info) if self.per_env_info else [{} for _ in range(n)]
         end = self.batch.config.episode_end
         dones = np.full(n, done and end != "continuing")
         if done:

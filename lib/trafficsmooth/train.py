@@ -19,6 +19,7 @@ Command line::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import os
@@ -171,13 +172,13 @@ class ProgressLogger(BaseCallback):
         self.mpg: list[float] = []
 
     def _on_step(self) -> bool:
-        infos, rewards = self.locals["infos"], self.locals["rewards"]
+        info, rewards = self.training_env.last_info, self.locals["rewards"]
         self.sums["reward"] += float(np.sum(rewards))
-        for k in REWARD_TERMS:
-            self.sums[k] += sum(i[k] for i in infos)
-        self.count += len(infos)
-        if "episode_mpg" in infos[0]:
-            self.mpg.extend(i["episode_mpg"] for i in infos)
+        for k in REWARD_TERMS:  # Python's sum over the floats, as the per-environment infos were summed
+            self.sums[k] += sum(np.asarray(info[k], dtype=float).tolist())
+        self.count += len(rewards)
+        if "episode_mpg" in info:
+            self.mpg.extend(np.asarray(info["episode_mpg"], dtype=float).tolist())
         return True
 
     def on_iteration_end(self) -> None:
@@ -268,6 +269,18 @@ class _IterationHook(BaseCallback):
         return True
 
 
+@contextlib.contextmanager
+def _fast_torch():
+    """torch.distributions without argument validation (checks of every Normal's mean, std and sample,
+    two per PPO forward pass): the same numbers, less overhead. Restored afterwards."""
+    validate = th.distributions.Distribution._validate_args
+    th.distributions.Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        th.distributions.Distribution.set_default_validate_args(validate)
+
+
 def build_model(settings: TrainSettings, env: TrafficSmoothingVecEnv) -> PPO:
     return PPO(
         AugmentedValuePolicy, env, learning_rate=settings.learning_rate, n_steps=settings.n_steps,
@@ -291,7 +304,7 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     if ckpt is not None:
         path, start_it, wall_offset = ckpt
     env = TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root),
-                                 seed=settings.seed * 100_003 + start_it)
+                                 seed=settings.seed * 100_003 + start_it, per_env_info=False)
     if ckpt is not None:
         model = PPO.load(path, env=env, device="cpu")
         _trim_progress(out_dir / "progress.csv", start_it)
@@ -302,7 +315,8 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     hook = _IterationHook(logger_cb)
     remaining = (settings.iterations - start_it) * settings.steps_per_iteration
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=[logger_cb, hook], reset_num_timesteps=ckpt is None)
+        with _fast_torch():
+            model.learn(total_timesteps=remaining, callback=[logger_cb, hook], reset_num_timesteps=ckpt is None)
         logger_cb.on_iteration_end()  # the last update has no following rollout
     else:  # killed after the last checkpoint, before the model was saved: its row is the final one
         logger_cb.last_row = _last_progress_row(out_dir / "progress.csv")

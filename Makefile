@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint data-check catalogue baseline bench bench-train train lock stress
+.PHONY: venv test test-fast lint notebooks data-check catalogue baseline bench bench-train train lock stress
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -26,14 +26,18 @@ $(STAMP): environment.lock pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)            ## all tests (about 5 min on 2 cores)
-	$(PY) -m ruff check lib tests scripts
+	$(PY) -m ruff check lib tests scripts notebooks
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP)       ## tests without the slow ones
 	$(PY) -m pytest -q -m "not slow"
 
 lint: $(STAMP)
-	$(PY) -m ruff check lib tests scripts
+	$(PY) -m ruff check lib tests scripts notebooks
+
+notebooks: $(STAMP)       ## pair notebooks/X.py and X.ipynb (jupytext: the one edited last updates the other), clear outputs
+	$(PY) -m jupytext --sync $(wildcard notebooks/*.py notebooks/*.ipynb)
+	$(VENV)/bin/jupyter nbconvert --log-level WARN --clear-output --inplace $(wildcard notebooks/*.ipynb)
 
 data-check: $(STAMP)      ## verify the I-24 files against data/SHA256SUMS
 	$(PY) -m trafficsmooth.data check

@@ -17,8 +17,7 @@
 #
 # Order: models (train.ipynb, one run per seed) -> training curves (train.ipynb over all seeds, models
 # cached) -> figures 2, 4, 5 and Table I; the speed-planner ablation reruns train.ipynb and table1_mpg.ipynb
-# with -p speed_planner False (outputs *_noplanner) after the planner table, so that table1 writes
-# figures/planner_ablation.* once both exist.
+# with -p speed_planner False (outputs *_noplanner), and planner_ablation.ipynb compares the two tables.
 
 SEEDS ?= 0 1 2 3
 ITERATIONS ?= 2500
@@ -30,20 +29,27 @@ MODELS_DIR := models
 SMOKE_OUT ?= output/smoke
 PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 
-# Library code and data a figure depends on (models do not depend on it: retraining takes hours).
-NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*.json) data/splits.json
+# Library code and data a figure depends on (models do not depend on it: retraining takes hours): for each
+# notebook, the modules it imports and what they import in turn (scripts/notebook_deps.py writes them into
+# output/notebook_deps.mk as LIB_<notebook>); the whole package if that file cannot be made.
+NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*.json)
+NB_DEPS := output/notebook_deps.mk
+$(NB_DEPS): scripts/notebook_deps.py $(wildcard $(NB)/*.py) $(NB_LIB)
+	mkdir -p $(dir $@) && $(PYTHON_BASE) scripts/notebook_deps.py $(wildcard $(NB)/*.py) > $@.tmp && mv $@.tmp $@
+-include $(NB_DEPS)
+nb_lib = $(or $(LIB_$(1)),$(NB_LIB)) data/splits.json
 PLANNER_MODELS := $(foreach s,$(SEEDS),$(MODELS_DIR)/planner_seed$(s)/model.zip)
 ABLATION_SEEDS ?= 0 1 2
 NOPLANNER_MODELS := $(foreach s,$(ABLATION_SEEDS),$(MODELS_DIR)/noplanner_seed$(s)/model.zip)
 FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 
-# Notebooks written by scripts/make_notebooks.py, in the order smoke-figures runs them (train first).
+# The project's own notebooks (notebooks/X.py, paired with X.ipynb by jupytext), in the order smoke-figures runs them.
 OWN_NOTEBOOKS := train data_overview models_overview fig2_av_speeds fig4_time_space fig5_av_gap table1_mpg \
-                 smoothing fidelity classic_controllers penetration_sweep gap_threshold_sweep generalisation
+                 planner_ablation smoothing fidelity classic_controllers penetration_sweep gap_threshold_sweep generalisation
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 OTHER_NOTEBOOKS := $(filter-out $(OWN_NOTEBOOKS) lane_change_calibration,$(ALL_NOTEBOOKS))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
-               $(filter-out train lane_change_calibration,$(ALL_NOTEBOOKS))
+               $(filter-out train lane_change_calibration planner_ablation,$(ALL_NOTEBOOKS))
 
 # $(call run_nb,notebook,executed copy name,papermill arguments)
 run_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/$(1).ipynb $(NB_OUT)/$(2).ipynb $(3)
@@ -58,12 +64,14 @@ FIGURE_TARGETS := \
 	$(FIG)/table1_mpg.csv \
 	$(FIG)/training_curves_noplanner.png \
 	$(FIG)/table1_mpg_noplanner.csv \
+	$(FIG)/planner_ablation.csv \
 	$(FIG)/smoothing_drive6.png \
 	$(FIG)/fidelity_grid.csv \
 	$(FIG)/classic_controllers.png \
 	$(FIG)/penetration_sweep.png \
 	$(FIG)/gap_threshold_sweep.png \
 	$(FIG)/generalisation.png \
+	$(FIG)/synthetic_inrix_rmse.csv \
 	$(foreach n,$(OTHER_NOTEBOOKS),$(NB_OUT)/$(n).done)
 
 figures: $(FIGURE_TARGETS)
@@ -79,74 +87,83 @@ $(MODELS_DIR)/noplanner_seed%/model.zip: | $(STAMP)
 	$(call run_nb,train,train_noplanner_seed$*,-p seeds $* -p iterations $(ITERATIONS) -p speed_planner False -p curves False --log-output)
 
 # ---- training curves (and training_summary): every seed, the models are reused -----------------------------
-$(FIG)/training_curves.png: $(PLANNER_MODELS) $(NB)/train.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/training_curves.png: $(PLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_planner,-p seeds "$(SEEDS)" -p iterations $(ITERATIONS) -p speed_planner True)
 
-$(FIG)/training_curves_noplanner.png: $(NOPLANNER_MODELS) $(NB)/train.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/training_curves_noplanner.png: $(NOPLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_noplanner,-p seeds "$(ABLATION_SEEDS)" -p iterations $(ITERATIONS) -p speed_planner False)
 
 # ---- data and models overview: fig3_eval_drives, training_drives, drive_catalogue; fuel_map, idm_string_stability
-$(FIG)/fig3_eval_drives.png: $(NB)/data_overview.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/fig3_eval_drives.png: $(NB)/data_overview.ipynb $(call nb_lib,data_overview) | $(STAMP)
 	$(call run_nb,data_overview,data_overview,)
 
-$(FIG)/fuel_map.png: $(NB)/models_overview.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/fuel_map.png: $(NB)/models_overview.ipynb $(call nb_lib,models_overview) | $(STAMP)
 	$(call run_nb,models_overview,models_overview,)
 
 # ---- figures 2, 4, 5: one policy (the first seed) on evaluation drive 6 --------------------------------------
-$(FIG)/fig2_av_speeds.png: $(FIG_MODEL) $(NB)/fig2_av_speeds.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/fig2_av_speeds.png: $(FIG_MODEL) $(NB)/fig2_av_speeds.ipynb $(call nb_lib,fig2_av_speeds) | $(STAMP)
 	$(call run_nb,fig2_av_speeds,fig2_av_speeds,-p model_seed $(MODEL_SEED))
 
-$(FIG)/fig4_time_space.png: $(FIG_MODEL) $(NB)/fig4_time_space.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/fig4_time_space.png: $(FIG_MODEL) $(NB)/fig4_time_space.ipynb $(call nb_lib,fig4_time_space) | $(STAMP)
 	$(call run_nb,fig4_time_space,fig4_time_space,-p model_seed $(MODEL_SEED))
 
-$(FIG)/fig5_av_gap.png: $(FIG_MODEL) $(NB)/fig5_av_gap.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/fig5_av_gap.png: $(FIG_MODEL) $(NB)/fig5_av_gap.ipynb $(call nb_lib,fig5_av_gap) | $(STAMP)
 	$(call run_nb,fig5_av_gap,fig5_av_gap,-p model_seed $(MODEL_SEED))
 
 # ---- lane-change calibration (its own notebook writes data/lane_change_calibrated.json) ----------------------
 ifneq ($(filter lane_change_calibration,$(ALL_NOTEBOOKS)),)
 CALIBRATED := data/lane_change_calibrated.json
-$(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) lib/trafficsmooth/lanes.py | $(STAMP)
+$(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(call nb_lib,lane_change_calibration) | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,)
 endif
 
 # ---- Table I (with the robustness rows of the calibrated lane changes) and the planner ablation -------------
 # table1_mpg.csv stands for table1_mpg.{csv,md,json}, table1_mpg_layout.*, table1_runs.*, mpg_by_seed.*
-$(FIG)/table1_mpg.csv: $(PLANNER_MODELS) $(NB)/table1_mpg.ipynb $(NB_LIB) $(CALIBRATED) | $(STAMP)
+$(FIG)/table1_mpg.csv: $(PLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,table1_mpg) $(CALIBRATED) | $(STAMP)
 	$(call run_nb,table1_mpg,table1_mpg,-p seeds "$(SEEDS)" -p speed_planner True)
 
-# after the planner table, so that this run finds both and writes figures/planner_ablation.*
-$(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(FIG)/table1_mpg.csv $(NB)/table1_mpg.ipynb $(NB_LIB) $(CALIBRATED) | $(STAMP)
+$(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,table1_mpg) $(CALIBRATED) | $(STAMP)
 	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False)
+
+# the speed-planner ablation compares the runs of both tables (planner_ablation.csv stands for planner_ablation.*
+# and planner_ablation_by_seed.*); table1_runs*.csv are written with table1_mpg*.csv
+$(FIG)/planner_ablation.csv: $(FIG)/table1_mpg.csv $(FIG)/table1_mpg_noplanner.csv $(NB)/planner_ablation.ipynb $(call nb_lib,planner_ablation) | $(STAMP)
+	$(call run_nb,planner_ablation,planner_ablation,)
 
 # ---- smoothing along the platoon (Figs. 2 and 4 claims) for the default policies ------------------------------
 # smoothing_drive6.png stands for smoothing_drive6.*, smoothing_all_drives.*, fig2_smoothing_table.*, smoothing_slots.*
-$(FIG)/smoothing_drive6.png: $(PLANNER_MODELS) $(NB)/smoothing.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/smoothing_drive6.png: $(PLANNER_MODELS) $(NB)/smoothing.ipynb $(call nb_lib,smoothing) | $(STAMP)
 	$(call run_nb,smoothing,smoothing,-p seeds "$(SEEDS)")
 
 # ---- the fidelity grid (grids/fidelity.toml): every configuration with trained models --------------------------
 # fidelity_grid.csv stands for fidelity_grid.*, fidelity_cells.*, fidelity_table1_dots.*, fidelity_av_smoothing.*;
 # per-configuration evaluations are cached in figures/fidelity/<configuration>/ (keyed by model checksums)
 GRID_MODELS := $(wildcard $(MODELS_DIR)/fidelity/*/*/model.zip)
-$(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NB)/fidelity.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NB)/fidelity.ipynb $(call nb_lib,fidelity) | $(STAMP)
 	$(call run_nb,fidelity,fidelity,)
 
 # ---- beyond the paper: classical controllers and the bound, penetration, gap thresholds, generalisation ------
 # each X.png stands for X.{png,pdf,json} and the notebook's tables (X_runs.*, X_summary.*, ...)
 SWEEP_SEEDS := $(wordlist 1,2,$(SEEDS))
-$(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipynb $(call nb_lib,classic_controllers) | $(STAMP)
 	$(call run_nb,classic_controllers,classic_controllers,-p seeds "$(SEEDS)")
 
-$(FIG)/penetration_sweep.png: $(FIG_MODEL) $(NB)/penetration_sweep.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/penetration_sweep.png: $(FIG_MODEL) $(NB)/penetration_sweep.ipynb $(call nb_lib,penetration_sweep) | $(STAMP)
 	$(call run_nb,penetration_sweep,penetration_sweep,-p seeds $(MODEL_SEED))
 
-$(FIG)/gap_threshold_sweep.png: $(PLANNER_MODELS) $(NB)/gap_threshold_sweep.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/gap_threshold_sweep.png: $(PLANNER_MODELS) $(NB)/gap_threshold_sweep.ipynb $(call nb_lib,gap_threshold_sweep) | $(STAMP)
 	$(call run_nb,gap_threshold_sweep,gap_threshold_sweep,-p seeds "$(SWEEP_SEEDS)")
 
-$(FIG)/generalisation.png: $(PLANNER_MODELS) $(NB)/generalisation.ipynb $(NB_LIB) | $(STAMP)
+$(FIG)/generalisation.png: $(PLANNER_MODELS) $(NB)/generalisation.ipynb $(call nb_lib,generalisation) | $(STAMP)
 	$(call run_nb,generalisation,generalisation,-p seeds "$(SWEEP_SEEDS)")
 
+# ---- synthetic INRIX against the real INRIX of the 11 drives that have it (the table behind SyntheticParams) ----
+$(FIG)/synthetic_inrix_rmse.csv: scripts/validate_synthetic_inrix.py $(call nb_lib,speed_planner) | $(STAMP)
+	$(PY) scripts/validate_synthetic_inrix.py --out $(FIG)/synthetic_inrix_rmse
+
 # ---- any other notebook in notebooks/ (e.g. speed_planner.ipynb): run it with its defaults -------------------
-$(NB_OUT)/%.done: $(NB)/%.ipynb $(NB_LIB) | $(STAMP)
+.SECONDEXPANSION:
+$(NB_OUT)/%.done: $(NB)/%.ipynb $$(call nb_lib,$$*) | $(STAMP)
 	$(call run_nb,$*,$*,) && touch $@
 
 # ---- smoke: every notebook, tiny models, short drive chunks; also the no-planner path of train and table1 ---
@@ -162,6 +179,8 @@ smoke-figures: $(STAMP)
 	  $(PAPERMILL) $(NB)/$$nb.ipynb $(SMOKE_OUT)/notebooks/$${nb}_noplanner.ipynb -p smoke True \
 	    -p speed_planner False -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models; \
 	done
+	$(PAPERMILL) $(NB)/planner_ablation.ipynb $(SMOKE_OUT)/notebooks/planner_ablation.ipynb -p smoke True \
+	  -p out_dir $(abspath $(SMOKE_OUT))
 	@echo "smoke outputs in $(SMOKE_OUT)/"
 
 # ---- cleaning: generated figures and tables only (models and data are kept) --------------------------------
@@ -170,7 +189,7 @@ GENERATED_STEMS := fig2_av_speeds fig3_eval_drives fig4_time_space fig5_av_gap t
 	mpg_by_seed planner_ablation table1_summary smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
 	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing \
 	classic_controllers penetration_sweep gap_threshold_sweep gap_threshold_runs gap_threshold_summary \
-	generalisation
+	generalisation synthetic_inrix_rmse
 clean-figures:
 	rm -rf $(NB_OUT) $(SMOKE_OUT)
 	rm -f $(foreach s,$(GENERATED_STEMS),$(FIG)/$(s).* $(FIG)/$(s)_*.*)

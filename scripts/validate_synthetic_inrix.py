@@ -37,7 +37,16 @@ import pandas as pd
 from trafficsmooth.data import REPO_ROOT, data_root, load_drive
 from trafficsmooth.inrix import INRIX_DIR, has_inrix, load_inrix
 from trafficsmooth.outputs import provenance, save_table
-from trafficsmooth.synthetic_inrix import KMH, TEXTBOOK_PARAMS, SyntheticParams, segment_field, synthetic_inrix
+from trafficsmooth.synthetic_inrix import (
+    KMH,
+    TEXTBOOK_PARAMS,
+    SyntheticParams,
+    covered_cells,
+    rmse,
+    segment_field,
+    speeds_at_real_cells,
+    synthetic_inrix,
+)
 
 DEFAULT_OUT = REPO_ROOT / "figures" / "synthetic_inrix_rmse"
 TUNING_GRID = {
@@ -58,25 +67,12 @@ def inrix_drives(root=None) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if has_inrix(p.name, root))
 
 
-def rmse(err: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(err)))) if err.size else float("nan")
-
-
-def covered_cells(real, drive, params: SyntheticParams) -> np.ndarray:
-    """(n_upd, n_seg) mask of the real cells whose segment centre lies in the synthetic coverage
-    ``[-upstream, drive end + downstream]``."""
-    c = real.segment_centres
-    inside = (c >= -params.upstream) & (c <= drive.x[-1] + params.downstream)
-    return np.broadcast_to(inside, real.speeds.shape)
-
-
 def evaluate_drive(name: str, seed: int, params: SyntheticParams, root=None) -> tuple[dict, dict]:
     """Per-drive RMSEs (m/s) and the error arrays behind them (for the pooled row)."""
     drive = load_drive(name, root)
     real = load_inrix(name, root)
     syn = synthetic_inrix(drive, seed=seed, params=params)
-    tt, xx = np.meshgrid(real.update_times, real.segment_centres, indexing="ij")
-    seen = syn.speed_at(tt, xx)
+    seen = speeds_at_real_cells(syn, real)
     cells = covered_cells(real, drive, params) & np.isfinite(seen)
     kw = dict(segment_starts=real.segment_starts, road_end=float(real.segment_ends[-1]),
               update_times=real.update_times)

@@ -1,7 +1,7 @@
 """The notebooks of notebooks/: committed clean, parameterised, runnable in smoke mode; and the library behind them.
 
 1. Every notebook has no outputs and no execution counts, and its first code cell is tagged "parameters"
-   with the project's common parameters; the generated ones match scripts/make_notebooks.py.
+   with the project's common parameters; each X.ipynb has the cells of its jupytext pair X.py (the source).
 2. (slow) Every notebook runs through papermill with ``-p smoke True`` into a temporary folder and writes
    the files expected of it (a generic "something was written" for notebooks not listed here); the
    speed-planner ablation path (train + table1 with ``speed_planner=False``) runs too.
@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import ast
-import importlib.util
 import json
 from pathlib import Path
 
@@ -63,18 +62,24 @@ EXPECTED: dict[str, list[str]] = {
 USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing",
                "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation"}
 
-# Smoke runs in dependency order: train first (the others reuse its tiny models), table1 last, then the
-# ablation (no-planner training and table, which also writes the planner ablation table).
+# Smoke runs: train first and table1 last only to share their tiny models and runs (every notebook trains
+# the smoke models it needs when they are missing, and the planner ablation makes both Table I runs first when
+# they are missing: any one runs alone), then the ablation (no-planner training and table, the comparison).
+TABLE1_RUNS = {"runs_with": {}, "runs_without": {"speed_planner": False}}
+"""The planner ablation's inputs: the parameter naming each runs table, and the table1_mpg run that writes it."""
 ABLATION = [
     ("train", {"speed_planner": False},
      _files("training_curves_noplanner", FIG) + ["models/noplanner_seed0/model.zip"]),
     ("table1_mpg", {"speed_planner": False},
-     _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB) + _files("planner_ablation", TAB)
-     + _files("planner_ablation_by_seed", TAB)),
+     _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB)),
+    ("planner_ablation", {}, _files("planner_ablation", TAB) + _files("planner_ablation_by_seed", TAB)),
 ]
+EXPECTED["planner_ablation"] = ABLATION[-1][2]
 _first = [n for n in ("train", "lane_change_calibration") if n in NOTEBOOKS]
 _last = [n for n in ("table1_mpg",) if n in NOTEBOOKS]
-SMOKE_RUNS = [(n, {}, EXPECTED.get(n)) for n in _first + [n for n in NOTEBOOKS if n not in _first + _last] + _last]
+_ablation_only = {"planner_ablation"}
+SMOKE_RUNS = [(n, {}, EXPECTED.get(n))
+              for n in _first + [n for n in NOTEBOOKS if n not in _first + _last + sorted(_ablation_only)] + _last]
 SMOKE_RUNS += [r for r in ABLATION if r[0] in NOTEBOOKS]
 
 
@@ -90,6 +95,14 @@ def _parameter_names(source: str) -> set[str]:
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             names.add(node.target.id)
     return names
+
+
+def _parameter_defaults(name: str) -> dict:
+    """The default values of a notebook's parameters (its parameters cell, executed)."""
+    code = next(c for c in _read(name).cells if c.cell_type == "code")
+    ns: dict = {}
+    exec(code.source, ns)  # noqa: S102 - the notebook's own parameters cell
+    return {k: ns[k] for k in _parameter_names(code.source)}
 
 
 def _papermill():
@@ -131,11 +144,23 @@ def test_notebook_has_parameters_cell(name):
     assert len(code) > 1, f"{name}.ipynb: no validation cell after the parameters"
 
 
-def test_generated_notebooks_match_the_generator():
-    spec = importlib.util.spec_from_file_location("make_notebooks", REPO / "scripts" / "make_notebooks.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert mod.main(["--check"]) == 0, "notebooks/*.ipynb differ from scripts/make_notebooks.py: regenerate them"
+def _cell_contents(nb) -> list[tuple[str, str, list[str]]]:
+    return [(c.cell_type, c.source, list(c.metadata.get("tags", []))) for c in nb.cells]
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_has_the_cells_of_its_percent_script(name):
+    jupytext = pytest.importorskip("jupytext")
+    script = NB_DIR / f"{name}.py"
+    assert script.is_file(), f"notebooks/{name}.ipynb has no pair notebooks/{name}.py: run make notebooks"
+    assert _cell_contents(_read(name)) == _cell_contents(jupytext.read(script)), (
+        f"notebooks/{name}.ipynb and notebooks/{name}.py differ: run make notebooks (jupytext --sync), "
+        "which keeps the one edited last")
+
+
+def test_every_percent_script_has_its_notebook():
+    orphans = sorted(p.name for p in NB_DIR.glob("*.py") if not p.with_suffix(".ipynb").is_file())
+    assert not orphans, f"notebooks/{orphans} have no .ipynb: run make notebooks"
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -151,20 +176,56 @@ def smoke_root(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="module")
+def explicit_data_root():
+    """The data folder, given to every smoke run as ``data_root`` while ``$I24_DATA`` points nowhere: a
+    notebook, or a library call in it, that looked the data up by itself instead of from its parameter
+    fails (the kernels inherit this environment)."""
+    from trafficsmooth.data import DataNotFoundError, data_root
+
+    try:
+        root = str(data_root(None).resolve())
+    except DataNotFoundError as e:
+        pytest.skip(str(e))
+    mp = pytest.MonkeyPatch()
+    mp.setenv("I24_DATA", str(REPO / "no-such-folder" / "i24"))
+    yield root
+    mp.undo()
+
+
 def _snapshot(root: Path) -> dict[Path, int]:
     return {p: p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file() and "executed" not in p.parts}
+
+
+def _smoke_params(smoke_root: Path, data_root: str, **extra) -> dict:
+    return {"smoke": True, "out_dir": str(smoke_root / "out"), "models_dir": str(smoke_root / "models"),
+            "data_root": data_root, **extra}
+
+
+def _run_smoke(smoke_root: Path, data_root: str, name: str, extra: dict) -> None:
+    tag = "-".join(f"{k}{v}" for k, v in extra.items())
+    _execute(name, smoke_root / "executed" / f"{name}{tag}.ipynb", _smoke_params(smoke_root, data_root, **extra))
+
+
+def _ensure_table1_runs(smoke_root: Path, data_root: str) -> None:
+    """The two Table I runs tables the planner ablation reads, made by table1_mpg if missing."""
+    params = _parameter_defaults("planner_ablation")
+    for key, extra in TABLE1_RUNS.items():
+        if not (smoke_root / "out" / params[key]).is_file():
+            _run_smoke(smoke_root, data_root, "table1_mpg", extra)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("name", "extra", "expected"), SMOKE_RUNS,
                          ids=[n + ("-" + "-".join(f"{k}={v}" for k, v in e.items()) if e else "")
                               for n, e, _ in SMOKE_RUNS])
-def test_notebook_smoke_run(smoke_root, name, extra, expected):
-    if expected is not None and not (smoke_root / "out" / "table1_runs.csv").is_file():
-        # run alone (without the planner Table I before it): no planner ablation table can be written
-        expected = [f for f in expected if "planner_ablation" not in f]
+def test_notebook_smoke_run(smoke_root, explicit_data_root, name, extra, expected):
+    if name == "planner_ablation":
+        _ensure_table1_runs(smoke_root, explicit_data_root)
     before = _snapshot(smoke_root)
-    params = {"smoke": True, "out_dir": str(smoke_root / "out"), "models_dir": str(smoke_root / "models"), **extra}
+    params = _smoke_params(smoke_root, explicit_data_root, **extra)
+    if "models_dir" not in _parameter_defaults(name):
+        params.pop("models_dir")
     tag = "-".join(f"{k}{v}" for k, v in extra.items())
     _execute(name, smoke_root / "executed" / f"{name}{tag}.ipynb", params)
     after = _snapshot(smoke_root)
@@ -182,6 +243,7 @@ def test_notebook_smoke_run(smoke_root, name, extra, expected):
             rec = json.loads((smoke_root / f).read_text())
             assert {"parameters", "seed", "data_sha256", "git_commit"} <= set(rec), f"{f}: incomplete provenance"
             assert rec["parameters"]["smoke"] is True
+            assert rec["parameters"].get("data_root") in (None, "<data>"), f"{f}: data_root not portable"
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -327,6 +389,23 @@ def test_table1_shaping():
     assert list(six.index) == ["0", "1", "mean", "std"]
     assert six.loc["1", "with_planner_pct"] == 7.0 and six.loc["1", "difference_pp"] == pytest.approx(3.0)
     assert six.loc["std", "difference_pp"] == pytest.approx(0.0)
+
+
+def test_planner_ablation_inputs_are_checked(tmp_path):
+    from trafficsmooth import experiments as ex
+
+    with pytest.raises(FileNotFoundError, match="runs_with: no runs table .*table1_mpg.ipynb"):
+        ex.read_runs(tmp_path / "table1_runs.csv", "runs_with")
+    (tmp_path / "other.csv").write_text("drive_index,mpg_gain_pct\n6,1.0\n")
+    with pytest.raises(ValueError, match=r"runs_without: .*other.csv is not a Table I runs table .*model_seed"):
+        ex.read_runs(tmp_path / "other.csv", "runs_without")
+    runs = _fake_runs().assign(drive="d", n_vehicles=200, n_steps=4926, lc_seed=0)
+    runs.to_csv(tmp_path / "table1_runs.csv", index=False)
+    back = ex.read_runs(tmp_path / "table1_runs.csv", "runs_with")
+    assert list(back.lane_changes.unique()) == ["none", "paper"]  # "none" stays a string, not NaN
+    ex.check_comparable_runs(back, runs)
+    with pytest.raises(ValueError, match=r"different n_vehicles \(\[200\] vs \[100\]\)"):
+        ex.check_comparable_runs(back, runs.assign(n_vehicles=100))
 
 
 def test_plot_helpers_label_every_axis():

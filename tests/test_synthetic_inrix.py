@@ -10,12 +10,15 @@ import numpy as np
 import pytest
 
 from trafficsmooth.data import DT, DataNotFoundError, Drive, load_drive
-from trafficsmooth.inrix import has_inrix, load_inrix
+from trafficsmooth.inrix import SegmentSpeeds, has_inrix, load_inrix
 from trafficsmooth.synthetic_inrix import (
     MPH,
     SyntheticParams,
     adaptive_smoothing,
+    covered_cells,
     random_segments,
+    rmse,
+    speeds_at_real_cells,
     synthetic_inrix,
 )
 
@@ -130,6 +133,25 @@ def test_params_are_validated():
 # constant-speed baseline is 7.40 m/s. Bound with margin for numerical/library drift.
 RMSE_DRIVE = "2021-04-22-12-47-13_2T3MWRFVXLW056972_masterArray_1_5292"
 RMSE_BOUND = 4.5
+
+
+def test_real_cells_coverage_and_rmse_by_hand():
+    """Real segments [-5, -1], [-1, 2], [2, 3] km (centres -3, 0.5, 2.5 km) and a drive ending near 250 m:
+    the default coverage (-2.5 km to the end + 2 km) holds only the middle centre. The synthetic field
+    reads 10 m/s before 0 and 20 m/s after."""
+    drive = toy_drive(duration=10.0)
+    real = SegmentSpeeds(segment_starts=np.array([-5000.0, -1000.0, 2000.0]), update_times=np.array([0.0, 60.0]),
+                         speeds=np.array([[5.0, 12.0, 30.0], [5.0, 16.0, 30.0]]), road_end=3000.0)
+    mask = covered_cells(real, drive, P)
+    assert drive.x[-1] + P.downstream < 2500.0 and P.upstream < 3000.0
+    np.testing.assert_array_equal(mask, [[False, True, False], [False, True, False]])
+    syn = SegmentSpeeds(segment_starts=np.array([-5000.0, 0.0]), update_times=np.array([-10.0]),
+                        speeds=np.array([[10.0, 20.0]]), road_end=5000.0)
+    seen = speeds_at_real_cells(syn, real)
+    np.testing.assert_array_equal(seen, [[10.0, 20.0, 20.0], [10.0, 20.0, 20.0]])
+    # errors at the covered cells: 20 - 12 and 20 - 16 -> sqrt((64 + 16) / 2) = sqrt(40)
+    assert rmse(seen[mask] - real.speeds[mask]) == pytest.approx(math.sqrt(40.0))
+    assert math.isnan(rmse(np.array([])))
 
 
 def test_rmse_against_real_inrix_on_one_drive():

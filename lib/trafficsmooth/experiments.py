@@ -42,6 +42,7 @@ from .registry import (  # noqa: F401
     model_tag,
     models_root,
     paper_train_settings,
+    prepare_run,
     smoke_train_settings,
     warn_if_not_paper_settings,
 )
@@ -59,6 +60,7 @@ from .table1 import (  # noqa: F401
     PENETRATIONS,
     RUN_COLUMNS,
     _pct,
+    check_comparable_runs,
     config_label,
     lane_change_label,
     mpg_by_seed,
@@ -67,6 +69,7 @@ from .table1 import (  # noqa: F401
     penetration_label,
     planner_ablation,
     planner_ablation_by_seed,
+    read_runs,
     summarize_table1,
     table1,
 )

@@ -95,13 +95,15 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def portable_path(path: str | os.PathLike) -> str:
-    """``path`` relative to the repository (or as ``<data>/...`` under the I-24 data folder) when inside it."""
+def portable_path(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> str:
+    """``path`` relative to the repository (or as ``<data>/...`` under the I-24 data folder: ``data_root``,
+    ``$I24_DATA`` or the default one) when inside it."""
 
     p = Path(path).resolve()
     roots = [(REPO_ROOT.resolve(), "")]
-    data = os.environ.get("I24_DATA")
-    roots += [(Path(r).resolve(), "<data>/") for r in ([data] if data else []) + [str(DEFAULT_DATA_ROOT)]]
+    data = [str(data_root)] if data_root is not None else []
+    data += [os.environ["I24_DATA"]] if os.environ.get("I24_DATA") else []
+    roots += [(Path(r).resolve(), "<data>/") for r in data + [str(DEFAULT_DATA_ROOT)]]
     for root, prefix in roots:
         if p == root or root in p.parents:
             rel = p.relative_to(root).as_posix()

@@ -32,22 +32,23 @@ def record(parameters: Mapping[str, Any], drives: Iterable[str] = (), models: Ma
     sums = drive_checksums(drives, data_root)
     for tag, path in (models or {}).items():
         sums[f"model:{tag}"] = file_sha256(path)
-    rec = provenance({k: _plain(v) for k, v in parameters.items()}, sums, seed=seed)
-    rec.update({k: _plain(v) for k, v in extra.items()})
+    rec = provenance({k: _plain(v, data_root) for k, v in parameters.items()}, sums, seed=seed)
+    rec.update({k: _plain(v, data_root) for k, v in extra.items()})
     return rec
 
 
-def _plain(v: Any) -> Any:
-    """``v`` as JSON-ready data; paths inside the repository or the data folder become relative to it
-    (``<data>/...`` for the data), so that no machine's absolute path lands in a committed sidecar."""
+def _plain(v: Any, data_root: str | os.PathLike | None = None) -> Any:
+    """``v`` as JSON-ready data; paths inside the repository or the data folder (``data_root`` or the
+    default lookup) become relative to it (``<data>/...`` for the data), so that no machine's absolute
+    path lands in a committed sidecar."""
     if isinstance(v, Path) or (isinstance(v, str) and os.path.isabs(v)):
         from .outputs import portable_path
 
-        return portable_path(v)
+        return portable_path(v, data_root)
     if isinstance(v, tuple | list):
-        return [_plain(x) for x in v]
+        return [_plain(x, data_root) for x in v]
     if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in v.items()}
+        return {str(k): _plain(x, data_root) for k, x in v.items()}
     if isinstance(v, np.generic):
         return v.item()
     return v

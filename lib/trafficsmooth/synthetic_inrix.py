@@ -36,6 +36,9 @@ Public API::
     random_segments(rng, x_lo, x_hi, params) -> (starts, road_end)
     synthetic_inrix(drive, seed=0, params=SyntheticParams(), segment_starts=None, road_end=None,
                     update_times=None) -> SegmentSpeeds
+    speeds_at_real_cells(synthetic, real) -> (n_upd, n_seg)  # what the planner reads at real INRIX's cells
+    covered_cells(real, drive, params) -> (n_upd, n_seg) bool # the real cells inside the synthetic coverage
+    rmse(errors) -> float                                     # m/s; NaN without errors
 """
 
 from __future__ import annotations
@@ -252,3 +255,24 @@ def segment_field(drive: Drive, starts: np.ndarray, end: float, times: np.ndarra
     if params.quantize_mph:
         speeds = np.clip(np.round(speeds / MPH) * MPH, 0.0, MAX_SPEED)
     return speeds
+
+
+def speeds_at_real_cells(synthetic: SegmentSpeeds, real: SegmentSpeeds) -> np.ndarray:
+    """The synthetic speed (m/s) the planner would read at each real INRIX cell (update time, segment centre):
+    the latest synthetic update, the segment containing the centre; shape (real updates, real segments)."""
+    tt, xx = np.meshgrid(real.update_times, real.segment_centres, indexing="ij")
+    return synthetic.speed_at(tt, xx)
+
+
+def covered_cells(real: SegmentSpeeds, drive: Drive, params: SyntheticParams = SyntheticParams()) -> np.ndarray:
+    """(real updates, real segments) mask of the real cells whose segment centre lies in the synthetic coverage
+    ``[-upstream, drive end + downstream]`` (real INRIX of the night drives reaches 18 km further)."""
+    c = real.segment_centres
+    inside = (c >= -params.upstream) & (c <= drive.x[-1] + params.downstream)
+    return np.broadcast_to(inside, real.speeds.shape)
+
+
+def rmse(errors: np.ndarray) -> float:
+    """Root mean square of ``errors`` (m/s); NaN when there are none."""
+    errors = np.asarray(errors, dtype=float)
+    return float(np.sqrt(np.mean(np.square(errors)))) if errors.size else float("nan")

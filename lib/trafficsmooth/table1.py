@@ -1,7 +1,8 @@
 """Table I (§IV): the paper's numbers (:data:`PAPER_TABLE1`, :data:`PAPER_PLANNER_ABLATION`), the runs behind
 every cell (:func:`table1`: each (model seed, drive, penetration, lane-change set) through
 :func:`trafficsmooth.evaluate.compare`), and their shapes: :func:`summarize_table1`, :func:`paper_layout`,
-:func:`mpg_by_seed`, :func:`planner_ablation`, :func:`planner_ablation_by_seed`."""
+:func:`mpg_by_seed`, :func:`planner_ablation`, :func:`planner_ablation_by_seed` (of two runs tables read by
+:func:`read_runs`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import math
 import os
 import warnings
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -197,6 +199,34 @@ def mpg_by_seed(runs: pd.DataFrame, av_every: int = 25, lane_changes: str = "non
     for s in coll.columns:
         out[f"collisions_seed{s}"] = coll[s].to_numpy()
     return out
+
+
+RUNS_REQUIRED = ("model_seed", "drive_index", "drive", "av_every", "lane_changes", "mpg_gain_pct", "n_vehicles",
+                 "n_steps", "lc_seed")
+"""Columns of a runs table (``table1_runs*.csv``) that the planner ablation reads."""
+
+
+def read_runs(path: str | os.PathLike, name: str = "runs") -> pd.DataFrame:
+    """A runs table written by notebooks/table1_mpg.ipynb; errors name the parameter ``name`` and the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{name}: no runs table {path}; run notebooks/table1_mpg.ipynb first (make figures; "
+                                "-p speed_planner False writes the runs without the planner)")
+    runs = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    missing = [c for c in RUNS_REQUIRED if c not in runs.columns]
+    if missing:
+        raise ValueError(f"{name}: {path} is not a Table I runs table (no columns {missing})")
+    return runs
+
+
+def check_comparable_runs(runs_a: pd.DataFrame, runs_b: pd.DataFrame, name_a: str = "runs_with",
+                          name_b: str = "runs_without") -> None:
+    """ValueError unless both runs tables simulated the same platoons (vehicles, steps, lane-change seed)."""
+    for col in ("n_vehicles", "n_steps", "lc_seed"):
+        va, vb = sorted(set(runs_a[col])), sorted(set(runs_b[col]))
+        if va != vb:
+            raise ValueError(f"{name_a} and {name_b} were run with different {col} ({va} vs {vb}); rerun both "
+                             "Table I runs with the same settings")
 
 
 def planner_ablation(runs_with: pd.DataFrame, runs_without: pd.DataFrame, av_every: int = 25,

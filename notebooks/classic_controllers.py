@@ -1,0 +1,119 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Classical controllers and the physical bound, side by side with the RL policy
+#
+# The paper compares its policy only with all-human traffic. Here the two wave-dampening controllers of the
+# ring experiment (Stern et al. 2018, *Transportation Research Part C* 89: FollowerStopper and PI with
+# saturation, their published constants, `trafficsmooth.classic`) drive the same AVs on the same cells as
+# Table I without lane changes, under the same AV wrappers (gap closing, TTC failsafe). U of the
+# FollowerStopper is the speed planner's target at the AV.
+#
+# Each drive's **physical bound** (`trafficsmooth.bounds`) is the paper-definition MPG if every follower
+# drove at the leader's mean speed for the whole drive (same distance as the leader, no accelerations); the
+# **share of the bound** is (MPG − MPG all IDM) / (bound − MPG all IDM).
+#
+# Outputs: `classic_controllers` (Table I layout: MPG gain ± std over seeds and throughput change per cell),
+# `classic_controllers_summary` (every cell and controller: gains by both MPG definitions, throughput and
+# distance changes, share of the bound, time at the failsafe), `classic_controllers_runs` (every run) and
+# the figure `classic_controllers` (gain per drive and controller at 4 % and 10 %, bound marked).
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/classic_controllers.ipynb output/notebooks/classic_controllers.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # unused (no lane changes here); kept for the common interface
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
+workers = 2  # worker processes for the runs (smoke: 1)
+speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
+seeds = [0, 1, 2, 3]  # RL model seeds (a list, one integer, or "0 1 2 3"); smoke: the first
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
+classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI with saturation
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+workers = ex.check_int("workers", workers, minimum=1, maximum=64)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
+classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
+              av_every=av_every, classic=classic)
+
+# %%
+import matplotlib.pyplot as plt
+from IPython.display import display
+
+from trafficsmooth import outputs, plots
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+from trafficsmooth import studies
+from trafficsmooth.data import eval_drive
+
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+WORKERS = 1 if smoke else workers
+SEEDS = seeds[:1] if smoke else seeds
+MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
+EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
+DRIVE_IDS = drives[:2] if smoke else drives
+runs = studies.controller_runs(MODEL_PATHS, DRIVE_IDS, av_every, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+summary = studies.summarize_controllers(runs)
+layout = studies.controller_layout(summary)
+REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=EFFECTIVE, mpg_definition="paper")
+outputs.save_table(runs, out_dir / f"classic_controllers_runs{suffix}", REC)
+outputs.save_table(summary, out_dir / f"classic_controllers_summary{suffix}", REC)
+outputs.save_table(layout, out_dir / f"classic_controllers{suffix}", REC)
+display(layout)
+display(summary[["drive_index", "penetration_pct", "controller", "mpg_gain_pct_mean", "throughput_change_pct_mean",
+                 "distance_change_pct_mean", "share_of_bound_mean", "av_failsafe_share_mean"]].round(3))
+
+# %% [markdown]
+# ## MPG gain per drive and controller, the bound marked
+
+# %%
+bound = summary.groupby("drive_index")["bound_gain_pct"].first().to_dict()
+with plots.figure(plots.DOUBLE_COLUMN, 2.4, ncols=len(av_every), squeeze=False, sharey=True) as (fig, axes):
+    for ax, k in zip(axes[0], av_every, strict=True):
+        plots.controller_bars(ax, summary, k, bound)
+        ax.set_title(f"{100 / k:.0f} % AVs, no lane changes", loc="left")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    outputs.save_figure(fig, out_dir / f"classic_controllers{suffix}", REC)
+plt.show()

@@ -1,0 +1,161 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fidelity: how close each configuration of the grid comes to the paper
+#
+# The grid (`grids/fidelity.toml`) trains the settings the paper leaves open (start gaps, IDM set, reward
+# scale, episode end, gap-closing acceleration) one at a time, each with several seeds
+# (`python -m trafficsmooth.grid train grids/fidelity.toml`). This notebook scores every finished
+# configuration on the whole of Table I (6 drives × {10 %, 4 %} × {without, with lane changes}, the paper's
+# MPG definition) and on the smoothing metrics, and reports its distance to the paper: mean |ours − paper|
+# over the 24 cells, the cells within max(1 std, 2 pp) and max(1 std, 3 pp), and the paper's trends as pass
+# counts (the same counts of the paper's own numbers are given as the reference: the paper itself does not
+# pass "without ≥ with lane changes" everywhere).
+#
+# Evaluations are cached per configuration in `out_dir/fidelity/<configuration>/` (keyed by the models'
+# checksums), so a rerun only evaluates what changed. The start gaps of the *evaluation* platoon are a
+# convention the paper does not state: by default the IDM equilibrium; the configurations in
+# `eval_spawn_authors` are also evaluated with the authors' spawn rule, as separate rows.
+#
+# Outputs: `fidelity_grid` (one row per configuration), `fidelity_cells` (every cell of every configuration,
+# both MPG definitions), `fidelity_table1_dots` (Table I as a dot plot per configuration) and
+# `fidelity_av_smoothing` (speed std of each AV on drive 6 at 4 % per configuration).
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/fidelity.ipynb output/notebooks/fidelity.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # random seed of the lane changes (the same for the RL platoon and its all-IDM reference)
+grid = "../grids/fidelity.toml"  # the grid file
+configurations = None  # evaluate only these configuration names (a list); None: every one with models
+eval_spawn_authors = ["spawn_authors"]  # also evaluate these with the authors' start gaps in evaluation
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+from pathlib import Path
+
+from trafficsmooth.grid import load_grid
+
+grid = Path(ex.check_str("grid", grid))
+GRID = load_grid(grid)
+if configurations is not None:
+    if isinstance(configurations, str):
+        configurations = configurations.split()
+    unknown = [c for c in configurations if c not in [g.name for g in GRID.configs]]
+    if unknown:
+        raise ex.ParameterError(f"configurations: unknown {unknown}; the grid has {[g.name for g in GRID.configs]}")
+if isinstance(eval_spawn_authors, str):
+    eval_spawn_authors = eval_spawn_authors.split()
+if not isinstance(eval_spawn_authors, list | tuple):
+    raise ex.ParameterError(f"eval_spawn_authors: expected a list of configuration names, got {eval_spawn_authors!r}")
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, grid=grid,
+              configurations=configurations, eval_spawn_authors=list(eval_spawn_authors), n_vehicles=n_vehicles,
+              n_steps=n_steps)
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from IPython.display import display
+
+from trafficsmooth import outputs, plots
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+from trafficsmooth import fidelity
+from trafficsmooth.data import load_splits
+
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or 500, 500) if smoke else n_steps
+CONFIGS = configurations
+if smoke and CONFIGS is None:
+    CONFIGS = [c.name for c in GRID.configs if c.finished_models(DATA_ROOT)][:1]
+runs, smoothing, summary = fidelity.evaluate_grid(GRID, out_dir / "fidelity", DATA_ROOT, n_vehicles=N_VEHICLES,
+                                                  n_steps=STEPS, configs=CONFIGS, lc_seed=seed,
+                                                  eval_spawn_authors=eval_spawn_authors)
+if summary.empty:
+    raise RuntimeError(f"no configuration of {grid} has a finished model; train with "
+                       f"python -m trafficsmooth.grid train {grid}")
+REC = ex.record(PARAMS, load_splits()["eval"], seed=seed, data_root=DATA_ROOT,
+                effective=dict(configurations=list(summary["configuration"]), n_vehicles=N_VEHICLES, n_steps=STEPS))
+outputs.save_table(summary, out_dir / "fidelity_grid", REC)
+cells = pd.concat([fidelity.table1_cells(g).assign(configuration=c) for c, g in runs.groupby("configuration",
+                                                                                              sort=False)])
+outputs.save_table(cells, out_dir / "fidelity_cells", REC)
+display(summary.drop(columns=["overrides"]).round(2))
+
+# %% [markdown]
+# ## Table I per configuration (paper's MPG definition)
+#
+# Each seed a dot, the mean ± std a square with a bar, the paper's value a red cross.
+
+# %%
+names = list(summary["configuration"])
+with plots.figure(plots.DOUBLE_COLUMN, 1.35 * len(names) + 0.9, nrows=len(names), ncols=1, sharex=True,
+                  squeeze=False) as (fig, axes):
+    for ax, name in zip(axes[:, 0], names, strict=True):
+        row = summary[summary["configuration"] == name].iloc[0]
+        labels, values, paper = fidelity.dot_plot_data(runs[runs["configuration"] == name])
+        plots.table1_dots(ax, labels, values, paper, title=f"{name}: mean |ours − paper| "
+                          f"{row['mean_abs_diff_pp']:.1f} pp, {row['within_1std_or_3pp']}/{row['cells']} cells "
+                          f"within max(1 std, 3 pp)")
+    axes[0, 0].legend(loc="upper left", ncol=3, frameon=False)
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / "fidelity_table1_dots", REC)
+plt.show()
+
+# %% [markdown]
+# ## Does each AV smooth more than the one before? (drive 6, 4 %)
+#
+# Speed standard deviation of the trajectory leader and of each AV over the window where all AVs are
+# controlled, mean over seeds, one line per configuration; the all-IDM platoon's vehicles at the same slots
+# in grey.
+
+# %%
+with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
+    base_drawn = False
+    for name in names:
+        table = fidelity.av_table(smoothing[smoothing["configuration"] == name], 6, 25)
+        if table.empty:
+            continue
+        ax.plot(np.arange(len(table)), table["speed_std_m_s_mean"], marker="o", ms=2.5, lw=0.9, label=name)
+        if not base_drawn:
+            ax.plot(np.arange(len(table)), table["speed_std_m_s_all_idm"], color="0.6", lw=0.9, ls="--",
+                    label="all IDM, same slots")
+            base_drawn = True
+            ax.set_xticks(np.arange(len(table)), ["leader"] + [str(i) for i in range(1, len(table))])
+    ax.set_xlabel("Trajectory leader, then AV number in platoon order (drive 6, 4 %)")
+    ax.set_ylabel("Speed std (m/s)")
+    ax.set_ylim(bottom=0)
+    ax.grid(True)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / "fidelity_av_smoothing", REC)
+plt.show()

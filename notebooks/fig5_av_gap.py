@@ -1,0 +1,108 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fig. 5: space gap of the first AV, with the failsafe and gap-closing thresholds
+#
+# Caption of the paper: *Space gap of the first AV in the platoon (in blue) by time, on the same scenario as
+# in Fig. 2. The orange line shows the gap-closing threshold h_max and the green line shows the failsafe
+# threshold h_min.* With h_max = max(120 m, 6 s · v) and h_min = 6 s · v_diff, v_diff = v (1 + 4/30) + 1 −
+# v_lead (§III-A.2); h_min is negative when the leader is much faster (the axis starts at 0 m).
+#
+# Outputs: `fig5_av_gap{suffix}` (PNG, PDF, JSON with the time spent at each threshold).
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/fig5_av_gap.ipynb output/notebooks/fig5_av_gap.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # random seed of the lane changes (only with lane_changes set)
+model_seed = 0  # which trained policy drives the AVs: <models_dir>/<planner|noplanner>_seed<model_seed>/
+speed_planner = True  # False: the policy trained without the speed planner (ablation, §IV)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
+drive_index = 6  # evaluation drive 1 (free flow) .. 6 (heaviest stop-and-go), as Fig. 3
+n_vehicles = 200  # followers behind the trajectory leader
+av_every = 25  # one AV every N vehicles: 25 for 4 %, 10 for 10 %
+n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (smoke: at most 1500)
+lane_changes = None  # None as in the paper's figure; "paper" or "calibrated" to see cut-ins
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+model_seed = ex.check_int("model_seed", model_seed, minimum=0)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
+drive_index = ex.check_int("drive_index", drive_index, minimum=1, maximum=6)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+lane_changes = ex.check_lane_changes("lane_changes", lane_changes)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              model_seed=model_seed, speed_planner=speed_planner, suffix=suffix, drive_index=drive_index,
+              n_vehicles=n_vehicles, av_every=av_every, n_steps=n_steps, lane_changes=lane_changes)
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+from trafficsmooth import outputs, plots
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+TAG = ex.model_tag(model_seed, speed_planner)
+MODEL = ex.get_model(MODELS, model_seed, speed_planner, smoke=smoke, data_root=DATA_ROOT)
+if not smoke:
+    ex.warn_if_not_paper_settings(MODEL)
+STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
+
+# %%
+from trafficsmooth.safety import failsafe_threshold, gap_closing_threshold
+
+run, series = ex.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, lane_changes=lane_changes,
+                              n_steps=STEPS, seed=seed, data_root=DATA_ROOT)
+first = int(ex.av_ids(series)[0])
+tr = ex.vehicle_and_leader(run.recorder, first)
+h_min = failsafe_threshold(tr["v"], tr["v_lead"])
+h_max = gap_closing_threshold(tr["v"])
+warmup = tr["x"] < 0
+on = tr["present"] & ~warmup
+share = dict(
+    controlled_s=float(on.sum() * 0.1),
+    at_or_below_h_min_pct=float(100 * np.mean(tr["gap"][on] <= h_min[on])) if on.any() else np.nan,
+    at_or_above_h_max_pct=float(100 * np.mean(tr["gap"][on] >= h_max[on])) if on.any() else np.nan,
+    mean_gap_m=float(np.nanmean(tr["gap"][on])) if on.any() else np.nan,
+    max_gap_m=float(np.nanmax(tr["gap"][on])) if on.any() else np.nan,
+)
+print(f"first AV (vehicle {first}) on drive {drive_index}:", {k: round(v, 2) for k, v in share.items()})
+
+# %%
+with plots.paper_style():
+    fig, ax = plt.subplots(figsize=(plots.SINGLE_COLUMN, 2.8))
+    plots.gap_plot(ax, tr["t"], tr["gap"], h_min, h_max, warmup=warmup)
+    ax.set_title(f"Drive {drive_index}, first of {len(ex.av_ids(series))} AVs ({100 / av_every:.3g} %), {TAG}"
+                 + (f", lane changes ({lane_changes})" if lane_changes else ""))
+    outputs.save_figure(fig, out_dir / f"fig5_av_gap{suffix}",
+                        ex.record(PARAMS, [run.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
+                                  first_av=share))
+plt.show()

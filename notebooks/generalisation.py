@@ -1,0 +1,106 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Generalisation: every drive the policies were not trained on, both directions
+#
+# The policies were trained on four westbound drives. Here they drive at 4 % (no lane changes) behind every
+# other westbound drive (51, the six evaluation drives among them) and every eastbound one (60, the other
+# direction of the same road). Drives without real INRIX data get the synthetic INRIX of
+# `trafficsmooth.synthetic_inrix` for the speed planner (column `has_inrix`).
+#
+# Outputs: `generalisation` (MPG gain against the drive's waviness, one dot per drive and seed),
+# `generalisation_runs` (every run) and `generalisation_weakest` (every drive whose mean gain over seeds is
+# negative, and at least the five smallest gains, with what may explain them).
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/generalisation.ipynb output/notebooks/generalisation.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # unused (no lane changes here); kept for the common interface
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
+workers = 2  # worker processes for the runs (smoke: 1)
+speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
+seeds = [0, 1]  # RL model seeds; smoke: the first
+directions = ["west", "east"]  # which drives
+av_every = 25  # one AV every N vehicles (25 = 4 %)
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+workers = ex.check_int("workers", workers, minimum=1, maximum=64)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+directions = ex.check_choice_list("directions", directions, ["west", "east"])
+av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, directions=directions,
+              av_every=av_every)
+
+# %%
+import matplotlib.pyplot as plt
+from IPython.display import display
+
+from trafficsmooth import outputs, plots
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+from trafficsmooth import studies
+
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+WORKERS = 1 if smoke else workers
+SEEDS = seeds[:1] if smoke else seeds
+MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
+EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
+DRIVES = studies.generalisation_drives(directions, DATA_ROOT)
+if smoke:
+    DRIVES = DRIVES.groupby("direction", sort=False).head(2).reset_index(drop=True)
+runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+weakest = studies.weakest_drives(runs)
+REC = ex.record(PARAMS, list(DRIVES["drive"]), models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(EFFECTIVE, n_drives=len(DRIVES)), mpg_definition="paper")
+outputs.save_table(runs, out_dir / f"generalisation_runs{suffix}", REC)
+outputs.save_table(weakest, out_dir / f"generalisation_weakest{suffix}", REC)
+by_dir = runs.groupby(["direction", "role"]).agg(drives=("drive", "nunique"), gain_mean=("mpg_gain_pct", "mean"),
+                                                 gain_min=("mpg_gain_pct", "min"), gain_max=("mpg_gain_pct", "max"))
+display(by_dir.round(2))
+print(f"{int(weakest['negative'].sum())} drive(s) with a negative mean gain")
+display(weakest.round(3))
+
+# %%
+with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):
+    plots.generalisation_scatter(ax, runs)
+    ax.set_title(f"{runs['drive'].nunique()} drives x {len(SEEDS)} seed(s), {100 / av_every:.0f} % AVs"
+                 + ("" if speed_planner else ", no planner"), loc="left")
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / f"generalisation{suffix}", REC)
+plt.show()

@@ -1,0 +1,104 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Penetration sweep: energy against throughput
+#
+# The paper says that its policy trades some throughput for energy, in words only. Here the policy (and the
+# FollowerStopper for reference) drives 1 to 100 % of the platoon on every evaluation drive without lane
+# changes: MPG gain (paper's definition) and throughput change for each penetration. A penetration p % is
+# one AV every round(100 / p) followers (7 % is one in 14, 15 % one in 7).
+#
+# Outputs: `penetration_sweep` (the figure: gain against penetration, and gain against throughput change),
+# `penetration_sweep_runs` (every run) and `penetration_sweep_summary` (mean over drives per penetration).
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/penetration_sweep.ipynb output/notebooks/penetration_sweep.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # unused (no lane changes here); kept for the common interface
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
+workers = 2  # worker processes for the runs (smoke: 1)
+speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
+seeds = [0]  # RL model seeds; smoke: the first
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+penetrations = [1, 2, 4, 7, 10, 15, 20, 100]  # AV penetration rates (%)
+classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none)
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+workers = ex.check_int("workers", workers, minimum=1, maximum=64)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
+classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
+              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
+              penetrations=penetrations, classic=classic)
+
+# %%
+import matplotlib.pyplot as plt
+from IPython.display import display
+
+from trafficsmooth import outputs, plots
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+from trafficsmooth import studies
+from trafficsmooth.data import eval_drive
+
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+WORKERS = 1 if smoke else workers
+SEEDS = seeds[:1] if smoke else seeds
+MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
+EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
+DRIVE_IDS = drives[:2] if smoke else drives
+PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
+runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, DRIVE_IDS, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+summary = runs.groupby(["controller", "target_pct"], sort=True)[
+    ["penetration_pct", "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct", "distance_change_pct",
+     "collisions", "av_failsafe_share"]].mean().reset_index()
+REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(EFFECTIVE, penetrations=PENETRATIONS), mpg_definition="paper")
+outputs.save_table(runs, out_dir / f"penetration_sweep_runs{suffix}", REC)
+outputs.save_table(summary, out_dir / f"penetration_sweep_summary{suffix}", REC)
+display(summary.round(3))
+
+# %%
+with plots.figure(plots.DOUBLE_COLUMN, 2.5, ncols=2) as (fig, (ax_gain, ax_tradeoff)):
+    plots.penetration_curves(ax_gain, ax_tradeoff, runs)
+    ax_gain.set_title(f"Drives {', '.join(map(str, DRIVE_IDS))}, mean", loc="left")
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / f"penetration_sweep{suffix}", REC)
+plt.show()

@@ -1,0 +1,162 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Table I: system-MPG improvement on the six evaluation drives
+#
+# Caption of the paper: *We run simulations with 200 vehicles, and show the improvement in system MPG when we
+# control 10% (Left) or 4% (Right) of the vehicles, compared to when all vehicles behave as IDMs, with and
+# without lane-changing in both cases.* System MPG is the paper's definition by default: "the sum of the
+# distances traveled by all the vehicles in the simulation, divided by the sum of their energy
+# consumptions" (every vehicle, the trajectory leader included, every sample from the first step). The
+# variant `x_ge_0` (followers only, samples at position ≥ 0, after the warm-up) is reported beside it, never
+# instead of it. Each of our numbers is the mean over the model seeds; the paper's are in
+# `trafficsmooth.experiments.PAPER_TABLE1`.
+#
+# Besides the paper's configurations there is a robustness configuration with our calibrated lane-change
+# coefficients (`robustness_lane_changes = "calibrated"`, from `notebooks/lane_change_calibration.ipynb`);
+# it is reported as n/a until `data/lane_change_calibrated.json` exists.
+#
+# Outputs (in `out_dir`, each CSV + MD + JSON): `table1_mpg{suffix}` (machine-readable: one row per cell and
+# MPG definition, columns `index, penetration_pct, lane_changes, mpg_definition, mean_pct, std_pct,
+# n_seeds, paper_pct`), `table1_summary{suffix}` (one row per drive × penetration × lane changes, paper
+# definition: ours mean/std/min/max over seeds, the paper's, difference, throughput change, collisions,
+# cut-ins), `table1_mpg_layout{suffix}` (the paper's layout, "ours (paper)", paper definition) and
+# `table1_mpg_layout_x_ge_0{suffix}` (the same by the x ≥ 0 variant), `table1_runs{suffix}` (every run),
+# `mpg_by_seed{suffix}` (drive × seed at 4 % without lane changes, with collisions). The planner ablation
+# (paper: +19.96 % with, +16.87 % without, on drive 6 at 4 % without lane changes) compares the runs of both
+# settings in `planner_ablation.ipynb`.
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/table1_mpg.ipynb output/notebooks/table1_mpg.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+#
+# The ablation: `-p speed_planner False` (suffix `_noplanner`).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # random seed of the lane changes (the same for the RL platoon and its all-IDM reference)
+seeds = [0, 1, 2, 3]  # model seeds averaged over (a list, one integer, or "0 1 2 3"); smoke: first 2
+speed_planner = True  # False: the policies trained without the speed planner (ablation)
+suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+av_every = [10, 25]  # AV spacings: 10 for 10 %, 25 for 4 %
+lane_changes = [None, "paper"]  # the paper's columns: without and with lane changes (paper coefficients)
+robustness_lane_changes = "calibrated"  # extra lane-change set for the robustness rows; None: skip
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+speed_planner = ex.check_bool("speed_planner", speed_planner)
+suffix = ex.check_suffix("suffix", suffix, speed_planner)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+av_every = ex.check_int_list("av_every", av_every, minimum=1)
+lane_changes = ex.check_lane_change_list("lane_changes", lane_changes)
+robustness_lane_changes = ex.check_lane_changes("robustness_lane_changes", robustness_lane_changes)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, seeds=seeds,
+              speed_planner=speed_planner, suffix=suffix, drives=drives, av_every=av_every,
+              lane_changes=lane_changes, robustness_lane_changes=robustness_lane_changes, n_vehicles=n_vehicles,
+              n_steps=n_steps)
+
+# %%
+import numpy as np
+from IPython.display import display
+
+from trafficsmooth import outputs
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+from trafficsmooth.data import eval_drive
+
+SEEDS = seeds[:2] if smoke else seeds
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or 500, 500) if smoke else n_steps
+LANES = list(lane_changes)
+if robustness_lane_changes is not None and robustness_lane_changes not in LANES:
+    LANES.append(robustness_lane_changes)
+MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+if not smoke:
+    for p in MODEL_PATHS.values():
+        ex.warn_if_not_paper_settings(p)
+TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
+print(f"{len(SEEDS)} model(s): {list(TAGS)}; lane-change sets {LANES}; {N_VEHICLES} vehicles; "
+      f"{'whole drives' if STEPS is None else f'{STEPS} steps'}")
+
+# %% [markdown]
+# ## Runs
+#
+# One comparison per (model seed, drive, penetration, lane-change set): the RL platoon and the all-IDM
+# platoon on the same drive with the same lane-change seed.
+
+# %%
+runs = ex.table1(MODEL_PATHS, drives, av_every, LANES, n_vehicles=N_VEHICLES, n_steps=STEPS, seed=seed,
+                 data_root=DATA_ROOT)
+REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, lane_changes=LANES),
+                paper_table1=ex.PAPER_TABLE1)
+outputs.save_table(runs, out_dir / f"table1_runs{suffix}", REC)
+print(f"{len(runs)} runs; collisions in total: {int(np.nansum(runs['collisions']))}")
+
+# %% [markdown]
+# ## Table I, ours next to the paper's
+
+# %%
+from trafficsmooth import fidelity
+
+cells = fidelity.table1_cells(runs)
+summary = ex.summarize_table1(runs)
+layout = ex.paper_layout(summary)
+layout_x = ex.paper_layout(ex.summarize_table1(runs.assign(mpg_gain_pct=runs["mpg_gain_pct_x_ge_0"])))
+outputs.save_table(cells, out_dir / f"table1_mpg{suffix}", REC)
+outputs.save_table(summary, out_dir / f"table1_summary{suffix}", REC)
+outputs.save_table(layout, out_dir / f"table1_mpg_layout{suffix}", REC)
+outputs.save_table(layout_x, out_dir / f"table1_mpg_layout_x_ge_0{suffix}", REC)
+print("Paper's MPG definition (all vehicles, every sample):")
+display(layout)
+print("Variant x_ge_0 (followers at x >= 0):")
+display(layout_x)
+display(summary.drop(columns=["note"]).round(2))
+for note in sorted(set(summary["note"].dropna()) - {""}):
+    print("note:", note)
+d6 = summary[(summary.drive_index == 6) & (summary.av_every == 25) & (summary.lane_changes == "paper")]
+if len(d6):
+    print(f"drive 6, 4 %, with lane changes: MPG {d6.mpg_gain_pct_mean.iloc[0]:+.2f} % (paper +15.40 %), "
+          f"throughput {d6.throughput_change_pct_mean.iloc[0]:+.2f} % (paper about "
+          f"{ex.PAPER_THROUGHPUT_DRIVE6_4PCT_LC:+.0f} %)")
+
+# %% [markdown]
+# ## Per-seed MPG improvement (4 %, without lane changes)
+
+# %%
+if 25 in av_every and None in lane_changes:
+    by_seed = ex.mpg_by_seed(runs, av_every=25, lane_changes="none")
+else:
+    k, lc = av_every[-1], lane_changes[0]
+    print(f"4 % without lane changes was not run: per-seed table for {ex.config_label(k, lc)} instead")
+    by_seed = ex.mpg_by_seed(runs, av_every=k, lane_changes=lc or "none")
+outputs.save_table(by_seed, out_dir / f"mpg_by_seed{suffix}", REC)
+display(by_seed.round(2))

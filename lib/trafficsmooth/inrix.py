@@ -284,6 +284,19 @@ def _check_range(path: Path, values: np.ndarray, times: np.ndarray, lo: float, h
         )
 
 
+def inrix_checksums(drive, root: str | os.PathLike | None = None) -> dict[str, str]:
+    """SHA-256 of the real INRIX files of ``drive`` (those present of segments.json, speed.csv and the
+    companion files), keyed as :attr:`SegmentSpeeds.sha256` by :func:`load_inrix`; {} without INRIX. Reads the
+    bytes only (no parsing), for provenance records."""
+    if not has_inrix(drive, root):
+        return {}
+    folder = _inrix_folder(drive, root)
+    base = data_root(root).resolve()
+    files = [folder / f for f in (SEGMENTS_FILE, SPEED_FILE, CONFIDENCE_FILE, CVALUE_FILE) if (folder / f).is_file()]
+    return {str(f.resolve().relative_to(base)) if base in f.resolve().parents else str(f): file_sha256(f)
+            for f in files}
+
+
 def load_inrix(drive, root: str | os.PathLike | None = None) -> SegmentSpeeds:
     """Read and validate the INRIX data of one drive; see :class:`SegmentSpeeds`.
 

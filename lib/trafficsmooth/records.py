@@ -23,16 +23,50 @@ def drive_checksums(names: Iterable[str], data_root: str | None = None) -> dict[
     return {n: load_drive(n, data_root).sha256 for n in names}
 
 
+def input_checksums(drives: Iterable[str], data_root: str | None = None) -> dict[str, str]:
+    """SHA-256 of the inputs every simulation reads besides the drives: the fuel model (``fuel_model``), each
+    lane-change coefficient set that exists (``lane_changes:<set>``) and the real INRIX files of the drives
+    that have them (``inrix:<file relative to the data folder>``)."""
+    from .fuel import MODEL_FILE
+    from .inrix import inrix_checksums
+    from .lanes import PARAM_FILES
+
+    sums = {"fuel_model": file_sha256(MODEL_FILE)}
+    sums |= {f"lane_changes:{k}": file_sha256(f) for k, f in PARAM_FILES.items() if Path(f).is_file()}
+    for name in drives:
+        sums |= {f"inrix:{k}": v for k, v in inrix_checksums(name, data_root).items()}
+    return sums
+
+
+def model_summaries(models: Mapping[str, Path]) -> dict[str, dict]:
+    """Per model tag, the training settings that shape an evaluation (from its sidecar): seed, planner
+    switch, the IDM set of its humans, the spawn rule, the gap-closing settings."""
+    from .train import read_sidecar
+
+    keys = ("seed", "speed_planner", "idm", "spawn", "reward", "gap_closing_accel", "gap_closing_min",
+            "gap_closing_time", "iterations")
+    out = {}
+    for tag, path in models.items():
+        params = read_sidecar(path).get("parameters", {})
+        out[tag] = {k: params[k] for k in keys if k in params}
+    return out
+
+
 def record(parameters: Mapping[str, Any], drives: Iterable[str] = (), models: Mapping[str, Path] | None = None,
            seed: int | None = None, data_root: str | None = None, **extra) -> dict:
-    """Provenance for an output: the notebook's parameters, the seed, and the SHA-256 of every drive used and
-    of every model (keys ``model:<tag>``); ``extra`` entries are added at the top level."""
+    """Provenance for an output: the notebook's parameters, the seed, the SHA-256 of every drive used, of
+    every model (keys ``model:<tag>``) and of the other inputs (:func:`input_checksums`), and each model's
+    training settings (``models``); ``extra`` entries are added at the top level."""
     from .outputs import provenance
 
+    drives = list(drives)
     sums = drive_checksums(drives, data_root)
     for tag, path in (models or {}).items():
         sums[f"model:{tag}"] = file_sha256(path)
+    sums |= input_checksums(drives, data_root)
     rec = provenance({k: _plain(v, data_root) for k, v in parameters.items()}, sums, seed=seed)
+    if models:
+        rec["models"] = model_summaries(models)
     rec.update({k: _plain(v, data_root) for k, v in extra.items()})
     return rec
 

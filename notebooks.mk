@@ -118,7 +118,7 @@ $(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(call nb_lib,lane_change_cal
 endif
 
 # ---- Table I (with the robustness rows of the calibrated lane changes) and the planner ablation -------------
-# table1_mpg.csv stands for table1_mpg.{csv,md,json}, table1_mpg_layout.*, table1_runs.*, mpg_by_seed.*
+# table1_mpg.csv stands for table1_mpg.{csv,md,json}, table1_mpg_layout.*, table1_runs.*, mpg_by_seed.*, table1_dots.*
 $(FIG)/table1_mpg.csv: $(PLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,table1_mpg) $(CALIBRATED) | $(STAMP)
 	$(call run_nb,table1_mpg,table1_mpg,-p seeds "$(SEEDS)" -p speed_planner True)
 
@@ -186,7 +186,7 @@ smoke-figures: $(STAMP)
 # ---- cleaning: generated figures and tables only (models and data are kept) --------------------------------
 GENERATED_STEMS := fig2_av_speeds fig3_eval_drives fig4_time_space fig5_av_gap training_drives drive_catalogue \
 	fuel_map idm_string_stability training_curves training_summary table1_mpg table1_mpg_layout table1_runs \
-	mpg_by_seed planner_ablation table1_summary smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
+	mpg_by_seed planner_ablation table1_summary table1_dots smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
 	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing \
 	classic_controllers penetration_sweep gap_threshold_sweep gap_threshold_runs gap_threshold_summary \
 	generalisation synthetic_inrix_rmse

@@ -120,10 +120,12 @@ with plots.paper_style():
     fig, axes = plt.subplots(2, 2, figsize=(plots.DOUBLE_COLUMN, 5.6), sharex=True, sharey=True)
     for i, (ax, (title, run, series, ref), row) in enumerate(zip(axes.flat, panels, rows, strict=True)):
         lc_art = plots.time_space(ax, series.t, series.x, series.v, throughput=run.metrics["throughput_by_position"],
+                                  throughput_ref=None if ref is None else ref.metrics["throughput_by_position"],
                                   warmup_label=i == 0)
         note = f"system MPG {row['system_mpg']:.1f} mi/gal"
         if ref is not None:
-            note += f" ({row['mpg_gain_pct']:+.1f} % vs all IDM{' + LC' if ref is base_lc else ''})"
+            baseline = "all IDM with the same lane changes" if ref is base_lc else "all IDM"
+            note += f" ({row['mpg_gain_pct']:+.1f} % vs {baseline})"
         ax.set_title(f"{title}\n{note}")
     lo = min(np.nanmin(p[2].x) for p in panels) / 1e3
     hi = max(np.nanmax(p[2].x) for p in panels) / 1e3
@@ -132,7 +134,12 @@ with plots.paper_style():
         ax.set_xlabel("")
     for ax in axes[:, 1]:
         ax.set_ylabel("")
-    plots.speed_colorbar(fig, lc_art, axes, shrink=0.5, aspect=30, pad=0.01)
+    fig.subplots_adjust(wspace=0.3)
+    plots.speed_colorbar(fig, lc_art, axes, shrink=0.5, aspect=30, pad=0.07)
+    notes = ["Dashed lines: throughput at that position, and its change from the panel's all-IDM baseline."]
+    if any(not np.isfinite(q) for _, r, _, _ in panels for q in r.metrics["throughput_by_position"].values()):
+        notes.append(plots.THROUGHPUT_NA_NOTE + ".")
+    fig.text(0.01, 0.005, " ".join(notes), fontsize=plots.FONT_SIZE - 1, ha="left", va="bottom")
     outputs.save_figure(fig, out_dir / f"fig4_time_space{suffix}",
                         ex.record(PARAMS, [base.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
                                   throughput_positions_m=positions, panels=summary.to_dict("records")))

@@ -86,7 +86,7 @@ import numpy as np
 import pandas as pd
 
 from trafficsmooth import lane_calibration as lc
-from trafficsmooth import outputs
+from trafficsmooth import outputs, plots
 from trafficsmooth.data import REPO_ROOT
 from trafficsmooth.data import data_root as find_data_root
 from trafficsmooth.lanes import PARAM_FILES, load_lane_change_params, p_cut_in, p_cut_out
@@ -170,37 +170,37 @@ examples = pd.concat([
     cands[cands.reason == "jump below jump_min"].pipe(lambda f: f.iloc[(f.jump.abs()).argsort()[::-1][:1]]),
 ])
 n_panels = len(examples)
-ncols = 4
+ncols = 3
 nrows = int(np.ceil(n_panels / ncols))
-fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows), squeeze=False)
-window = 40  # rows either side
-for ax, (_, ev) in zip(axes.flat, examples.iterrows(), strict=False):
-    s = series_of(ev.drive)
-    a, b = int(ev.row_before), int(ev.row_after)
-    lo, hi = max(a - window, 0), min(b + window, s.n - 1)
-    rows = np.arange(lo, hi + 1)
-    t = (rows - a) * 0.1
-    integral = np.concatenate([[0.0], np.cumsum(0.5 * (s.rel_v[1:] + s.rel_v[:-1]) * 0.1)])
-    fwd = s.gap[a] + integral[rows] - integral[a]
-    bwd = s.gap[b] + integral[rows] - integral[b]
-    ax.plot(t, s.gap[rows], "k.-", ms=3, lw=0.8, label="measured gap")
-    ax.plot(t[rows >= a], fwd[rows >= a], "C0--", lw=1.2, label="predicted by rel. velocity, old leader")
-    ax.plot(t[rows <= b], bwd[rows <= b], "C1--", lw=1.2, label="predicted by rel. velocity, new leader")
-    ax.axvspan(0, (b - a) * 0.1, color="0.85", zorder=0)
-    verdict = {"in": "cut-in", "out": "cut-out"}[ev.kind] if ev.reason == "accepted" else f"rejected: {ev.reason}"
-    ax.set_title(f"{verdict}\nJ = {ev.jump:+.1f} m, track {ev.track_before:.0f} -> {ev.track_after:.0f}, "
-                 f"{ev.drive[:10]} row {a}", fontsize=8)
-    ax.set_xlabel("time from last row before (s)")
-    ax.set_ylabel("space gap (m)")
-    ax.grid(alpha=0.3)
-for ax in list(axes.flat)[n_panels:]:
-    ax.axis("off")
-axes.flat[0].legend(fontsize=7, loc="best")
-fig.suptitle(f"Lane-change detector on the I-24 radar ({direction} drives): examples", y=1.0)
-fig.tight_layout()
-record = outputs.provenance(params, checksums, seed) | {
-    "examples": examples[["drive", "kind", "row_before", "row_after", "jump", "reason"]].to_dict(orient="records")}
-outputs.save_figure(fig, OUT / "lane_change_detector_examples", record)
+with plots.paper_style():
+    fig, axes = plt.subplots(nrows, ncols, figsize=(plots.DOUBLE_COLUMN, 2.1 * nrows), squeeze=False)
+    window = 40  # rows either side
+    for ax, (_, ev) in zip(axes.flat, examples.iterrows(), strict=False):
+        s = series_of(ev.drive)
+        a, b = int(ev.row_before), int(ev.row_after)
+        lo, hi = max(a - window, 0), min(b + window, s.n - 1)
+        rows = np.arange(lo, hi + 1)
+        t = (rows - a) * 0.1
+        integral = np.concatenate([[0.0], np.cumsum(0.5 * (s.rel_v[1:] + s.rel_v[:-1]) * 0.1)])
+        fwd = s.gap[a] + integral[rows] - integral[a]
+        bwd = s.gap[b] + integral[rows] - integral[b]
+        ax.plot(t, s.gap[rows], "k.-", ms=3, lw=0.8, label="measured gap")
+        ax.plot(t[rows >= a], fwd[rows >= a], "C0--", lw=1.2, label="predicted by rel. velocity, old leader")
+        ax.plot(t[rows <= b], bwd[rows <= b], "C1--", lw=1.2, label="predicted by rel. velocity, new leader")
+        ax.axvspan(0, (b - a) * 0.1, color="0.85", zorder=0)
+        verdict = {"in": "cut-in", "out": "cut-out"}[ev.kind] if ev.reason == "accepted" else f"rejected: {ev.reason}"
+        ax.set_title(f"{verdict}: jump J = {ev.jump:+.1f} m\n{ev.drive[:10]}, row {a}, "
+                     f"track {ev.track_before:.0f} -> {ev.track_after:.0f}")
+        ax.set_xlabel("time from the last row before (s)")
+        ax.set_ylabel("space gap (m)")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[n_panels:]:
+        ax.axis("off")
+    fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle(f"Lane-change detector on the I-24 radar ({direction} drives): examples")
+    record = outputs.provenance(params, checksums, seed) | {
+        "examples": examples[["drive", "kind", "row_before", "row_after", "jump", "reason"]].to_dict(orient="records")}
+    outputs.save_figure(fig, OUT / "lane_change_detector_examples", record)
 plt.show()
 
 # %% [markdown]
@@ -234,82 +234,81 @@ def y_top(tab, *curves):
 
 
 tables = {}
-fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
-for ax, (label, e_mask, x_mask, fit) in zip(axes[0, :2], [
-        (f"v_lead <= {b:g} m/s", ins.v_lead_before <= b, xv <= b, cal.cut_in.low),
-        (f"v_lead > {b:g} m/s", ins.v_lead_before > b, xv > b, cal.cut_in.high)], strict=True):
-    tab = lc.bin_rates(ins.gap_before[e_mask], xh[x_mask], lc.DEFAULT_H_EDGES)
-    tables[f"cut_in {label}"] = tab
+with plots.paper_style():
+    fig, axes = plt.subplots(2, 3, figsize=(plots.DOUBLE_COLUMN, 5.4))
+    for ax, (label, e_mask, x_mask, fit) in zip(axes[0, :2], [
+            (f"v_lead <= {b:g} m/s", ins.v_lead_before <= b, xv <= b, cal.cut_in.low),
+            (f"v_lead > {b:g} m/s", ins.v_lead_before > b, xv > b, cal.cut_in.high)], strict=True):
+        tab = lc.bin_rates(ins.gap_before[e_mask], xh[x_mask], lc.DEFAULT_H_EDGES)
+        tables[f"cut_in {label}"] = tab
+        m = tab.exposure > 0
+        ax.errorbar(tab.x_mean[m], tab.rate[m], yerr=[tab.rate[m] - tab.ci_lo[m], tab.ci_hi[m] - tab.rate[m]],
+                    fmt="ko", ms=4, capsize=2, label="data (binned, 95 % CI)")
+        ax.plot(h_grid, fit(h_grid), "C0-", lw=2, label="ours (ML fit)")
+        ax.plot(h_grid, paper_mix(h_grid, xv[x_mask]), "C3--", lw=1.5, label="authors' coefficients")
+        ax.set_title(f"cut-in, {label}: {int(e_mask.sum())} events, {int(x_mask.sum())} steps")
+        ax.set_xlabel("space gap to the leader (m)")
+        ax.set_ylabel("cut-in probability per 0.1 s step (–)")
+        ax.set_ylim(0, y_top(tab, fit(h_grid), paper_mix(h_grid, xv[x_mask])))
+        ax.grid(alpha=0.3)
+        ax.legend()
+    ax = axes[0, 2]
+    tab = lc.bin_rates(outs.v_lead_before, xv, lc.DEFAULT_V_EDGES)
+    tables["cut_out"] = tab
     m = tab.exposure > 0
     ax.errorbar(tab.x_mean[m], tab.rate[m], yerr=[tab.rate[m] - tab.ci_lo[m], tab.ci_hi[m] - tab.rate[m]],
                 fmt="ko", ms=4, capsize=2, label="data (binned, 95 % CI)")
-    ax.plot(h_grid, fit(h_grid), "C0-", lw=2, label="ours (ML fit)")
-    ax.plot(h_grid, paper_mix(h_grid, xv[x_mask]), "C3--", lw=1.5, label="authors' coefficients")
-    ax.set_title(f"cut-in, {label}: {int(e_mask.sum())} events, {int(x_mask.sum())} steps", fontsize=10)
-    ax.set_xlabel("space gap h (m)")
-    ax.set_ylabel("P_in per 0.1 s step")
-    ax.set_ylim(0, y_top(tab, fit(h_grid), paper_mix(h_grid, xv[x_mask])))
+    ax.plot(v_grid, cal.cut_out(v_grid), "C0-", lw=2, label="ours (ML fit)")
+    ax.plot(v_grid, p_cut_out(v_grid, paper), "C3--", lw=1.5, label="authors' coefficients")
+    ax.set_title(f"cut-out: {len(outs)} events, {xv.size} steps")
+    ax.set_xlabel("leader speed (m/s)")
+    ax.set_ylabel("cut-out probability per 0.1 s step (–)")
+    ax.set_ylim(0, y_top(tab, cal.cut_out(v_grid), p_cut_out(v_grid, paper)))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-ax = axes[0, 2]
-tab = lc.bin_rates(outs.v_lead_before, xv, lc.DEFAULT_V_EDGES)
-tables["cut_out"] = tab
-m = tab.exposure > 0
-ax.errorbar(tab.x_mean[m], tab.rate[m], yerr=[tab.rate[m] - tab.ci_lo[m], tab.ci_hi[m] - tab.rate[m]],
-            fmt="ko", ms=4, capsize=2, label="data (binned, 95 % CI)")
-ax.plot(v_grid, cal.cut_out(v_grid), "C0-", lw=2, label="ours (ML fit)")
-ax.plot(v_grid, p_cut_out(v_grid, paper), "C3--", lw=1.5, label="authors' coefficients")
-ax.set_title(f"cut-out: {len(outs)} events, {xv.size} steps", fontsize=10)
-ax.set_xlabel("leader speed v_lead (m/s)")
-ax.set_ylabel("P_out per 0.1 s step")
-ax.set_ylim(0, y_top(tab, cal.cut_out(v_grid), p_cut_out(v_grid, paper)))
-ax.grid(alpha=0.3)
-ax.legend(fontsize=8)
+    ax.legend()
 
-ax = axes[1, 0]
-r = np.clip(ins.ratio.to_numpy(), 0, 1)
-ax.hist(r, bins=np.linspace(0, 1, 21), density=True, color="0.7", edgecolor="k", label=f"data ({r.size} cut-ins)")
-u = np.linspace(0, 1, 201)
-for mean, std, style, name in [(cal.gap_ratio.mean, cal.gap_ratio.std, "C0-", "ours"),
-                               (paper.ratio_mean, paper.ratio_std, "C3--", "authors'")]:
-    ax.plot(u, np.exp(-0.5 * ((u - mean) / std) ** 2) / (std * np.sqrt(2 * np.pi)), style, lw=2,
-            label=f"{name}: N({mean:.3f}, {std:.3f}) clipped to [0, 1]")
-ax.set_xlabel("gap ratio at cut-in: new gap / old gap (-)")
-ax.set_ylabel("density (1/unit ratio)")
-ax.set_title("gap ratio of the ego at a cut-in", fontsize=10)
-ax.legend(fontsize=8)
-ax.grid(alpha=0.3)
+    ax = axes[1, 0]
+    r = np.clip(ins.ratio.to_numpy(), 0, 1)
+    ax.hist(r, bins=np.linspace(0, 1, 21), density=True, color="0.7", edgecolor="k", label=f"data ({r.size} cut-ins)")
+    u = np.linspace(0, 1, 201)
+    for mean, std, style, name in [(cal.gap_ratio.mean, cal.gap_ratio.std, "C0-", "ours"),
+                                   (paper.ratio_mean, paper.ratio_std, "C3--", "authors'")]:
+        ax.plot(u, np.exp(-0.5 * ((u - mean) / std) ** 2) / (std * np.sqrt(2 * np.pi)), style, lw=2,
+                label=f"{name}: N({mean:.3f}, {std:.3f}) clipped to [0, 1]")
+    ax.set_xlabel("gap ratio at cut-in: new gap / old gap (-)")
+    ax.set_ylabel("density (1/unit ratio)")
+    ax.set_title("gap ratio of the ego at a cut-in")
+    ax.legend()
+    ax.grid(alpha=0.3)
 
-ax = axes[1, 1]
-scan = cal.cut_in.scan
-ax.plot(scan.breakpoint, scan.loglik - np.nanmax(scan.loglik), "C0o-", label="in-sample log-likelihood")
-if "cv_loglik" in scan:
-    ax.plot(scan.breakpoint, scan.cv_loglik - np.nanmax(scan.cv_loglik), "C2s-",
-            label=f"held-out log-likelihood ({lc.CV_FOLDS} folds of drives)")
-ax.axvline(b, color="k", ls=":", label=f"chosen ({cal.cut_in.method}): {b:g} m/s")
-ax.axvline(paper.in_breaks[0], color="C3", ls="--", label=f"authors': {paper.in_breaks[0]:g} m/s")
-ax.set_xlabel("candidate breakpoint in v_lead (m/s)")
-ax.set_ylabel("log-likelihood - its max (-)")
-ax.set_title(f"breakpoint profile (pieces need >= {min_ev} events)", fontsize=10)
-ax.legend(fontsize=7)
-ax.grid(alpha=0.3)
+    ax = axes[1, 1]
+    scan = cal.cut_in.scan
+    ax.plot(scan.breakpoint, scan.loglik - np.nanmax(scan.loglik), "C0o-", label="in-sample log-likelihood")
+    if "cv_loglik" in scan:
+        ax.plot(scan.breakpoint, scan.cv_loglik - np.nanmax(scan.cv_loglik), "C2s-",
+                label=f"held-out log-likelihood ({lc.CV_FOLDS} folds of drives)")
+    ax.axvline(b, color="k", ls=":", label=f"chosen ({cal.cut_in.method}): {b:g} m/s")
+    ax.axvline(paper.in_breaks[0], color="C3", ls="--", label=f"authors': {paper.in_breaks[0]:g} m/s")
+    ax.set_xlabel("candidate breakpoint: leader speed (m/s)")
+    ax.set_ylabel("log-likelihood - its max (-)")
+    ax.set_title(f"breakpoint profile (pieces need >= {min_ev} events)")
+    ax.legend()
+    ax.grid(alpha=0.3)
 
-ax = axes[1, 2]
-hist = ax.hist2d(xh, xv, bins=[np.arange(0, 141, 5), np.arange(0, 41, 1)], cmap="Greys", cmin=1)
-ax.plot(ins.gap_before, ins.v_lead_before, "C0^", ms=4, label="cut-in")
-ax.plot(outs.gap_before, outs.v_lead_before, "C1v", ms=4, label="cut-out")
-ax.axhline(b, color="C0", ls=":")
-fig.colorbar(hist[3], ax=ax, label="exposure (0.1 s steps per cell)")
-ax.set_xlabel("space gap h (m)")
-ax.set_ylabel("leader speed v_lead (m/s)")
-ax.set_title("exposure and events", fontsize=10)
-ax.legend(fontsize=8)
-fig.suptitle(f"Lane-change model: I-24 radar ({direction} drives, {len(cal.drives_used)} drives) vs the authors'",
-             y=1.0)
-fig.tight_layout()
-record = outputs.provenance(params, checksums, seed) | {
-    "binned_rates": {k: v.to_dict(orient="list") for k, v in tables.items()}}
-outputs.save_figure(fig, OUT / "lane_change_fit", record)
+    ax = axes[1, 2]
+    hist = ax.hist2d(xh, xv, bins=[np.arange(0, 141, 5), np.arange(0, 41, 1)], cmap="Greys", cmin=1)
+    ax.plot(ins.gap_before, ins.v_lead_before, "C0^", ms=4, label="cut-in")
+    ax.plot(outs.gap_before, outs.v_lead_before, "C1v", ms=4, label="cut-out")
+    ax.axhline(b, color="C0", ls=":")
+    fig.colorbar(hist[3], ax=ax, label="exposure (0.1 s steps per cell)")
+    ax.set_xlabel("space gap to the leader (m)")
+    ax.set_ylabel("leader speed (m/s)")
+    ax.set_title("exposure and events")
+    ax.legend()
+    fig.suptitle(f"Lane-change model: I-24 radar ({direction} drives, {len(cal.drives_used)} drives) vs the authors'")
+    record = outputs.provenance(params, checksums, seed) | {
+        "binned_rates": {k: v.to_dict(orient="list") for k, v in tables.items()}}
+    outputs.save_figure(fig, OUT / "lane_change_fit", record)
 plt.show()
 
 

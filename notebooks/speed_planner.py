@@ -16,8 +16,8 @@
 # %% [markdown]
 # # The speed planner on the evaluation drives (§II-B)
 #
-# For each of the six evaluation drives (1 = free flow ... 6 = heaviest stop-and-go, `data/splits.json`) the
-# figure `speed_planner_drive{i}` shows, stacked on a shared time axis:
+# The figure `speed_planner_drives` has one column per evaluation drive (1 = free flow ... 6 = heaviest
+# stop-and-go, `data/splits.json`), and in each column, on a shared time axis:
 #
 # 1. the drive's speed;
 # 2. the INRIX segment speeds it was matched with (real INRIX where it exists, else synthetic INRIX from
@@ -69,7 +69,6 @@ import dataclasses
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.gridspec import GridSpec
 
 from trafficsmooth import outputs, plots
 from trafficsmooth.data import data_root as find_data_root
@@ -113,7 +112,10 @@ def heat_map(ax, seg, t_end, x_lim):
                          vmax=plots.SPEED_VMAX, shading="flat", rasterized=True)
 
 
-def drive_figure(index: int):
+def drive_column(axes, index: int, first: bool):
+    """Draw drive ``index`` into a column of three axes (leader speed, segment speeds, planner target);
+    returns the heat map (for the colour bar), the provenance of the column and a one-line summary."""
+    ax_v, ax_h, ax_p = axes
     name = EVAL_NAMES[index - 1]
     drive = load_drive(name, DATA_ROOT)
     real = has_inrix(name, DATA_ROOT)
@@ -122,58 +124,66 @@ def drive_figure(index: int):
     step = int(round(PLOT_DT / (drive.t[1] - drive.t[0])))
     t, x, v = drive.t[::step], drive.x[::step], drive.v[::step]
     target = planner.targets(t, x, offsets=(0.0, 1000.0))           # (n, 2) m/s
-    t_lim = (min(seg.update_times[0], 0.0), drive.duration)
     x_lim = (-3.0, drive.x[-1] / 1000.0 + 2.0)                         # km
-    source = "Real INRIX" if real else f"Synthetic INRIX (seed {seed})"
-    with plots.paper_style():
-        fig = plt.figure(figsize=(plots.SINGLE_COLUMN, 5.0), layout="constrained")
-        gs = GridSpec(3, 2, figure=fig, width_ratios=[1.0, 0.035], height_ratios=[1.0, 1.5, 1.0])
-        ax_v = fig.add_subplot(gs[0, 0])
-        ax_h = fig.add_subplot(gs[1, 0], sharex=ax_v)
-        ax_p = fig.add_subplot(gs[2, 0], sharex=ax_v)
-        cax = fig.add_subplot(gs[1, 1])
-        ax_v.plot(t, v, color=plots.LEADER_COLOR, lw=0.8)
-        ax_v.set_ylabel("Speed (m/s)")
-        ax_v.set_title(f"Drive {index}: trajectory leader", loc="left")
-        mesh = heat_map(ax_h, seg, drive.duration, x_lim)
-        ax_h.plot(drive.t, drive.x / 1000.0, color="white", lw=1.6)
-        ax_h.plot(drive.t, drive.x / 1000.0, color="black", lw=0.7, label="drive")
-        ax_h.set_ylim(*x_lim)
+    source = "real INRIX" if real else "synthetic INRIX"
+    ax_v.plot(t, v, color=plots.LEADER_COLOR, lw=0.7, label="trajectory leader")
+    ax_v.set_title(f"Drive {index} ({source})", loc="left")
+    mesh = heat_map(ax_h, seg, drive.duration, x_lim)
+    ax_h.plot(drive.t, drive.x / 1000.0, color="white", lw=1.4)
+    ax_h.plot(drive.t, drive.x / 1000.0, color="black", lw=0.6, label="the drive")
+    ax_h.set_ylim(*x_lim)
+    ax_p.plot(t, v, color="0.75", lw=0.5, label="drive speed")
+    ax_p.plot(t, target[:, 0], color=plots.FIRST_AV_COLOR, lw=0.9, label="target at the vehicle")
+    ax_p.plot(t, target[:, 1], color=plots.FIRST_AV_COLOR, lw=0.7, ls="--", label="target 1 km ahead")
+    ax_p.set_xlabel("Time (s)")
+    for ax in (ax_v, ax_p):
+        ax.set_ylim(0, 36)
+        ax.grid(True)
+    ax_v.set_xlim(min(seg.update_times[0], 0.0), drive.duration)
+    if first:
+        ax_v.set_ylabel("Leader speed (m/s)")
         ax_h.set_ylabel("Position (km)")
-        ax_h.set_title(f"{source} segment speeds, as broadcast", loc="left")
-        ax_h.legend(loc="upper left", fontsize=plots.FONT_SIZE - 1)
-        cb = fig.colorbar(mesh, cax=cax)
-        cb.set_label("Speed (m/s)")
-        ax_p.plot(t, v, color="0.75", lw=0.6, label="drive speed")
-        ax_p.plot(t, target[:, 0], color=plots.FIRST_AV_COLOR, lw=1.0, label="target at the vehicle")
-        ax_p.plot(t, target[:, 1], color=plots.FIRST_AV_COLOR, lw=0.8, ls="--", label="target 1 km ahead")
-        ax_p.set_ylabel("Speed (m/s)")
-        ax_p.set_xlabel("Time since the drive's start (s)")
-        ax_p.set_title("Planner target for a vehicle on the leader's path (first-AV proxy)", loc="left")
-        ax_p.legend(loc="lower right", ncol=1, fontsize=plots.FONT_SIZE - 1)
-        for ax in (ax_v, ax_p):
-            ax.set_ylim(0, 36)
-            ax.grid(True)
-        ax_v.set_xlim(*t_lim)
-        plt.setp(ax_v.get_xticklabels(), visible=False)
-        plt.setp(ax_h.get_xticklabels(), visible=False)
-    record = outputs.provenance(
-        {**RECORD_PARAMS, "drive_index": index,
-         "drive": name, "inrix": source, "planner_params": dataclasses.asdict(PLANNER_PARAMS),
-         "synthetic_params": None if real else dataclasses.asdict(SyntheticParams()),
-         "target_proxy": "trajectory leader's positions stand in for the first AV's"},
-        data_checksums=checksums(drive, seg), seed=seed)
-    written = outputs.save_figure(fig, out_dir / f"speed_planner_drive{index}", record=record)
-    print(f"drive {index} ({name}, {source}): {seg.n_updates} updates x {seg.n_segments} segments; "
-          f"target {target[:, 0].min():.1f}..{target[:, 0].max():.1f} m/s -> {[p.name for p in written]}")
+        ax_p.set_ylabel("Planner target (m/s)")
+    record = {"drive_index": index, "drive": name, "inrix": source,
+              "synthetic_params": None if real else dataclasses.asdict(SyntheticParams()),
+              "checksums": checksums(drive, seg)}
+    summary = (f"drive {index} ({name}, {source}): {seg.n_updates} updates x {seg.n_segments} segments; "
+               f"target {target[:, 0].min():.1f}..{target[:, 0].max():.1f} m/s")
+    return mesh, record, summary
+
+
+def planner_figure(indices):
+    """Every selected drive in one figure: a column per drive, rows leader speed, segment speeds, target."""
+    n = len(indices)
+    with plots.paper_style():
+        fig, axes = plt.subplots(3, n, figsize=(plots.DOUBLE_COLUMN, 5.2), squeeze=False, sharey="row",
+                                 height_ratios=[1.0, 1.4, 1.0])
+        columns = [drive_column(axes[:, j], i, j == 0) for j, i in enumerate(indices)]
+        for ax in axes[:2].flat:
+            plt.setp(ax.get_xticklabels(), visible=False)
+        fig.colorbar(columns[-1][0], ax=axes[1, :], label="Segment speed (m/s)", fraction=0.03, pad=0.01)
+        handles = [h for row in (0, 1, 2) for h in zip(*axes[row, 0].get_legend_handles_labels(), strict=True)]
+        fig.legend(*zip(*handles, strict=True), loc="outside lower center", ncol=len(handles), frameon=False)
+        fig.suptitle("Speed planner on the evaluation drives: INRIX segment speeds as broadcast and the target "
+                     "speed (the leader's positions stand in for the first AV's)")
+    checks, drives_rec = {}, []
+    for _, rec, summary in columns:
+        checks |= rec.pop("checksums")
+        drives_rec.append(rec)
+        print(summary)
+    record = outputs.provenance({**RECORD_PARAMS, "planner_params": dataclasses.asdict(PLANNER_PARAMS),
+                                 "drives_shown": drives_rec,
+                                 "target_proxy": "trajectory leader's positions stand in for the first AV's"},
+                                data_checksums=checks, seed=seed)
+    written = outputs.save_figure(fig, out_dir / "speed_planner_drives", record=record)
+    print(f"-> {[p.name for p in written]}")
     return fig
 
 
 # %%
-for index in SELECTED:
-    fig = drive_figure(index)
-    plt.show()
-    plt.close(fig)
+fig = planner_figure(SELECTED)
+plt.show()
+plt.close(fig)
 
 # %% [markdown]
 # ## Real versus synthetic INRIX

@@ -35,7 +35,8 @@
 # definition: ours mean/std/min/max over seeds, the paper's, difference, throughput change, collisions,
 # cut-ins), `table1_mpg_layout{suffix}` (the paper's layout, "ours (paper)", paper definition) and
 # `table1_mpg_layout_x_ge_0{suffix}` (the same by the x ≥ 0 variant), `table1_runs{suffix}` (every run),
-# `mpg_by_seed{suffix}` (drive × seed at 4 % without lane changes, with collisions). The planner ablation
+# `mpg_by_seed{suffix}` (drive × seed at 4 % without lane changes, with collisions), and the figure
+# `table1_dots{suffix}` (Table I as a dot plot: seeds, mean ± std, the paper). The planner ablation
 # (paper: +19.96 % with, +16.87 % without, on drive 6 at 4 % without lane changes) compares the runs of both
 # settings in `planner_ablation.ipynb`.
 #
@@ -147,6 +148,29 @@ if len(d6):
     print(f"drive 6, 4 %, with lane changes: MPG {d6.mpg_gain_pct_mean.iloc[0]:+.2f} % (paper +15.40 %), "
           f"throughput {d6.throughput_change_pct_mean.iloc[0]:+.2f} % (paper about "
           f"{ex.PAPER_THROUGHPUT_DRIVE6_4PCT_LC:+.0f} %)")
+
+# %% [markdown]
+# ## Table I as a dot plot
+#
+# Every cell of the paper's Table I: our seeds as dots, their mean ± std, the paper's value as a red cross
+# (the paper's MPG definition). In the tables a † marks the cells whose paper value lies more than one
+# standard deviation from our mean (`beyond_1std` in `table1_summary`).
+
+# %%
+import matplotlib.pyplot as plt
+
+from trafficsmooth import plots
+
+labels, values, paper = fidelity.dot_plot_data(runs)
+scored = summary[summary["paper_mpg_gain_pct"].notna()]
+with plots.figure(plots.DOUBLE_COLUMN, 3.0) as (fig, ax):
+    plots.table1_dots(ax, labels, values, paper,
+                      title=f"Table I, {len(SEEDS)} seed(s) per cell: the paper beyond 1 std of ours in "
+                            f"{int(scored['beyond_1std'].sum())} of {len(scored)} cells")
+    ax.legend(loc="upper left", ncol=3, frameon=False)
+    fig.tight_layout()
+    outputs.save_figure(fig, out_dir / f"table1_dots{suffix}", REC)
+plt.show()
 
 # %% [markdown]
 # ## Per-seed MPG improvement (4 %, without lane changes)

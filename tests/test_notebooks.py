@@ -45,7 +45,8 @@ EXPECTED: dict[str, list[str]] = {
     "fig4_time_space": _files("fig4_time_space", FIG),
     "fig5_av_gap": _files("fig5_av_gap", FIG),
     "table1_mpg": _files("table1_mpg", TAB) + _files("table1_mpg_layout", TAB) + _files("table1_runs", TAB)
-    + _files("mpg_by_seed", TAB) + _files("table1_summary", TAB) + _files("table1_mpg_layout_x_ge_0", TAB),
+    + _files("mpg_by_seed", TAB) + _files("table1_summary", TAB) + _files("table1_mpg_layout_x_ge_0", TAB)
+    + _files("table1_dots", FIG),
     "fidelity": _files("fidelity_grid", TAB) + _files("fidelity_cells", TAB) + _files("fidelity_table1_dots", FIG)
     + _files("fidelity_av_smoothing", FIG),
     "smoothing": _files("smoothing_drive6", FIG) + _files("smoothing_all_drives", FIG)
@@ -376,9 +377,15 @@ def test_table1_shaping():
     r = summary[(summary.drive_index == 6) & (summary.av_every == 25) & (summary.lane_changes == "none")].iloc[0]
     assert r.mpg_gain_pct_mean == pytest.approx(6.5) and r.n_seeds == 2
     assert r.difference_pp == pytest.approx(6.5 - 19.96)
+    assert r.mpg_gain_pct_std == pytest.approx(0.5**0.5) and bool(r.beyond_1std)  # 13.46 pp off, std 0.71
     layout = ex.paper_layout(summary)
     assert list(layout.columns) == ["Index", "10% w/o LC", "10% w/ LC", "4% w/o LC", "4% w/ LC"]
-    assert "(+19.96%)" in layout.loc[layout.Index == 6, "4% w/o LC"].iloc[0]
+    assert layout.loc[layout.Index == 6, "4% w/o LC"].iloc[0] == "+6.50% ± 0.71 (+19.96%) †"
+    # within one std: gains 19.46 and 20.46 around the paper's 19.96 get no dagger
+    close = _fake_runs(offset=19.96 - 6.5, seeds=(0, 1))
+    close = close[(close.drive_index == 6) & (close.config == "4% w/o LC")]
+    row = ex.summarize_table1(close).iloc[0]
+    assert not bool(row.beyond_1std) and "†" not in ex.paper_layout(ex.summarize_table1(close)).iloc[0, 1]
     by_seed = ex.mpg_by_seed(runs)
     assert list(by_seed["mpg_gain_pct_seed1"]) == [2.0, 7.0]
     ablation = ex.planner_ablation(runs, _fake_runs(offset=-3.0))

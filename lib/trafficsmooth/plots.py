@@ -99,9 +99,14 @@ def _segments(t: np.ndarray, x: np.ndarray, v: np.ndarray, stride: int) -> tuple
     return segs[ok], colour[ok]
 
 
+THROUGHPUT_NA_NOTE = "n/a: not every vehicle reached that position before the run ended (no throughput)"
+"""Footnote for the "n/a" throughput labels of :func:`time_space`."""
+
+
 def time_space(ax, t: np.ndarray, x: np.ndarray, v: np.ndarray, *, throughput: Mapping[float, float] | None = None,
-               warmup_end: float | None = 0.0, vmax: float = SPEED_VMAX, max_segments: int = 150_000,
-               linewidth: float = 0.35, km: bool = True, warmup_label: bool = True):
+               throughput_ref: Mapping[float, float] | None = None, warmup_end: float | None = 0.0,
+               vmax: float = SPEED_VMAX, max_segments: int = 150_000, linewidth: float = 0.35, km: bool = True,
+               warmup_label: bool = True):
     """Time-space diagram: each vehicle's position over time, coloured by its speed.
 
     Args:
@@ -110,7 +115,9 @@ def time_space(ax, t: np.ndarray, x: np.ndarray, v: np.ndarray, *, throughput: M
         x, v: positions (m) and speeds (m/s) by vehicle, (n_steps + 1, n_vehicles), NaN while absent
             (:func:`trafficsmooth.metrics.by_vehicle` gives them).
         throughput: position (m) -> vehicles per hour; each is drawn as a dashed horizontal line with its
-            value written on it.
+            value written in the right margin ("n/a" where it is NaN: see :data:`THROUGHPUT_NA_NOTE`).
+        throughput_ref: the same for a reference run (e.g. all IDM); each label then also gives the change
+            from it (%).
         warmup_end: positions below it (m) are shaded as the warm-up, where the AVs drive as humans and
             nothing is scored; ``None`` draws no shading.
         vmax: top of the speed colour scale (m/s).
@@ -153,10 +160,12 @@ def time_space(ax, t: np.ndarray, x: np.ndarray, v: np.ndarray, *, throughput: M
             if not lo - pad <= y <= hi + pad:
                 continue
             ax.axhline(y, color="0.15", lw=0.7, ls=(0, (4, 2)), zorder=3)
-            label = f"{q:,.0f} veh/h" if np.isfinite(q) else "n/a veh/h"
-            ax.text(0.99, y, label, transform=ax.get_yaxis_transform(), ha="right", va="bottom",
-                    fontsize=FONT_SIZE, color="0.1", zorder=4,
-                    bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
+            label = f"{q:,.0f} veh/h" if np.isfinite(q) else "n/a"
+            ref = (throughput_ref or {}).get(pos, np.nan)
+            if throughput_ref is not None:
+                label += f"\n{100 * (q / ref - 1):+.1f} %" if np.isfinite(q) and np.isfinite(ref) and ref > 0 else "\n"
+            ax.text(1.01, y, label, transform=ax.get_yaxis_transform(), ha="left", va="center",
+                    fontsize=FONT_SIZE - 1, color="0.1", zorder=4, clip_on=False, linespacing=1.0)
     return lc
 
 

@@ -134,7 +134,8 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
 
 def summarize_table1(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per (drive index, penetration, lane changes): our MPG gain over model seeds (mean, std, min,
-    max), the paper's, the difference (percentage points), throughput change, collisions and cut-ins."""
+    max), the paper's, the difference (percentage points), whether the paper lies beyond one std of ours
+    (``beyond_1std``), throughput change, collisions and cut-ins."""
     keys = ["drive_index", "av_every", "penetration", "lane_changes", "config"]
     g = runs.groupby(keys, sort=False, dropna=False)
     out = g.agg(
@@ -151,10 +152,22 @@ def summarize_table1(runs: pd.DataFrame) -> pd.DataFrame:
     ).reset_index()
     out.insert(out.columns.get_loc("paper_mpg_gain_pct") + 1, "difference_pp",
                out["mpg_gain_pct_mean"] - out["paper_mpg_gain_pct"])
+    out.insert(out.columns.get_loc("difference_pp") + 1, "beyond_1std", beyond_one_std(out))
     order = {k: i for i, k in enumerate(["none", "paper", "calibrated"])}
     out["_lc"] = out["lane_changes"].map(lambda s: order.get(s, 9))
     out = out.sort_values(["drive_index", "av_every", "_lc"]).drop(columns="_lc").reset_index(drop=True)
     return out
+
+
+def beyond_one_std(summary: pd.DataFrame) -> pd.Series:
+    """Per row of :func:`summarize_table1`: whether the paper's value lies more than one standard deviation
+    (over our seeds) from our mean; False where either is unknown (one seed, or no paper value)."""
+    diff, std = summary["difference_pp"].abs(), summary["mpg_gain_pct_std"]
+    return (diff > std) & diff.notna() & std.notna()
+
+
+BEYOND_MARK = " †"
+"""Appended to a cell of :func:`paper_layout` whose paper value lies beyond one std of ours."""
 
 
 def _pct(x: float, digits: int = 2) -> str:
@@ -163,7 +176,8 @@ def _pct(x: float, digits: int = 2) -> str:
 
 def paper_layout(summary: pd.DataFrame) -> pd.DataFrame:
     """Table I as in the paper (Index x configuration), each cell "ours (paper)" as text; ours is the mean
-    over model seeds, ± the standard deviation when there are several."""
+    over model seeds, ± the standard deviation when there are several, and a dagger (:data:`BEYOND_MARK`)
+    marks the cells whose paper value lies beyond one standard deviation of ours."""
     configs = list(dict.fromkeys(summary["config"]))
     rows = []
     for i, sub in summary.groupby("drive_index", sort=True):
@@ -179,6 +193,7 @@ def paper_layout(summary: pd.DataFrame) -> pd.DataFrame:
                 ours += f" ± {r['mpg_gain_pct_std']:.2f}"
             paper = r["paper_mpg_gain_pct"]
             row[c] = ours + (f" ({_pct(paper)})" if math.isfinite(paper) else "")
+            row[c] += BEYOND_MARK if bool(r.get("beyond_1std", False)) else ""
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -52,6 +52,33 @@ def test_distribution_checks_are_off_only_inside_training():
             th.distributions.Normal(th.zeros(1), -th.ones(1))
 
 
+def test_every_setting_is_documented_once_and_the_environment_gets_it():
+    from dataclasses import fields
+
+    from trafficsmooth.cli import field_docs
+    from trafficsmooth.env import EnvConfig
+
+    for cls in (TrainSettings, EnvConfig):
+        docs = field_docs(cls)
+        undocumented = [f.name for f in fields(cls) if not docs.get(f.name)]
+        assert not undocumented, f"{cls.__name__} fields without a docstring: {undocumented}"
+    # every environment setting of a run reaches its EnvConfig, whatever its value
+    s = TrainSettings(n_humans=7, horizon=11, action_repeat=3, speed_planner=False, augmented_value=False,
+                      episode_end="continuing", idm="itsc", spawn="equilibrium", reward="authors_itsc",
+                      gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0)
+    cfg = s.env_config("/some/data")
+    assert (cfg.n_humans, cfg.horizon, cfg.action_repeat, cfg.speed_planner, cfg.augmented) == (7, 11, 3, False, False)
+    assert (cfg.episode_end, cfg.idm, cfg.spawn) == ("continuing", "itsc", "equilibrium")
+    assert (cfg.gap_closing_accel, cfg.gap_closing_min, cfg.gap_closing_time) == (1.0, 60.0, 3.0)
+    from trafficsmooth.env import REWARD_SETS
+
+    assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.data_root == "/some/data"
+    # and the defaults are EnvConfig's
+    d, e = TrainSettings(), EnvConfig()
+    assert (d.horizon, d.n_humans, d.spawn, d.idm, d.gap_closing_accel) == (e.horizon, e.n_humans, e.spawn, e.idm,
+                                                                          e.gap_closing_accel)
+
+
 def test_settings_validation_names_the_parameter():
     with pytest.raises(ValueError, match="batch_size 7 must divide"):
         TrainSettings(batch_size=7).validate()

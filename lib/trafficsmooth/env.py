@@ -124,8 +124,11 @@ class EnvConfig:
     drives: tuple[str, ...] = ()
     """Training drives by name; empty = the four of data/splits.json."""
     n_humans: int = 24
+    """IDM humans behind the AV in each platoon."""
     horizon: int = HORIZON
+    """Policy steps per episode."""
     action_repeat: int = ACTION_REPEAT
+    """Simulation steps of 0.1 s per policy action."""
     speed_planner: bool = True
     """False feeds DEFAULT_TARGET_SPEED instead of the planner (the paper's ablation)."""
     augmented: bool = True
@@ -133,7 +136,9 @@ class EnvConfig:
     episode_end: str = "terminal"
     """One of :data:`EPISODE_ENDS`."""
     idm: str = DEFAULT_IDM
+    """IDM set of the humans (:data:`trafficsmooth.idm.IDM_SETS`)."""
     reward: RewardWeights = RewardWeights()
+    """Weights c1..c4 of the reward terms (:data:`REWARD_SETS` names some)."""
     spawn: str = "authors"
     """Start gaps of each chunk's platoon: "authors" (3 s / 1.1 s headways, the default) or "equilibrium"."""
     gap_closing_accel: float = GAP_CLOSING_ACCEL
@@ -143,6 +148,7 @@ class EnvConfig:
     gap_closing_time: float = GAP_CLOSING_TIME
     """τ of h_max = max(g, τ v) (s); the paper's 6 s."""
     data_root: str | None = None
+    """I-24 data folder; None: ``$I24_DATA``, else ../shared/data/i24."""
 
     def __post_init__(self) -> None:
         if self.episode_end not in EPISODE_ENDS:

@@ -39,7 +39,7 @@ from tqdm.auto import tqdm
 from . import cli
 from .data import load_drive, load_splits
 from .env import EPISODE_ENDS, N_POLICY_OBS, REWARD_SETS, REWARD_TERMS, EnvConfig, TrafficSmoothingVecEnv
-from .idm import DEFAULT_IDM, IDM_SETS
+from .idm import IDM_SETS
 from .outputs import atomic_path, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
 from .safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
@@ -48,51 +48,69 @@ from .sim import SPAWN_RULES
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """Everything that defines a training run (written to the model's sidecar)."""
+    """Everything that defines a training run (written to the model's sidecar, flat: its keys are the
+    settings of grid and sweep files). The environment's settings take their defaults from
+    :class:`~trafficsmooth.env.EnvConfig`, and :meth:`env_config` passes them on by name; each field's
+    docstring is its ``--help`` text."""
 
     seed: int = 0
+    """Seed of the policy's initial weights, SB3's sampling and the environment's random stream."""
     iterations: int = 2500
+    """PPO iterations (rollout + update); the paper's 2,500."""
     n_envs: int = 100
+    """Parallel platoons per rollout (the paper's "100 simulation rollouts" per batch)."""
     n_steps: int = 90
+    """Policy steps per platoon per rollout: a batch is n_envs x n_steps = 9,000 steps."""
     batch_size: int = 3000
+    """PPO minibatch size (the paper's 3,000)."""
     n_epochs: int = 5
+    """PPO epochs over each batch (the paper's 5)."""
     learning_rate: float = 3e-4
+    """Adam learning rate (the paper's 3e-4)."""
     gamma: float = 0.999
+    """Discount factor (the paper's 0.999)."""
     gae_lambda: float = 0.99
-    speed_planner: bool = True
-    augmented_value: bool = True
-    horizon: int = 50
-    episode_end: str = "terminal"
+    """GAE lambda (the paper's 0.99)."""
+    speed_planner: bool = EnvConfig.speed_planner
+    """Feed the speed planner's targets; false: the constant DEFAULT_TARGET_SPEED (the paper's ablation)."""
+    augmented_value: bool = EnvConfig.augmented
+    """The value function also sees the value-only observations (§III-B, the augmented value function)."""
+    horizon: int = EnvConfig.horizon
+    """Policy steps per episode (the paper's 50, i.e. 50 s at action_repeat 10)."""
+    episode_end: str = EnvConfig.episode_end
     """What the horizon is to the learner: terminal, time_limit or continuing (env.EPISODE_ENDS)."""
-    action_repeat: int = 10
-    n_humans: int = 24
-    idm: str = DEFAULT_IDM
+    action_repeat: int = EnvConfig.action_repeat
+    """Simulation steps of 0.1 s per policy action."""
+    n_humans: int = EnvConfig.n_humans
+    """IDM humans behind the AV in each training platoon."""
+    idm: str = EnvConfig.idm
     """IDM set of the humans (idm.IDM_SETS)."""
-    spawn: str = "authors"
+    spawn: str = EnvConfig.spawn
     """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
     or equilibrium (the IDM equilibrium gap, the first models' setting) (sim.SPAWN_RULES)."""
     reward: str = "paper"
     """Reward weight set (env.REWARD_SETS)."""
-    gap_closing_accel: float = GAP_CLOSING_ACCEL
+    gap_closing_accel: float = EnvConfig.gap_closing_accel
     """Acceleration the AV wrapper forces at or beyond h_max (m/s^2)."""
-    gap_closing_min: float = GAP_CLOSING_MIN
+    gap_closing_min: float = EnvConfig.gap_closing_min
     """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
-    gap_closing_time: float = GAP_CLOSING_TIME
+    gap_closing_time: float = EnvConfig.gap_closing_time
     """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
     checkpoint_every: int = 100
+    """Save a checkpoint every N iterations (a killed run resumes from the last one)."""
     torch_threads: int = 1
+    """torch threads of the PPO update (one: the networks are small)."""
 
     @property
     def steps_per_iteration(self) -> int:
         return self.n_envs * self.n_steps
 
     def env_config(self, data_root: str | None = None) -> EnvConfig:
-        return EnvConfig(n_humans=self.n_humans, horizon=self.horizon, episode_end=self.episode_end,
-                         action_repeat=self.action_repeat, speed_planner=self.speed_planner,
-                         augmented=self.augmented_value, idm=self.idm, reward=REWARD_SETS[self.reward],
-                         spawn=self.spawn, gap_closing_accel=self.gap_closing_accel,
-                         gap_closing_min=self.gap_closing_min, gap_closing_time=self.gap_closing_time,
-                         data_root=data_root)
+        """The environment of this run: every setting that EnvConfig has by the same name, plus the two
+        that are named differently here (augmented_value, and reward as the name of a weight set)."""
+        same = {f.name for f in fields(EnvConfig)} & {f.name for f in fields(TrainSettings)}
+        return EnvConfig(**{k: getattr(self, k) for k in same - {"reward"}}, augmented=self.augmented_value,
+                         reward=REWARD_SETS[self.reward], data_root=data_root)
 
     def validate(self) -> None:
         for f in ("iterations", "n_envs", "n_steps", "batch_size", "n_epochs", "horizon", "action_repeat"):
@@ -354,18 +372,19 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.train", description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("--out", required=True, help="output folder (model.zip, model.json, progress.csv, checkpoints/)")
-    ap.add_argument("--data-root", default=None)
+    ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
     ap.add_argument("--fresh", action="store_true", help="ignore checkpoints in --out and start over")
-    defaults = TrainSettings()
+    defaults, docs = TrainSettings(), cli.field_docs(TrainSettings)
     for f in fields(TrainSettings):
         val = getattr(defaults, f.name)
         flag = "--" + f.name.replace("_", "-")
+        doc = docs.get(f.name, "").replace("%", "%%")
         if isinstance(val, bool):
             ap.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes", "on"), default=val,
-                            help=f"true/false (default {val})")
+                            metavar="true|false", help=f"{doc} (default {val})")
         else:
             ap.add_argument(flag, type=type(val), default=val, choices=SETTING_CHOICES.get(f.name),
-                            help=f"default {val}")
+                            help=f"{doc} (default {val})")
     args = ap.parse_args(argv)
     settings = TrainSettings(**{f.name: getattr(args, f.name) for f in fields(TrainSettings)})
     t0 = time.perf_counter()

@@ -45,7 +45,8 @@ FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 
 # The project's own notebooks (notebooks/X.py, paired with X.ipynb by jupytext), in the order smoke-figures runs them.
 OWN_NOTEBOOKS := train data_overview models_overview fig2_av_speeds fig4_time_space fig5_av_gap table1_mpg \
-                 planner_ablation smoothing fidelity classic_controllers penetration_sweep gap_threshold_sweep generalisation
+                 planner_ablation smoothing fidelity lane_change_seeds classic_controllers penetration_sweep \
+                 gap_threshold_sweep generalisation
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 OTHER_NOTEBOOKS := $(filter-out $(OWN_NOTEBOOKS) lane_change_calibration,$(ALL_NOTEBOOKS))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
@@ -71,6 +72,7 @@ FIGURE_TARGETS := \
 	$(FIG)/penetration_sweep.png \
 	$(FIG)/gap_threshold_sweep.png \
 	$(FIG)/generalisation.png \
+	$(FIG)/lane_change_seeds.png \
 	$(FIG)/synthetic_inrix_rmse.csv \
 	$(foreach n,$(OTHER_NOTEBOOKS),$(NB_OUT)/$(n).done)
 
@@ -157,6 +159,10 @@ $(FIG)/gap_threshold_sweep.png: $(PLANNER_MODELS) $(NB)/gap_threshold_sweep.ipyn
 $(FIG)/generalisation.png: $(PLANNER_MODELS) $(NB)/generalisation.ipynb $(call nb_lib,generalisation) | $(STAMP)
 	$(call run_nb,generalisation,generalisation,-p seeds "$(SWEEP_SEEDS)")
 
+# ---- lane-change randomness (the named variant lc_seeds): Table I's "w/ LC" cells over several lane-change seeds
+$(FIG)/lane_change_seeds.png: $(PLANNER_MODELS) $(NB)/lane_change_seeds.ipynb $(call nb_lib,lane_change_seeds) | $(STAMP)
+	$(call run_nb,lane_change_seeds,lane_change_seeds,-p seeds "$(SWEEP_SEEDS)")
+
 # ---- synthetic INRIX against the real INRIX of the 11 drives that have it (the table behind SyntheticParams) ----
 $(FIG)/synthetic_inrix_rmse.csv: scripts/validate_synthetic_inrix.py $(call nb_lib,speed_planner) | $(STAMP)
 	$(PY) scripts/validate_synthetic_inrix.py --out $(FIG)/synthetic_inrix_rmse
@@ -189,7 +195,7 @@ GENERATED_STEMS := fig2_av_speeds fig3_eval_drives fig4_time_space fig5_av_gap t
 	mpg_by_seed planner_ablation table1_summary table1_dots smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
 	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing \
 	classic_controllers penetration_sweep gap_threshold_sweep gap_threshold_runs gap_threshold_summary \
-	generalisation synthetic_inrix_rmse
+	generalisation synthetic_inrix_rmse lane_change_seeds
 clean-figures:
 	rm -rf $(NB_OUT) $(SMOKE_OUT)
 	rm -f $(foreach s,$(GENERATED_STEMS),$(FIG)/$(s).* $(FIG)/$(s)_*.*)

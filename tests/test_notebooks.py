@@ -59,9 +59,12 @@ EXPECTED: dict[str, list[str]] = {
     + _files("gap_threshold_summary", TAB),
     "generalisation": _files("generalisation", FIG) + _files("generalisation_runs", TAB)
     + _files("generalisation_weakest", TAB),
+    "lane_change_seeds": _files("lane_change_seeds", FIG) + _files("lane_change_seeds", TAB)
+    + _files("lane_change_seeds_runs", TAB),
 }
 USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing",
-               "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation"}
+               "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation",
+               "lane_change_seeds"}
 
 # Smoke runs: train first and table1 last only to share their tiny models and runs (every notebook trains
 # the smoke models it needs when they are missing, and the planner ablation makes both Table I runs first when
@@ -396,6 +399,23 @@ def test_table1_shaping():
     assert list(six.index) == ["0", "1", "mean", "std"]
     assert six.loc["1", "with_planner_pct"] == 7.0 and six.loc["1", "difference_pp"] == pytest.approx(3.0)
     assert six.loc["std", "difference_pp"] == pytest.approx(0.0)
+
+
+def test_lane_change_seed_spread_by_hand():
+    from trafficsmooth import experiments as ex
+
+    # one cell; gains[model seed][lc seed]: model 0 -> 10, 12, 14; model 1 -> 11, 13, 15
+    rows = [dict(drive_index=6, av_every=25, penetration="4%", lane_changes="paper", config="4% w/ LC",
+                 model_seed=m, lc_seed=c, mpg_gain_pct=10 + m + 2 * c, paper_mpg_gain_pct=15.4)
+            for m in (0, 1) for c in (0, 1, 2)]
+    out = ex.lane_change_seed_spread(pd.DataFrame(rows), default_lc_seed=0).iloc[0]
+    assert out.mpg_gain_pct_mean == pytest.approx(12.5)
+    assert out.std_across_lc_seeds == pytest.approx(2.0)  # means 10.5, 12.5, 14.5
+    assert out.std_across_model_seeds == pytest.approx(0.5**0.5)  # means 12, 13
+    assert out.default_protocol_pct == pytest.approx(10.5) and out.mean_minus_default_pp == pytest.approx(2.0)
+    assert (out.n_lc_seeds, out.n_model_seeds, out.paper_mpg_gain_pct) == (3, 2, 15.4)
+    labels, values, paper = ex.lane_change_seed_dots(pd.DataFrame(rows))
+    assert labels == ["6 · 4% w/ LC"] and list(values[labels[0]]) == [10.5, 12.5, 14.5] and paper[labels[0]] == 15.4
 
 
 def test_planner_ablation_inputs_are_checked(tmp_path):

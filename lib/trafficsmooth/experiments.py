@@ -63,6 +63,8 @@ from .table1 import (  # noqa: F401
     check_comparable_runs,
     config_label,
     lane_change_label,
+    lane_change_seed_dots,
+    lane_change_seed_spread,
     mpg_by_seed,
     paper_layout,
     paper_value,

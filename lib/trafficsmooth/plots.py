@@ -474,10 +474,12 @@ def smoothing_profile(ax, profiles: Mapping[str, tuple[np.ndarray, np.ndarray, n
 
 
 def table1_dots(ax, cells: Sequence[str], values: Mapping[str, np.ndarray], paper: Mapping[str, float],
-                title: str | None = None, show_paper_label: bool = True):
+                title: str | None = None, show_paper_label: bool = True, dot_label: str = "seeds",
+                mean_label: str = "ours, mean ± std"):
     """Table I as a dot plot: per cell (x) each seed a small dot, the mean ± std a bar, the paper a red cross.
 
-    ``cells`` are the cell labels in order (e.g. "6 · 4% w/o LC"); ``values[cell]`` the per-seed gains (%).
+    ``cells`` are the cell labels in order (e.g. "6 · 4% w/o LC"); ``values[cell]`` the per-seed gains (%);
+    ``dot_label`` and ``mean_label`` name the dots and the bars in the legend.
     """
     x = np.arange(len(cells))
     for i, c in enumerate(cells):
@@ -485,9 +487,9 @@ def table1_dots(ax, cells: Sequence[str], values: Mapping[str, np.ndarray], pape
         v = v[np.isfinite(v)]
         if v.size:
             ax.plot(np.full(v.size, i) + np.linspace(-0.15, 0.15, v.size), v, ".", ms=3, color="tab:blue",
-                    alpha=0.6, label="seeds" if i == 0 else None)
+                    alpha=0.6, label=dot_label if i == 0 else None)
             ax.errorbar(i, v.mean(), yerr=v.std(ddof=1) if v.size > 1 else 0.0, fmt="s", ms=3, color="tab:blue",
-                        capsize=1.5, lw=0.8, label="ours, mean ± std" if i == 0 else None)
+                        capsize=1.5, lw=0.8, label=mean_label if i == 0 else None)
         if c in paper and np.isfinite(paper[c]):
             ax.plot(i, paper[c], "x", ms=4, color=LEADER_COLOR, mew=1.0,
                     label="paper" if (i == 0 and show_paper_label) else None)

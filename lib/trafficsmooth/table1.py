@@ -216,6 +216,40 @@ def mpg_by_seed(runs: pd.DataFrame, av_every: int = 25, lane_changes: str = "non
     return out
 
 
+def lane_change_seed_spread(runs: pd.DataFrame, default_lc_seed: int = 0) -> pd.DataFrame:
+    """Per (drive, penetration, lane-change set) of runs over several lane-change seeds (column ``lc_seed``)
+    and model seeds: the mean gain (%) over all runs, the standard deviation across lane-change seeds (of
+    their means over model seeds) and across model seeds (of their means over lane-change seeds), the
+    default protocol's value (lane-change seed ``default_lc_seed``, mean over model seeds), its difference
+    from the mean (pp) and the paper's value."""
+    rows = []
+    keys = ["drive_index", "av_every", "penetration", "lane_changes", "config"]
+    for key, cell in runs.groupby(keys, sort=True):
+        by_lc = cell.groupby("lc_seed")["mpg_gain_pct"].mean()
+        by_model = cell.groupby("model_seed")["mpg_gain_pct"].mean()
+        default = float(by_lc.get(default_lc_seed, np.nan))
+        mean = float(cell["mpg_gain_pct"].mean())
+        rows.append({**dict(zip(keys, key, strict=True)), "mpg_gain_pct_mean": mean,
+                     "std_across_lc_seeds": float(by_lc.std()) if len(by_lc) > 1 else np.nan,
+                     "std_across_model_seeds": float(by_model.std()) if len(by_model) > 1 else np.nan,
+                     "default_protocol_pct": default, "mean_minus_default_pp": mean - default,
+                     "paper_mpg_gain_pct": float(cell["paper_mpg_gain_pct"].iloc[0]),
+                     "n_lc_seeds": len(by_lc), "n_model_seeds": len(by_model)})
+    return pd.DataFrame(rows)
+
+
+def lane_change_seed_dots(runs: pd.DataFrame) -> tuple[list[str], dict, dict]:
+    """Cells as labels ("6 · 4% w/ LC"), per cell the mean gain of each lane-change seed over model seeds,
+    and the paper's value: the inputs of :func:`trafficsmooth.plots.table1_dots`."""
+    labels, values, paper = [], {}, {}
+    for (i, _k, config), cell in runs.groupby(["drive_index", "av_every", "config"], sort=True):
+        label = f"{i} · {config}"
+        labels.append(label)
+        values[label] = cell.groupby("lc_seed")["mpg_gain_pct"].mean().to_numpy(dtype=float)
+        paper[label] = float(cell["paper_mpg_gain_pct"].iloc[0])
+    return labels, values, paper
+
+
 RUNS_REQUIRED = ("model_seed", "drive_index", "drive", "av_every", "lane_changes", "mpg_gain_pct", "n_vehicles",
                  "n_steps", "lc_seed")
 """Columns of a runs table (``table1_runs*.csv``) that the planner ablation reads."""

@@ -1,0 +1,107 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: kernelspec,-jupytext.text_representation.jupytext_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Lane-change randomness: Table I's "w/ LC" columns over several lane-change seeds
+#
+# The cut-ins and cut-outs of the lane-change model are random. Table I (`table1_mpg.ipynb`) draws them with
+# one seed (`seed = 0`: the same draws for the RL platoon and its all-IDM reference), so its "w/ LC" cells
+# carry the spread of the model seeds only. This notebook is the named variant **lc_seeds**: the same cells
+# with the lane changes drawn from several seeds, each compared against the all-IDM platoon with the same
+# seed, and the spread across lane-change seeds next to the spread across model seeds. The default protocol
+# (seed 0) is reported beside the variant, never replaced by it.
+#
+# Outputs (in `out_dir`): `lane_change_seeds_runs` (every run), `lane_change_seeds` (per drive × penetration:
+# the mean over model and lane-change seeds, the std across lane-change seeds and across model seeds, the
+# default protocol's value, the paper's; CSV + MD + JSON) and the figure `lane_change_seeds` (per cell, each
+# lane-change seed's mean over model seeds as a dot, the paper as a red cross).
+#
+# Run it from the repository root with `make figures`, or alone with
+# `.venv/bin/python -m papermill -k python3 notebooks/lane_change_seeds.ipynb output/notebooks/lane_change_seeds.ipynb`
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check).
+
+# %% tags=["parameters"]
+smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
+out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
+data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
+seed = 0  # the default protocol's lane-change seed (Table I's), reported beside the variant
+lc_seeds = [0, 1, 2, 3, 4]  # lane-change seeds of the variant (smoke: first 2)
+seeds = [0, 1]  # model seeds (planner policies); smoke: first 2
+drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
+av_every = [10, 25]  # AV spacings: 10 for 10 %, 25 for 4 %
+lane_changes = "paper"  # lane-change coefficient set: "paper", "calibrated" or a JSON file
+n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
+n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
+
+# %%
+from trafficsmooth import experiments as ex
+
+smoke = ex.check_bool("smoke", smoke)
+out_dir = ex.check_dir("out_dir", out_dir)
+models_dir = ex.check_dir("models_dir", models_dir)
+data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
+seed = ex.check_int("seed", seed, minimum=0)
+lc_seeds = ex.check_int_list("lc_seeds", lc_seeds, minimum=0)
+seeds = ex.check_int_list("seeds", seeds, minimum=0)
+drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
+av_every = ex.check_int_list("av_every", av_every, minimum=1)
+lane_changes = ex.check_lane_changes("lane_changes", lane_changes, optional=False)
+n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
+n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
+PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
+              lc_seeds=lc_seeds, seeds=seeds, drives=drives, av_every=av_every, lane_changes=lane_changes,
+              n_vehicles=n_vehicles, n_steps=n_steps)
+
+# %%
+import matplotlib.pyplot as plt
+import pandas as pd
+from IPython.display import display
+
+from trafficsmooth import outputs, plots
+from trafficsmooth.data import eval_drive
+
+DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
+SEEDS = seeds[:2] if smoke else seeds
+LC_SEEDS = sorted(set(lc_seeds[:2] if smoke else lc_seeds) | {seed})
+N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
+STEPS = min(n_steps or 500, 500) if smoke else n_steps
+MODEL_PATHS = {s: ex.get_model(MODELS, s, True, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+TAGS = {ex.model_tag(s): p for s, p in MODEL_PATHS.items()}
+print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {seed}); {N_VEHICLES} vehicles")
+
+# %%
+runs = pd.concat([ex.table1(MODEL_PATHS, drives, av_every, [lane_changes], n_vehicles=N_VEHICLES, n_steps=STEPS,
+                            seed=s, data_root=DATA_ROOT) for s in LC_SEEDS], ignore_index=True)
+REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(seeds=SEEDS, lc_seeds=LC_SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS))
+outputs.save_table(runs, out_dir / "lane_change_seeds_runs", REC)
+summary = ex.lane_change_seed_spread(runs, default_lc_seed=seed)
+outputs.save_table(summary, out_dir / "lane_change_seeds", REC)
+display(summary.round(2))
+wider = summary[summary["std_across_lc_seeds"] > summary["std_across_model_seeds"]]
+print(f"{len(wider)} of {len(summary)} cells vary more across lane-change seeds than across model seeds; largest "
+      f"shift of a cell's mean from the default protocol: {summary['mean_minus_default_pp'].abs().max():.2f} pp")
+
+# %%
+labels, values, paper = ex.lane_change_seed_dots(runs)
+with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
+    plots.table1_dots(ax, labels, values, paper, dot_label="lane-change seeds (mean over model seeds)",
+                      mean_label="mean ± std over lane-change seeds",
+                      title=f"Table I with lane changes ('{lane_changes}'), {len(LC_SEEDS)} lane-change seeds, "
+                            f"{len(SEEDS)} model seed(s)")
+    ax.legend(loc="upper left", ncol=3, frameon=False)
+    outputs.save_figure(fig, out_dir / "lane_change_seeds", REC)
+plt.show()

@@ -46,7 +46,7 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 workers = 2  # worker processes for the runs (smoke: 1)
 speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
 suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
-seeds = [0, 1, 2, 3]  # RL model seeds (a list, one integer, or "0 1 2 3"); smoke: the first
+seeds = [0, 1, 2, 3]  # RL model seeds (a list, one integer, or "0 1 2 3"); smoke: first 2
 drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
 av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
 classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI with saturation
@@ -83,14 +83,14 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import studies
 from trafficsmooth.data import eval_drive
 
-N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
-STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
-WORKERS = 1 if smoke else workers
-SEEDS = seeds[:1] if smoke else seeds
+N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
+STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+WORKERS = ex.effective(smoke, workers=workers).workers
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
 MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
-DRIVE_IDS = drives[:2] if smoke else drives
+DRIVE_IDS = ex.effective(smoke, drives=drives).drives
 runs = studies.controller_runs(MODEL_PATHS, DRIVE_IDS, av_every, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
 summary = studies.summarize_controllers(runs)
 layout = studies.controller_layout(summary)

@@ -74,7 +74,7 @@ TAG = ex.model_tag(model_seed, speed_planner)
 MODEL = ex.get_model(MODELS, model_seed, speed_planner, smoke=smoke, data_root=DATA_ROOT)
 if not smoke:
     ex.warn_if_not_paper_settings(MODEL)
-STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 # %%

@@ -40,7 +40,7 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 workers = 2  # worker processes for the runs (smoke: 1)
 speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
 suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
-seeds = [0, 1]  # RL model seeds; smoke: the first
+seeds = [0, 1]  # RL model seeds; smoke: first 2
 directions = ["west", "east"]  # which drives
 av_every = 25  # one AV every N vehicles (25 = 4 %)
 
@@ -74,10 +74,10 @@ from trafficsmooth import outputs, plots
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import studies
 
-N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
-STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
-WORKERS = 1 if smoke else workers
-SEEDS = seeds[:1] if smoke else seeds
+N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
+STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+WORKERS = ex.effective(smoke, workers=workers).workers
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
 MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)

@@ -74,10 +74,10 @@ from trafficsmooth import outputs, plots
 from trafficsmooth.data import eval_drive
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-SEEDS = seeds[:2] if smoke else seeds
-LC_SEEDS = sorted(set(lc_seeds[:2] if smoke else lc_seeds) | {seed})
-N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
-STEPS = min(n_steps or 500, 500) if smoke else n_steps
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
+LC_SEEDS = sorted(set(ex.effective(smoke, seeds=lc_seeds).seeds) | {seed})
+N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
+STEPS = ex.effective(smoke, n_steps=n_steps, many_runs=True).n_steps
 MODEL_PATHS = {s: ex.get_model(MODELS, s, True, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s): p for s, p in MODEL_PATHS.items()}
 print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {seed}); {N_VEHICLES} vehicles")

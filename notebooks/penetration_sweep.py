@@ -39,7 +39,7 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 workers = 2  # worker processes for the runs (smoke: 1)
 speed_planner = True  # False: the policies trained without the speed planner (the ablation models)
 suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
-seeds = [0]  # RL model seeds; smoke: the first
+seeds = [0]  # RL model seeds; smoke: first 2
 drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
 penetrations = [1, 2, 4, 7, 10, 15, 20, 100]  # AV penetration rates (%)
 classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none)
@@ -76,14 +76,14 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import studies
 from trafficsmooth.data import eval_drive
 
-N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
-STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
-WORKERS = 1 if smoke else workers
-SEEDS = seeds[:1] if smoke else seeds
+N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
+STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+WORKERS = ex.effective(smoke, workers=workers).workers
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
 MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
-DRIVE_IDS = drives[:2] if smoke else drives
+DRIVE_IDS = ex.effective(smoke, drives=drives).drives
 PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
 runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, DRIVE_IDS, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
 summary = runs.groupby(["controller", "target_pct"], sort=True)[

@@ -71,9 +71,9 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import fidelity
 from trafficsmooth.data import eval_drive
 
-SEEDS = seeds[:2] if smoke else seeds
-N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
-STEPS = min(n_steps or ex.SMOKE_STEPS, ex.SMOKE_STEPS) if smoke else n_steps
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
+N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
+STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
 MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 _, smoothing = fidelity.evaluate_models(MODEL_PATHS, drives, lane_changes=(None,), n_vehicles=N_VEHICLES,

@@ -34,12 +34,12 @@
 # Each figure is written as PNG and PDF with a JSON provenance record (parameters, data SHA-256).
 # Run alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/speed_planner.ipynb output/notebooks/speed_planner.ipynb`
-# (add `-p smoke True -p out_dir ../output/smoke` for a quick check: drive 1 and the comparison only).
+# (add `-p smoke True -p out_dir ../output/smoke` for a quick check: the first two drives and the comparison).
 
 # %% tags=["parameters"]
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
 out_dir = "../figures"  # figures; relative paths start at notebooks/
-smoke = False  # True: only the first selected drive and the comparison figure (well under a minute)
+smoke = False  # True: only the first two selected drives and the comparison figure (well under a minute)
 drives = "eval"  # "eval": the six evaluation drives; or evaluation indices 1..6, e.g. "1 6" or [3, 4]
 seed = 0  # seed of the synthetic INRIX (segments and update phase)
 compare_drive = 6  # evaluation index (1..6) of the real-vs-synthetic INRIX figure
@@ -81,7 +81,7 @@ from trafficsmooth.synthetic_inrix import rmse as rmse_of
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 BASE = find_data_root(DATA_ROOT).resolve()
 EVAL_NAMES = load_splits()["eval"]
-SELECTED = drives[:1] if smoke else drives
+SELECTED = ex.effective(smoke, drives=drives).drives
 PLANNER_PARAMS = dataclasses.replace(PlannerParams(), field_shift=field_shift)
 PLOT_DT = 1.0  # time step of the target-speed curve (s)
 print(f"outputs in {out_dir}; drives {SELECTED}; smoke={smoke}; planner {PLANNER_PARAMS}")

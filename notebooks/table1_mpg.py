@@ -93,9 +93,9 @@ from trafficsmooth import outputs
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data import eval_drive
 
-SEEDS = seeds[:2] if smoke else seeds
-N_VEHICLES = min(n_vehicles, 40) if smoke else n_vehicles
-STEPS = min(n_steps or 500, 500) if smoke else n_steps
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
+N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
+STEPS = ex.effective(smoke, n_steps=n_steps, many_runs=True).n_steps
 LANES = list(lane_changes)
 if robustness_lane_changes is not None and robustness_lane_changes not in LANES:
     LANES.append(robustness_lane_changes)

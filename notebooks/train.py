@@ -86,7 +86,7 @@ from dataclasses import asdict
 from trafficsmooth.data import load_splits
 from trafficsmooth.train import cached_model, train_or_load
 
-SEEDS = seeds[:2] if smoke else seeds
+SEEDS = ex.effective(smoke, seeds=seeds).seeds
 
 
 def settings_for(s):

@@ -325,6 +325,22 @@ def test_parameter_checks_name_the_parameter():
             call()
 
 
+def test_smoke_limits_are_one_table():
+    from trafficsmooth import experiments as ex
+
+    full = ex.effective(False, n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
+    assert vars(full) == dict(n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
+    cut = ex.effective(True, n_vehicles=200, n_steps=None, seeds=[3, 1, 2], drives=[6, 5, 4], workers=2)
+    assert vars(cut) == dict(n_vehicles=ex.SMOKE.n_vehicles, n_steps=ex.SMOKE.n_steps, seeds=[3, 1],
+                             drives=[6, 5], workers=1)
+    assert ex.effective(True, n_steps=100).n_steps == 100  # below the limit: kept
+    assert ex.effective(True, n_steps=None, many_runs=True).n_steps == ex.SMOKE.n_steps_many
+    # no notebook spells a smoke limit itself
+    for nb in sorted(NB_DIR.glob("*.py")):
+        text = nb.read_text()
+        assert "min(n_vehicles, 40)" not in text and "seeds[:1] if smoke" not in text, nb.name
+
+
 def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):
     from trafficsmooth import experiments as ex
     from trafficsmooth.data import REPO_ROOT

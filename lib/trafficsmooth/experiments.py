@@ -5,7 +5,8 @@ that do the work, one job each:
 * :mod:`trafficsmooth.registry` - where models live, training settings, :func:`get_model`;
 * :mod:`trafficsmooth.records` - the provenance next to every output (:func:`record`);
 * :mod:`trafficsmooth.scenarios` - single scenarios of Figs. 2, 4 and 5 (:func:`run_scenario`);
-* :mod:`trafficsmooth.table1` - Table I: the paper's numbers, the runs and their shapes.
+* :mod:`trafficsmooth.table1` - Table I: the paper's numbers, the runs and their shapes;
+* :mod:`trafficsmooth.smoke` - what smoke mode cuts (:func:`effective`).
 
 Library code imports from those modules, not from here.
 """
@@ -51,6 +52,10 @@ from .scenarios import (  # noqa: F401
     run_scenario,
     smoothness,
     vehicle_and_leader,
+)
+from .smoke import (  # noqa: F401
+    SMOKE,
+    effective,
 )
 from .table1 import (  # noqa: F401
     LANE_CHANGE_LABELS,

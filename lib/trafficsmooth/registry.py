@@ -8,8 +8,10 @@ import os
 import warnings
 from pathlib import Path
 
-SMOKE_STEPS = 1500
-"""Drive steps simulated in smoke mode (150 s)."""
+from .smoke import SMOKE
+
+SMOKE_STEPS = SMOKE.n_steps
+"""Drive steps simulated in smoke mode (150 s; :data:`trafficsmooth.smoke.SMOKE`)."""
 
 
 def model_tag(seed: int, speed_planner: bool = True) -> str:

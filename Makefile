@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint notebooks data-check catalogue baseline bench bench-train train lock stress
+.PHONY: venv test test-fast lint notebooks notebooks-check data-check catalogue baseline bench bench-train train lock stress
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -37,7 +37,10 @@ lint: $(STAMP)
 
 notebooks: $(STAMP)       ## pair notebooks/X.py and X.ipynb (jupytext: the one edited last updates the other), clear outputs
 	$(PY) -m jupytext --sync $(wildcard notebooks/*.py notebooks/*.ipynb)
-	$(VENV)/bin/jupyter nbconvert --log-level WARN --clear-output --inplace $(wildcard notebooks/*.ipynb)
+	$(PY) scripts/notebook_pairs.py clear
+
+notebooks-check: $(STAMP) ## fail if a notebook pair differs or a notebook has outputs (make figures runs it first)
+	$(PY) scripts/notebook_pairs.py check
 
 data-check: $(STAMP)      ## verify the I-24 files against data/SHA256SUMS
 	$(PY) -m trafficsmooth.data check

@@ -34,8 +34,9 @@ PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 # output/notebook_deps.mk as LIB_<notebook>); the whole package if that file cannot be made.
 NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*.json)
 NB_DEPS := output/notebook_deps.mk
-$(NB_DEPS): scripts/notebook_deps.py $(wildcard $(NB)/*.py) $(NB_LIB)
-	mkdir -p $(dir $@) && $(PYTHON_BASE) scripts/notebook_deps.py $(wildcard $(NB)/*.py) > $@.tmp && mv $@.tmp $@
+DEPS_OF := $(wildcard $(NB)/*.py) scripts/validate_synthetic_inrix.py
+$(NB_DEPS): scripts/notebook_deps.py $(DEPS_OF) $(NB_LIB)
+	mkdir -p $(dir $@) && $(PYTHON_BASE) scripts/notebook_deps.py $(DEPS_OF) > $@.tmp && mv $@.tmp $@
 -include $(NB_DEPS)
 nb_lib = $(or $(LIB_$(1)),$(NB_LIB)) data/splits.json
 PLANNER_MODELS := $(foreach s,$(SEEDS),$(MODELS_DIR)/planner_seed$(s)/model.zip)
@@ -79,6 +80,9 @@ FIGURE_TARGETS := \
 figures: $(FIGURE_TARGETS)
 	@echo "figures and tables are in $(FIG)/; executed notebooks in $(NB_OUT)/"
 
+# every notebook run waits for the pair check (order-only: it never makes a figure out of date)
+$(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(CALIBRATED): | notebooks-check
+
 .PRECIOUS: $(MODELS_DIR)/%/model.zip
 
 # ---- models: one train.ipynb run per seed (no curves; the curves run below draws all seeds) --------------
@@ -115,7 +119,9 @@ $(FIG)/fig5_av_gap.png: $(FIG_MODEL) $(NB)/fig5_av_gap.ipynb $(call nb_lib,fig5_
 # ---- lane-change calibration (its own notebook writes data/lane_change_calibrated.json) ----------------------
 ifneq ($(filter lane_change_calibration,$(ALL_NOTEBOOKS)),)
 CALIBRATED := data/lane_change_calibrated.json
-$(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(call nb_lib,lane_change_calibration) | $(STAMP)
+# (the JSON depends on the detector, the fits and the lane-change model only, not on the plotting code)
+$(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
+               lib/trafficsmooth/lanes.py | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,)
 endif
 
@@ -164,7 +170,7 @@ $(FIG)/lane_change_seeds.png: $(PLANNER_MODELS) $(NB)/lane_change_seeds.ipynb $(
 	$(call run_nb,lane_change_seeds,lane_change_seeds,-p seeds "$(SWEEP_SEEDS)")
 
 # ---- synthetic INRIX against the real INRIX of the 11 drives that have it (the table behind SyntheticParams) ----
-$(FIG)/synthetic_inrix_rmse.csv: scripts/validate_synthetic_inrix.py $(call nb_lib,speed_planner) | $(STAMP)
+$(FIG)/synthetic_inrix_rmse.csv: scripts/validate_synthetic_inrix.py $(call nb_lib,validate_synthetic_inrix) | $(STAMP)
 	$(PY) scripts/validate_synthetic_inrix.py --out $(FIG)/synthetic_inrix_rmse
 
 # ---- any other notebook in notebooks/ (e.g. speed_planner.ipynb): run it with its defaults -------------------

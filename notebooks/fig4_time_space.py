@@ -134,12 +134,11 @@ with plots.paper_style():
         ax.set_xlabel("")
     for ax in axes[:, 1]:
         ax.set_ylabel("")
-    fig.subplots_adjust(wspace=0.3)
     plots.speed_colorbar(fig, lc_art, axes, shrink=0.5, aspect=30, pad=0.07)
     notes = ["Dashed lines: throughput at that position, and its change from the panel's all-IDM baseline."]
     if any(not np.isfinite(q) for _, r, _, _ in panels for q in r.metrics["throughput_by_position"].values()):
         notes.append(plots.THROUGHPUT_NA_NOTE + ".")
-    fig.text(0.01, 0.005, " ".join(notes), fontsize=plots.FONT_SIZE - 1, ha="left", va="bottom")
+    fig.supxlabel(" ".join(notes), fontsize=plots.FONT_SIZE - 1)
     outputs.save_figure(fig, out_dir / f"fig4_time_space{suffix}",
                         ex.record(PARAMS, [base.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
                                   throughput_positions_m=positions, panels=summary.to_dict("records")))

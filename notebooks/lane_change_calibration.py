@@ -198,7 +198,7 @@ with plots.paper_style():
         ax.axis("off")
     fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, frameon=False)
     fig.suptitle(f"Lane-change detector on the I-24 radar ({direction} drives): examples")
-    record = outputs.provenance(params, checksums, seed) | {
+    record = outputs.provenance(params, checksums, seed, data_root=ROOT) | {
         "examples": examples[["drive", "kind", "row_before", "row_after", "jump", "reason"]].to_dict(orient="records")}
     outputs.save_figure(fig, OUT / "lane_change_detector_examples", record)
 plt.show()
@@ -306,7 +306,7 @@ with plots.paper_style():
     ax.set_title("exposure and events")
     ax.legend()
     fig.suptitle(f"Lane-change model: I-24 radar ({direction} drives, {len(cal.drives_used)} drives) vs the authors'")
-    record = outputs.provenance(params, checksums, seed) | {
+    record = outputs.provenance(params, checksums, seed, data_root=ROOT) | {
         "binned_rates": {k: v.to_dict(orient="list") for k, v in tables.items()}}
     outputs.save_figure(fig, OUT / "lane_change_fit", record)
 plt.show()
@@ -345,7 +345,7 @@ for name, ours_v, auth_v, key in [("mean (-)", cal.gap_ratio.mean, paper.ratio_m
     rows.append({"part": "gap ratio", "coefficient": name, "ours": ours_v, "ours_ci_lo": lo_, "ours_ci_hi": hi_,
                  "authors": auth_v})
 coef = pd.DataFrame(rows)
-outputs.save_table(coef, OUT / "lane_change_coefficients", outputs.provenance(params, checksums, seed))
+outputs.save_table(coef, OUT / "lane_change_coefficients", outputs.provenance(params, checksums, seed, data_root=ROOT))
 coef
 
 # %% [markdown]
@@ -386,7 +386,7 @@ doc = cal.to_json()
 doc["bootstrap_95ci"] = {col: list(ci(col)) for col in boot_tab.columns} if not boot_tab.empty else {}
 doc["bootstrap_draws"] = int(len(boot_tab))
 doc["operating_points"] = points.to_dict(orient="records")
-doc["provenance"] = outputs.provenance(params, {}, seed)
+doc["provenance"] = outputs.provenance(params, {}, seed, data_root=ROOT)
 params_from_dict(doc, str(JSON_OUT))  # the simulator can read it
 outputs.write_json(JSON_OUT, doc)
 ours = load_lane_change_params(JSON_OUT)

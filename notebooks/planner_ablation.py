@@ -19,11 +19,12 @@
 # The paper: on evaluation drive 6 at 4 % penetration without lane changes, the policy trained with the speed
 # planner improves system MPG by +19.96 %, the one trained without it by +16.87 %. This notebook compares
 # our two Table I runs, `table1_runs.csv` (with the planner) and `table1_runs_noplanner.csv` (without:
-# `table1_mpg.ipynb` with `-p speed_planner False`), cell by cell and seed by seed.
+# `table1_mpg.ipynb` with `-p speed_planner False`), drive by drive and seed by seed, at 4 % without lane
+# changes (the paper's setting).
 #
-# Outputs (in `out_dir`, each CSV + MD + JSON): `planner_ablation` (per drive × penetration × lane
-# changes: the mean gain with and without the planner, their difference, the paper's values where it gives
-# them) and `planner_ablation_by_seed` (the same per model seed).
+# Outputs (in `out_dir`, each CSV + MD + JSON): `planner_ablation` (per drive: the mean gain over model seeds
+# with and without the planner, their difference, the paper's values where it gives them) and
+# `planner_ablation_by_seed` (the same per model seed).
 #
 # Run it from the repository root with `make figures` (after both Table I runs), or alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/planner_ablation.ipynb output/notebooks/planner_ablation.ipynb`

@@ -156,7 +156,7 @@ def planner_figure(indices):
     """Every selected drive in one figure: a column per drive, rows leader speed, segment speeds, target."""
     n = len(indices)
     with plots.paper_style():
-        fig, axes = plt.subplots(3, n, figsize=(plots.DOUBLE_COLUMN, 5.2), squeeze=False, sharey="row",
+        fig, axes = plt.subplots(3, n, figsize=(plots.DOUBLE_COLUMN, 5.2), squeeze=False, sharex="col", sharey="row",
                                  height_ratios=[1.0, 1.4, 1.0])
         columns = [drive_column(axes[:, j], i, j == 0) for j, i in enumerate(indices)]
         for ax in axes[:2].flat:
@@ -174,7 +174,7 @@ def planner_figure(indices):
     record = outputs.provenance({**RECORD_PARAMS, "planner_params": dataclasses.asdict(PLANNER_PARAMS),
                                  "drives_shown": drives_rec,
                                  "target_proxy": "trajectory leader's positions stand in for the first AV's"},
-                                data_checksums=checks, seed=seed)
+                                data_checksums=checks, seed=seed, data_root=DATA_ROOT)
     written = outputs.save_figure(fig, out_dir / "speed_planner_drives", record=record)
     print(f"-> {[p.name for p in written]}")
     return fig
@@ -223,7 +223,7 @@ record = outputs.provenance(
     {**RECORD_PARAMS, "drive": name,
      "rmse_m_s": rmse, "rmse_constant_m_s": baseline, "n_cells": int(ok.sum()),
      "synthetic_params": dataclasses.asdict(SyntheticParams())},
-    data_checksums=checksums(drive, real), seed=seed)
+    data_checksums=checksums(drive, real), seed=seed, data_root=DATA_ROOT)
 written = outputs.save_figure(fig, out_dir / "synthetic_vs_real_inrix", record=record)
 print(f"drive {compare_drive}: RMSE {rmse:.2f} m/s (baseline {baseline:.2f}) -> {[p.name for p in written]}")
 plt.show()

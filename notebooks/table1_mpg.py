@@ -168,7 +168,6 @@ with plots.figure(plots.DOUBLE_COLUMN, 3.0) as (fig, ax):
                       title=f"Table I, {len(SEEDS)} seed(s) per cell: the paper beyond 1 std of ours in "
                             f"{int(scored['beyond_1std'].sum())} of {len(scored)} cells")
     ax.legend(loc="upper left", ncol=3, frameon=False)
-    fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"table1_dots{suffix}", REC)
 plt.show()
 

@@ -22,7 +22,7 @@ def main():
     args = ap.parse_args()
     s = TrainSettings(iterations=args.iterations, speed_planner=not args.no_planner, checkpoint_every=10**6)
 
-    env = TrafficSmoothingVecEnv(s.n_envs, s.env_config(), seed=0)
+    env = TrafficSmoothingVecEnv(s.n_envs, s.env_config(), seed=0, per_env_info=False)  # the trainer's mode
     env.reset()
     actions = np.zeros((s.n_envs, 1))
     env.step(actions)  # warm-up: the first step loads (or compiles) the numba kernel

@@ -126,10 +126,12 @@ def test_batched_infos_carry_the_same_step_as_per_environment_infos():
         np.testing.assert_array_equal(o1, o2)
         np.testing.assert_array_equal(r1, r2)
         np.testing.assert_array_equal(d1, d2)
-        if t < config.horizon - 1:
-            assert i1 == per_env_infos(full.last_info)
-        assert [{k: v for k, v in d.items() if k in REWARD_TERMS} for d in i1] == \
-            [{k: d[k] for k in REWARD_TERMS} for d in per_env_infos(lean.last_info)]
+        assert full.last_info.keys() == lean.last_info.keys()
+        for k in full.last_info:  # reward terms, AV speed and gap, and the episode MPG at the end
+            np.testing.assert_array_equal(full.last_info[k], lean.last_info[k])
+        # the per-environment dicts of the default mode hold what the lean mode's batched info holds
+        lean_dicts = per_env_infos(lean.last_info)
+        assert [{k: v for k, v in d.items() if k in lean.last_info} for d in i1] == lean_dicts
         terminal = {"terminal_observation", "TimeLimit.truncated"}
         assert all(set(d) == (terminal if t == config.horizon - 1 else set()) for d in i2)
     assert "episode_mpg" in lean.last_info and len(lean.last_info["episode_mpg"]) == N_ENVS

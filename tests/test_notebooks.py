@@ -59,6 +59,7 @@ EXPECTED: dict[str, list[str]] = {
     + _files("gap_threshold_summary", TAB),
     "generalisation": _files("generalisation", FIG) + _files("generalisation_runs", TAB)
     + _files("generalisation_weakest", TAB),
+    "speed_planner": _files("speed_planner_drives", FIG) + _files("synthetic_vs_real_inrix", FIG),
     "lane_change_seeds": _files("lane_change_seeds", FIG) + _files("lane_change_seeds", TAB)
     + _files("lane_change_seeds_runs", TAB),
 }
@@ -335,10 +336,14 @@ def test_smoke_limits_are_one_table():
                              drives=[6, 5], workers=1)
     assert ex.effective(True, n_steps=100).n_steps == 100  # below the limit: kept
     assert ex.effective(True, n_steps=None, many_runs=True).n_steps == ex.SMOKE.n_steps_many
-    # no notebook spells a smoke limit itself
+    # no notebook spells a limit of the shared dimensions itself (lane_change_calibration has smoke cuts of its
+    # own dimensions: drives per direction, events per fit piece, bootstrap draws)
+    import re
+
+    own = re.compile(r"(n_vehicles|n_steps|seeds|drives|workers)\b[^\n]*\bif smoke else")
     for nb in sorted(NB_DIR.glob("*.py")):
-        text = nb.read_text()
-        assert "min(n_vehicles, 40)" not in text and "seeds[:1] if smoke" not in text, nb.name
+        hits = [ln for ln in nb.read_text().splitlines() if own.search(ln) and "ex.effective" not in ln]
+        assert not hits, f"{nb.name} spells smoke limits itself: {hits}"
 
 
 def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):

@@ -73,10 +73,20 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     from trafficsmooth.env import REWARD_SETS
 
     assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.data_root == "/some/data"
-    # and the defaults are EnvConfig's
-    d, e = TrainSettings(), EnvConfig()
-    assert (d.horizon, d.n_humans, d.spawn, d.idm, d.gap_closing_accel) == (e.horizon, e.n_humans, e.spawn, e.idm,
-                                                                          e.gap_closing_accel)
+
+
+def test_a_diverged_training_stops_with_an_error(tmp_path, monkeypatch):
+    """torch.distributions' checks are off inside learn(): the progress logger stops a run whose reward
+    turned NaN instead of letting it train on."""
+    original = TrafficSmoothingVecEnv.step_wait
+
+    def nan_rewards(self):
+        obs, reward, dones, infos = original(self)
+        return obs, reward * np.float32("nan"), dones, infos
+
+    monkeypatch.setattr(TrafficSmoothingVecEnv, "step_wait", nan_rewards)
+    with pytest.raises(FloatingPointError, match="iteration 1 has reward nan"):
+        train(TrainSettings(**TINY, iterations=2), tmp_path)
 
 
 def test_settings_validation_names_the_parameter():

@@ -291,7 +291,10 @@ def inrix_checksums(drive, root: str | os.PathLike | None = None) -> dict[str, s
     if not has_inrix(drive, root):
         return {}
     folder = _inrix_folder(drive, root)
-    base = data_root(root).resolve()
+    try:
+        base = data_root(root).resolve()
+    except DataNotFoundError:  # an INRIX folder given as a path, outside any data folder
+        base = folder.parent.resolve()
     files = [folder / f for f in (SEGMENTS_FILE, SPEED_FILE, CONFIDENCE_FILE, CVALUE_FILE) if (folder / f).is_file()]
     return {str(f.resolve().relative_to(base)) if base in f.resolve().parents else str(f): file_sha256(f)
             for f in files}

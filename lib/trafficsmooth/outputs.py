@@ -111,21 +111,22 @@ def portable_path(path: str | os.PathLike, data_root: str | os.PathLike | None =
     return str(path)
 
 
-def _portable(v: Any) -> Any:
+def _portable(v: Any, data_root: str | os.PathLike | None = None) -> Any:
     if isinstance(v, Path) or (isinstance(v, str) and os.path.isabs(v)):
-        return portable_path(v)
+        return portable_path(v, data_root)
     if isinstance(v, dict):
-        return {k: _portable(x) for k, x in v.items()}
+        return {k: _portable(x, data_root) for k, x in v.items()}
     if isinstance(v, list | tuple):
-        return [_portable(x) for x in v]
+        return [_portable(x, data_root) for x in v]
     return v
 
 
 def provenance(parameters: Mapping[str, Any], data_checksums: Mapping[str, str] | None = None,
-               seed: int | None = None) -> dict[str, Any]:
-    """The record written next to an output: parameters, seed, data checksums, commit, versions, time."""
+               seed: int | None = None, data_root: str | os.PathLike | None = None) -> dict[str, Any]:
+    """The record written next to an output: parameters, seed, data checksums, commit, versions, time. Paths
+    in the parameters become relative to the repository or to the data folder (``data_root`` when given)."""
     return {
-        "parameters": _portable(dict(parameters)),
+        "parameters": _portable(dict(parameters), data_root),
         "seed": seed,
         "data_sha256": dict(data_checksums or {}),
         "git_commit": git_commit(),

@@ -43,7 +43,8 @@ def prepare_run(out_dir: Path, models_dir: Path | None, data_root: Path | None, 
     out_dir.mkdir(parents=True, exist_ok=True)
     data = None if data_root is None else str(data_root)
     models = None if models_dir is None else models_root(models_dir, out_dir, smoke)
-    print(f"outputs in {out_dir}; models in {models}; data in {data or 'the default folder'}; smoke={smoke}")
+    where = f"; models in {models}" if models is not None else ""
+    print(f"outputs in {out_dir}{where}; data in {data or 'the default folder'}; smoke={smoke}")
     return data, models
 
 

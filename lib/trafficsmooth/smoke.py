@@ -32,8 +32,8 @@ def effective(smoke: bool, *, n_vehicles: int | None = None, n_steps: int | None
               seeds: Sequence[int] | None = None, drives: Sequence[int] | None = None, workers: int | None = None,
               many_runs: bool = False) -> SimpleNamespace:
     """The values a run uses: those given, cut to :data:`SMOKE` in smoke mode (``n_steps`` None, the whole
-    drive, becomes the limit; ``many_runs`` selects the tighter step limit). Only the given ones are set;
-    record them next to the outputs (``vars(result)``)."""
+    drive, becomes the limit; ``many_runs`` selects the tighter step limit). The given ones are set, and
+    always ``n_steps``; record them next to the outputs (``vars(result)``)."""
     out = SimpleNamespace()
     if n_vehicles is not None:
         out.n_vehicles = min(n_vehicles, SMOKE.n_vehicles) if smoke else n_vehicles

@@ -211,6 +211,11 @@ class ProgressLogger(BaseCallback):
                     "train/approx_kl", "train/clip_fraction", "train/explained_variance", "train/std"):
             val = self.model.logger.name_to_value.get(key)
             row[key.split("/")[1]] = float(val) if val is not None else float("nan")
+        loss_logged = self.model.logger.name_to_value.get("train/loss") is not None
+        if self.count and not (np.isfinite(row["reward_per_step"]) and (np.isfinite(row["loss"]) or not loss_logged)):
+            # torch.distributions' own checks are off during learn() (_fast_torch): stop a diverged run here
+            raise FloatingPointError(f"{self.out_dir}: iteration {self.iteration} has reward "
+                                     f"{row['reward_per_step']} and loss {row['loss']}: the training diverged")
         new = not self.csv_path.exists()
         with open(self.csv_path, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(row))

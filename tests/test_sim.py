@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.data import list_drives, load_drive
+from trafficsmooth.data import DT, list_drives, load_drive
 from trafficsmooth.idm import equilibrium_gap, idm_params
 from trafficsmooth.sim import (
     AV,
@@ -131,13 +131,27 @@ def test_insert_and_remove_keep_order_and_ids():
     assert np.all(g[1:5] > 0) and np.all(np.isinf(g[5:]))
 
 
+def _padded(schedule: LeaderSchedule, n_steps: int) -> LeaderSchedule:
+    """``schedule`` continued at its last speed (no acceleration) to ``n_steps`` steps."""
+    extra = n_steps - schedule.n_steps
+    t = DT * np.arange(1, extra + 1)
+    x = np.concatenate([schedule.x, schedule.x[:, -1:] + schedule.v[:, -1:] * t], axis=1)
+    v = np.concatenate([schedule.v, np.repeat(schedule.v[:, -1:], extra, axis=1)], axis=1)
+    a = np.concatenate([schedule.accel, np.zeros((1, extra))], axis=1)
+    return LeaderSchedule(x, v, a)
+
+
 @pytest.mark.slow
 def test_no_collision_200_idm_behind_every_west_drive():
-    for name in list_drives("west"):
-        drive = load_drive(name)
-        sim = Simulator(Platoon.build(200), LeaderSchedule.from_drive(drive))
-        min_gap = np.inf
-        while not sim.done:
-            sim.step()
-            min_gap = min(min_gap, float(sim.state.gaps()[:, 1:].min()))
-        assert min_gap > 0.0, f"collision behind {name}"
+    """All 55 west drives in one batched simulator (one environment each; shorter drives continue at their
+    last speed), 200 IDM followers behind each."""
+    names = list_drives("west")
+    schedules = [LeaderSchedule.from_drive(load_drive(n)) for n in names]
+    longest = max(s.n_steps for s in schedules)
+    sim = Simulator(Platoon.build(200), LeaderSchedule.stack([_padded(s, longest) for s in schedules]))
+    min_gap = np.full(len(names), np.inf)
+    while not sim.done:
+        sim.step()
+        min_gap = np.minimum(min_gap, sim.state.gaps()[:, 1:].min(axis=1))
+    collided = [n for n, g in zip(names, min_gap, strict=True) if not g > 0.0]
+    assert not collided, f"collisions behind {collided}"

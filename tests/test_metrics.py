@@ -132,6 +132,9 @@ def test_generated_outputs_do_not_mark_the_commit_dirty(tmp_path, monkeypatch):
     (repo / "figures").mkdir()
     (repo / "lib" / "a.py").write_text("x = 1\n")
     (repo / "figures" / "t.csv").write_text("a\n")
+    (repo / "data").mkdir()
+    (repo / "data" / "lane_change_calibrated.json").write_text("{}\n")
+    (repo / "data" / "splits.json").write_text("{}\n")
     git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
     subprocess.run(["git", "init", "-q", str(repo)], check=True)
     subprocess.run([*git, "add", "-A"], cwd=repo, check=True)
@@ -139,6 +142,10 @@ def test_generated_outputs_do_not_mark_the_commit_dirty(tmp_path, monkeypatch):
     monkeypatch.setattr(outputs, "REPO_ROOT", repo)
     assert not outputs.git_commit().endswith("-dirty")
     (repo / "figures" / "t.csv").write_text("b\n")
+    (repo / "data" / "lane_change_calibrated.json").write_text('{"rewritten": true}\n')  # a notebook's output
     assert not outputs.git_commit().endswith("-dirty")
+    (repo / "data" / "splits.json").write_text('{"train": []}\n')  # an input
+    assert outputs.git_commit().endswith("-dirty")
+    subprocess.run(["git", "checkout", "-q", "data/splits.json"], cwd=repo, check=True)
     (repo / "lib" / "a.py").write_text("x = 2\n")
     assert outputs.git_commit().endswith("-dirty")

@@ -70,16 +70,21 @@ SOURCE_PATHS = ("lib", "notebooks", "scripts", "grids", "data", "environment.loc
                 "notebooks.mk")
 """What a result is computed from: a change there (not in figures/ or models/, which the runs write) marks
 the commit ``-dirty`` in the provenance."""
+GENERATED_SOURCES = ("data/lane_change_calibrated.json",)
+"""Files under :data:`SOURCE_PATHS` that a notebook writes (the calibrated lane-change coefficients): rewriting
+them does not mark the commit dirty; every record names them by checksum instead
+(:func:`trafficsmooth.records.input_checksums`)."""
 
 
 def git_commit() -> str:
     """The repository's HEAD commit, with ``-dirty`` when a source file (:data:`SOURCE_PATHS`) differs from
-    it; generated outputs (figures/, models/) do not count. ``unknown`` outside git."""
+    it; generated outputs (figures/, models/, :data:`GENERATED_SOURCES`) do not count. ``unknown`` outside git."""
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True,
                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *SOURCE_PATHS],
-                               cwd=REPO_ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        excluded = [f":(exclude){p}" for p in GENERATED_SOURCES]
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *SOURCE_PATHS,
+                                *excluded], cwd=REPO_ROOT, capture_output=True, text=True, check=True).stdout.strip()
         return sha + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

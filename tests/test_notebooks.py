@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import ast
+import importlib.util
 import json
 from pathlib import Path
 
@@ -161,6 +162,40 @@ def test_notebook_has_the_cells_of_its_percent_script(name):
     assert _cell_contents(_read(name)) == _cell_contents(jupytext.read(script)), (
         f"notebooks/{name}.ipynb and notebooks/{name}.py differ: run make notebooks (jupytext --sync), "
         "which keeps the one edited last")
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_notebook_dependencies_follow_the_imports():
+    deps = _script("notebook_deps")
+    fig2 = {p.name for p in deps.library_files(NB_DIR / "fig2_av_speeds.py")}
+    assert {"sim.py", "env.py", "policy.py", "scenarios.py", "__init__.py"} <= fig2  # imported, directly or not
+    assert not {"sweep.py", "grid.py", "stress.py"} & fig2  # never imported by that notebook
+    calib = {p.relative_to(deps.LIB).as_posix() for p in deps.library_files(NB_DIR / "lane_change_calibration.py")}
+    assert "lane_calibration/__init__.py" in calib and "lane_calibration/fits.py" in calib
+
+
+def test_notebook_pairs_script_finds_and_clears_outputs(tmp_path):
+    pairs = _script("notebook_pairs")
+    for ext in ("py", "ipynb"):
+        (tmp_path / f"fig5_av_gap.{ext}").write_bytes((NB_DIR / f"fig5_av_gap.{ext}").read_bytes())
+    nb_path = tmp_path / "fig5_av_gap.ipynb"
+    assert pairs.problems(nb_path) == []
+    before = nb_path.stat().st_mtime_ns
+    assert pairs.clear(nb_path) is False and nb_path.stat().st_mtime_ns == before  # nothing to clear: untouched
+    nb = nbformat.read(nb_path, as_version=4)
+    code = next(c for c in nb.cells if c.cell_type == "code")
+    code.outputs, code.execution_count = [nbformat.v4.new_output("stream", text="x")], 3
+    nbformat.write(nb, nb_path)
+    assert pairs.problems(nb_path) == ["fig5_av_gap.ipynb has outputs"]
+    assert pairs.clear(nb_path) is True and pairs.problems(nb_path) == []
+    (tmp_path / "fig5_av_gap.py").write_text((tmp_path / "fig5_av_gap.py").read_text() + "\n# %%\nx = 1\n")
+    assert pairs.problems(nb_path) == ["fig5_av_gap.ipynb and fig5_av_gap.py differ"]
 
 
 def test_every_percent_script_has_its_notebook():

@@ -147,7 +147,8 @@ $(FIG)/smoothing_drive6.png: $(PLANNER_MODELS) $(NB)/smoothing.ipynb $(call nb_l
 # fidelity_grid.csv stands for fidelity_grid.*, fidelity_cells.*, fidelity_table1_dots.*, fidelity_av_smoothing.*;
 # per-configuration evaluations are cached in figures/fidelity/<configuration>/ (keyed by model checksums)
 GRID_MODELS := $(wildcard $(MODELS_DIR)/fidelity/*/*/model.zip)
-$(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NB)/fidelity.ipynb $(call nb_lib,fidelity) | $(STAMP)
+# (the grid's spawn_authors configurations are the default models, with and without the planner)
+$(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(NB)/fidelity.ipynb $(call nb_lib,fidelity) | $(STAMP)
 	$(call run_nb,fidelity,fidelity,)
 
 # ---- beyond the paper: classical controllers and the bound, penetration, gap thresholds, generalisation ------

@@ -124,8 +124,7 @@ with plots.paper_style():
                                   warmup_label=i == 0)
         note = f"system MPG {row['system_mpg']:.1f} mi/gal"
         if ref is not None:
-            baseline = "all IDM with the same lane changes" if ref is base_lc else "all IDM"
-            note += f" ({row['mpg_gain_pct']:+.1f} % vs {baseline})"
+            note += f" ({row['mpg_gain_pct']:+.1f} %{' vs all IDM + LC' if ref is base_lc else ''})"
         ax.set_title(f"{title}\n{note}")
     lo = min(np.nanmin(p[2].x) for p in panels) / 1e3
     hi = max(np.nanmax(p[2].x) for p in panels) / 1e3
@@ -135,10 +134,11 @@ with plots.paper_style():
     for ax in axes[:, 1]:
         ax.set_ylabel("")
     plots.speed_colorbar(fig, lc_art, axes, shrink=0.5, aspect=30, pad=0.07)
-    notes = ["Dashed lines: throughput at that position, and its change from the panel's all-IDM baseline."]
+    notes = ["Changes are from the all-IDM platoon (for the lane-change panel, all IDM with the same lane changes, "
+             "'all IDM + LC'). Dashed lines: throughput at that position and its change."]
     if any(not np.isfinite(q) for _, r, _, _ in panels for q in r.metrics["throughput_by_position"].values()):
         notes.append(plots.THROUGHPUT_NA_NOTE + ".")
-    fig.supxlabel(" ".join(notes), fontsize=plots.FONT_SIZE - 1)
+    fig.supxlabel("\n".join(notes), fontsize=plots.FONT_SIZE - 1)
     outputs.save_figure(fig, out_dir / f"fig4_time_space{suffix}",
                         ex.record(PARAMS, [base.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
                                   throughput_positions_m=positions, panels=summary.to_dict("records")))

@@ -235,7 +235,7 @@ def y_top(tab, *curves):
 
 tables = {}
 with plots.paper_style():
-    fig, axes = plt.subplots(2, 3, figsize=(plots.DOUBLE_COLUMN, 5.4))
+    fig, axes = plt.subplots(2, 3, figsize=(plots.DOUBLE_COLUMN, 6.0))
     for ax, (label, e_mask, x_mask, fit) in zip(axes[0, :2], [
             (f"v_lead <= {b:g} m/s", ins.v_lead_before <= b, xv <= b, cal.cut_in.low),
             (f"v_lead > {b:g} m/s", ins.v_lead_before > b, xv > b, cal.cut_in.high)], strict=True):
@@ -246,12 +246,11 @@ with plots.paper_style():
                     fmt="ko", ms=4, capsize=2, label="data (binned, 95 % CI)")
         ax.plot(h_grid, fit(h_grid), "C0-", lw=2, label="ours (ML fit)")
         ax.plot(h_grid, paper_mix(h_grid, xv[x_mask]), "C3--", lw=1.5, label="authors' coefficients")
-        ax.set_title(f"cut-in, {label}: {int(e_mask.sum())} events, {int(x_mask.sum())} steps")
+        ax.set_title(f"cut-in, {label.replace('<=', '≤')}\n{int(e_mask.sum())} events, {int(x_mask.sum()):,} steps")
         ax.set_xlabel("space gap to the leader (m)")
-        ax.set_ylabel("cut-in probability per 0.1 s step (–)")
+        ax.set_ylabel("cut-in probability\nper 0.1 s step (–)")
         ax.set_ylim(0, y_top(tab, fit(h_grid), paper_mix(h_grid, xv[x_mask])))
         ax.grid(alpha=0.3)
-        ax.legend()
     ax = axes[0, 2]
     tab = lc.bin_rates(outs.v_lead_before, xv, lc.DEFAULT_V_EDGES)
     tables["cut_out"] = tab
@@ -260,12 +259,12 @@ with plots.paper_style():
                 fmt="ko", ms=4, capsize=2, label="data (binned, 95 % CI)")
     ax.plot(v_grid, cal.cut_out(v_grid), "C0-", lw=2, label="ours (ML fit)")
     ax.plot(v_grid, p_cut_out(v_grid, paper), "C3--", lw=1.5, label="authors' coefficients")
-    ax.set_title(f"cut-out: {len(outs)} events, {xv.size} steps")
+    ax.set_title(f"cut-out\n{len(outs)} events, {xv.size:,} steps")
     ax.set_xlabel("leader speed (m/s)")
-    ax.set_ylabel("cut-out probability per 0.1 s step (–)")
+    ax.set_ylabel("cut-out probability\nper 0.1 s step (–)")
     ax.set_ylim(0, y_top(tab, cal.cut_out(v_grid), p_cut_out(v_grid, paper)))
     ax.grid(alpha=0.3)
-    ax.legend()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncol=3, frameon=False)
 
     ax = axes[1, 0]
     r = np.clip(ins.ratio.to_numpy(), 0, 1)
@@ -274,25 +273,25 @@ with plots.paper_style():
     for mean, std, style, name in [(cal.gap_ratio.mean, cal.gap_ratio.std, "C0-", "ours"),
                                    (paper.ratio_mean, paper.ratio_std, "C3--", "authors'")]:
         ax.plot(u, np.exp(-0.5 * ((u - mean) / std) ** 2) / (std * np.sqrt(2 * np.pi)), style, lw=2,
-                label=f"{name}: N({mean:.3f}, {std:.3f}) clipped to [0, 1]")
-    ax.set_xlabel("gap ratio at cut-in: new gap / old gap (-)")
-    ax.set_ylabel("density (1/unit ratio)")
-    ax.set_title("gap ratio of the ego at a cut-in")
-    ax.legend()
+                label=f"{name}: N({mean:.2f}, {std:.2f})")
+    ax.set_xlabel("gap ratio at a cut-in:\nnew gap / old gap (–)")
+    ax.set_ylabel("density (–)")
+    ax.set_title("gap ratio of the ego at a cut-in\n(normal, clipped to [0, 1])")
+    ax.legend(loc="upper left", frameon=False)
     ax.grid(alpha=0.3)
 
     ax = axes[1, 1]
     scan = cal.cut_in.scan
-    ax.plot(scan.breakpoint, scan.loglik - np.nanmax(scan.loglik), "C0o-", label="in-sample log-likelihood")
+    ax.plot(scan.breakpoint, scan.loglik - np.nanmax(scan.loglik), "C0o-", label="in sample")
     if "cv_loglik" in scan:
         ax.plot(scan.breakpoint, scan.cv_loglik - np.nanmax(scan.cv_loglik), "C2s-",
-                label=f"held-out log-likelihood ({lc.CV_FOLDS} folds of drives)")
+                label=f"held out ({lc.CV_FOLDS} folds)")
     ax.axvline(b, color="k", ls=":", label=f"chosen ({cal.cut_in.method}): {b:g} m/s")
     ax.axvline(paper.in_breaks[0], color="C3", ls="--", label=f"authors': {paper.in_breaks[0]:g} m/s")
-    ax.set_xlabel("candidate breakpoint: leader speed (m/s)")
-    ax.set_ylabel("log-likelihood - its max (-)")
-    ax.set_title(f"breakpoint profile (pieces need >= {min_ev} events)")
-    ax.legend()
+    ax.set_xlabel("candidate breakpoint:\nleader speed (m/s)")
+    ax.set_ylabel("log-likelihood − its max (–)")
+    ax.set_title(f"cut-in breakpoint profile\n(each piece ≥ {min_ev} events)")
+    ax.legend(loc="lower center")
     ax.grid(alpha=0.3)
 
     ax = axes[1, 2]
@@ -300,11 +299,11 @@ with plots.paper_style():
     ax.plot(ins.gap_before, ins.v_lead_before, "C0^", ms=4, label="cut-in")
     ax.plot(outs.gap_before, outs.v_lead_before, "C1v", ms=4, label="cut-out")
     ax.axhline(b, color="C0", ls=":")
-    fig.colorbar(hist[3], ax=ax, label="exposure (0.1 s steps per cell)")
+    fig.colorbar(hist[3], ax=ax, label="exposure (steps per cell)")
     ax.set_xlabel("space gap to the leader (m)")
     ax.set_ylabel("leader speed (m/s)")
-    ax.set_title("exposure and events")
-    ax.legend()
+    ax.set_title("exposure (0.1 s steps)\nand lane changes")
+    ax.legend(loc="lower right", frameon=False)
     fig.suptitle(f"Lane-change model: I-24 radar ({direction} drives, {len(cal.drives_used)} drives) vs the authors'")
     record = outputs.provenance(params, checksums, seed, data_root=ROOT) | {
         "binned_rates": {k: v.to_dict(orient="list") for k, v in tables.items()}}

@@ -127,7 +127,7 @@ def drive_column(axes, index: int, first: bool):
     x_lim = (-3.0, drive.x[-1] / 1000.0 + 2.0)                         # km
     source = "real INRIX" if real else "synthetic INRIX"
     ax_v.plot(t, v, color=plots.LEADER_COLOR, lw=0.7, label="trajectory leader")
-    ax_v.set_title(f"Drive {index} ({source})", loc="left")
+    ax_v.set_title(f"Drive {index}\n{source}", loc="left")
     mesh = heat_map(ax_h, seg, drive.duration, x_lim)
     ax_h.plot(drive.t, drive.x / 1000.0, color="white", lw=1.4)
     ax_h.plot(drive.t, drive.x / 1000.0, color="black", lw=0.6, label="the drive")

@@ -91,7 +91,7 @@ with plots.paper_style():
     cb.set_label("Fuel rate (gal/h)")
     ax.set_title("2019 Toyota RAV4 fuel model (zero grade)")
     outputs.save_figure(fig, out_dir / "fuel_map",
-                        ex.record(PARAMS, seed=seed, fuel_model=str(FUEL_FILE),
+                        ex.record(PARAMS, seed=seed, data_root=DATA_ROOT, fuel_model=str(FUEL_FILE),
                                   fuel_model_sha256=ex.file_sha256(FUEL_FILE), feasible_accel=FEASIBLE))
 plt.show()
 
@@ -107,7 +107,7 @@ with plots.paper_style():
     plots.string_stability_plot(ax, v, curves, bounds, claimed=claimed_boundary)
     ax.set_title("Linear string stability of the IDM")
     outputs.save_figure(fig, out_dir / "idm_string_stability",
-                        ex.record(PARAMS, seed=seed, boundaries_m_s=bounds,
+                        ex.record(PARAMS, seed=seed, data_root=DATA_ROOT, boundaries_m_s=bounds,
                                   idm_sets={k: vars(p) for k, p in IDM_SETS.items()}))
 plt.show()
 print({k: round(b, 2) for k, b in bounds.items()})

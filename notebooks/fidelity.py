@@ -92,8 +92,9 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import fidelity
 from trafficsmooth.data import load_splits
 
-N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
-STEPS = ex.effective(smoke, n_steps=n_steps, many_runs=True).n_steps
+RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
+N_VEHICLES = RUN.n_vehicles
+STEPS = RUN.n_steps
 CONFIGS = configurations
 if smoke and CONFIGS is None:
     CONFIGS = [c.name for c in GRID.configs if c.finished_models(DATA_ROOT)][:1]

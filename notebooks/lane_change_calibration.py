@@ -51,6 +51,7 @@ seed = 0
 # %%
 # --- validate the parameters -------------------------------------------------------------------------
 import numbers
+import textwrap
 from pathlib import Path
 
 
@@ -189,8 +190,8 @@ with plots.paper_style():
         ax.plot(t[rows <= b], bwd[rows <= b], "C1--", lw=1.2, label="predicted by rel. velocity, new leader")
         ax.axvspan(0, (b - a) * 0.1, color="0.85", zorder=0)
         verdict = {"in": "cut-in", "out": "cut-out"}[ev.kind] if ev.reason == "accepted" else f"rejected: {ev.reason}"
-        ax.set_title(f"{verdict}: jump J = {ev.jump:+.1f} m\n{ev.drive[:10]}, row {a}, "
-                     f"track {ev.track_before:.0f} -> {ev.track_after:.0f}")
+        ax.set_title("\n".join([*textwrap.wrap(f"{verdict}: jump J = {ev.jump:+.1f} m", 40),
+                                f"{ev.drive[:10]}, row {a}, track {ev.track_before:.0f} -> {ev.track_after:.0f}"]))
         ax.set_xlabel("time from the last row before (s)")
         ax.set_ylabel("space gap (m)")
         ax.grid(alpha=0.3)

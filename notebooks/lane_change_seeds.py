@@ -74,10 +74,11 @@ from trafficsmooth import outputs, plots
 from trafficsmooth.data import eval_drive
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-SEEDS = ex.effective(smoke, seeds=seeds).seeds
+RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
+SEEDS = RUN.seeds
 LC_SEEDS = sorted(set(ex.effective(smoke, seeds=lc_seeds).seeds) | {seed})
-N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
-STEPS = ex.effective(smoke, n_steps=n_steps, many_runs=True).n_steps
+N_VEHICLES = RUN.n_vehicles
+STEPS = RUN.n_steps
 MODEL_PATHS = {s: ex.get_model(MODELS, s, True, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s): p for s, p in MODEL_PATHS.items()}
 print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {seed}); {N_VEHICLES} vehicles")

@@ -76,14 +76,15 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import studies
 from trafficsmooth.data import eval_drive
 
-N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
-STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
-WORKERS = ex.effective(smoke, workers=workers).workers
-SEEDS = ex.effective(smoke, seeds=seeds).seeds
+RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
+N_VEHICLES = RUN.n_vehicles
+STEPS = RUN.n_steps
+WORKERS = RUN.workers
+SEEDS = RUN.seeds
 MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
-DRIVE_IDS = ex.effective(smoke, drives=drives).drives
+DRIVE_IDS = RUN.drives
 PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
 runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, DRIVE_IDS, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
 summary = runs.groupby(["controller", "target_pct"], sort=True)[

@@ -71,9 +71,10 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import fidelity
 from trafficsmooth.data import eval_drive
 
-SEEDS = ex.effective(smoke, seeds=seeds).seeds
-N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
-STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps)
+SEEDS = RUN.seeds
+N_VEHICLES = RUN.n_vehicles
+STEPS = RUN.n_steps
 MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
 TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 _, smoothing = fidelity.evaluate_models(MODEL_PATHS, drives, lane_changes=(None,), n_vehicles=N_VEHICLES,

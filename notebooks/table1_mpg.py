@@ -93,9 +93,10 @@ from trafficsmooth import outputs
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data import eval_drive
 
-SEEDS = ex.effective(smoke, seeds=seeds).seeds
-N_VEHICLES = ex.effective(smoke, n_vehicles=n_vehicles).n_vehicles
-STEPS = ex.effective(smoke, n_steps=n_steps, many_runs=True).n_steps
+RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
+SEEDS = RUN.seeds
+N_VEHICLES = RUN.n_vehicles
+STEPS = RUN.n_steps
 LANES = list(lane_changes)
 if robustness_lane_changes is not None and robustness_lane_changes not in LANES:
     LANES.append(robustness_lane_changes)

@@ -54,16 +54,11 @@ classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI w
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
@@ -84,19 +79,13 @@ from trafficsmooth import studies
 from trafficsmooth.data import eval_drive
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
-WORKERS = RUN.workers
-SEEDS = RUN.seeds
-MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
-EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
-DRIVE_IDS = RUN.drives
-runs = studies.controller_runs(MODEL_PATHS, DRIVE_IDS, av_every, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
+runs = studies.controller_runs(MODEL_PATHS, RUN.drives, av_every, classic,
+                               RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 summary = studies.summarize_controllers(runs)
 layout = studies.controller_layout(summary)
-REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
-                effective=EFFECTIVE, mpg_definition="paper")
+REC = ex.record(PARAMS, [eval_drive(i) for i in RUN.drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=vars(RUN), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"classic_controllers_runs{suffix}", REC)
 outputs.save_table(summary, out_dir / f"classic_controllers_summary{suffix}", REC)
 outputs.save_table(layout, out_dir / f"classic_controllers{suffix}", REC)

@@ -38,11 +38,7 @@ seed = 0  # unused here (no random draws); kept for the common interface
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed)
 
 # %%

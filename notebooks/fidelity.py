@@ -53,11 +53,7 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
 from trafficsmooth.grid import load_grid

@@ -45,14 +45,9 @@ n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 model_seed = ex.check_int("model_seed", model_seed, minimum=0)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 drive_index = ex.check_int("drive_index", drive_index, minimum=1, maximum=6)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)

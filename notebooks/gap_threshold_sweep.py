@@ -52,16 +52,11 @@ retrained = "../grids/gap_threshold.toml"  # grid of policies retrained for a th
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
@@ -96,27 +91,22 @@ from trafficsmooth import studies
 from trafficsmooth.data import eval_drive
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
-WORKERS = RUN.workers
-SEEDS = RUN.seeds
-MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
-EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
-DRIVE_IDS = RUN.drives
+MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
 THRESHOLDS = thresholds[:2] + [(120.0, 6.0)] if smoke else thresholds
-runs = studies.gap_threshold_runs(MODEL_PATHS, THRESHOLDS, DRIVE_IDS, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+runs = studies.gap_threshold_runs(MODEL_PATHS, THRESHOLDS, RUN.drives, av_every,
+                                  RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 summary = runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).agg(
     mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_x_ge_0_mean=("mpg_gain_pct_x_ge_0", "mean"),
     throughput_change_pct_mean=("throughput_change_pct", "mean"),
     distance_change_pct_mean=("distance_change_pct", "mean"), collisions=("collisions", "sum"),
     n_runs=("mpg_gain_pct", "count")).reset_index()
-REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
-                effective=dict(EFFECTIVE, thresholds=THRESHOLDS), mpg_definition="paper")
+REC = ex.record(PARAMS, [eval_drive(i) for i in RUN.drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(vars(RUN), thresholds=THRESHOLDS), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"gap_threshold_runs{suffix}", REC)
 outputs.save_table(summary, out_dir / f"gap_threshold_summary{suffix}", REC)
 display(summary.round(3))
-RETRAINED = (studies.retrained_threshold_runs(retrained, DRIVE_IDS, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+RETRAINED = (studies.retrained_threshold_runs(retrained, RUN.drives, av_every, RUN.n_vehicles, RUN.n_steps,
+                                              DATA_ROOT, RUN.workers)
              if retrained is not None and not smoke else pd.DataFrame())
 if len(RETRAINED):
     outputs.save_table(RETRAINED, out_dir / f"gap_threshold_retrained{suffix}", REC)
@@ -128,7 +118,7 @@ else:
 # %%
 with plots.figure(plots.SINGLE_COLUMN, 3.4) as (fig, ax):
     plots.threshold_tradeoff(ax, runs, retrained=RETRAINED)
-    ax.set_title(f"{100 / av_every:.0f} % AVs, {len(SEEDS)} seed(s); paper's threshold in red", loc="left")
+    ax.set_title(f"{100 / av_every:.0f} % AVs, {len(RUN.seeds)} seed(s); paper's threshold in red", loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"gap_threshold_sweep{suffix}", REC)
 plt.show()

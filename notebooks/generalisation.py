@@ -47,16 +47,11 @@ av_every = 25  # one AV every N vehicles (25 = 4 %)
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 directions = ex.check_choice_list("directions", directions, ["west", "east"])
 av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
@@ -75,20 +70,14 @@ DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth import studies
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds)
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
-WORKERS = RUN.workers
-SEEDS = RUN.seeds
-MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
-EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
+MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
 DRIVES = studies.generalisation_drives(directions, DATA_ROOT)
 if smoke:
     DRIVES = DRIVES.groupby("direction", sort=False).head(2).reset_index(drop=True)
-runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 weakest = studies.weakest_drives(runs)
 REC = ex.record(PARAMS, list(DRIVES["drive"]), models=TAGS, seed=seed, data_root=DATA_ROOT,
-                effective=dict(EFFECTIVE, n_drives=len(DRIVES)), mpg_definition="paper")
+                effective=dict(vars(RUN), n_drives=len(DRIVES)), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"generalisation_runs{suffix}", REC)
 outputs.save_table(weakest, out_dir / f"generalisation_weakest{suffix}", REC)
 by_dir = runs.groupby(["direction", "role"]).agg(drives=("drive", "nunique"), gain_mean=("mpg_gain_pct", "mean"),
@@ -100,7 +89,7 @@ display(weakest.round(3))
 # %%
 with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):
     plots.generalisation_scatter(ax, runs)
-    ax.set_title(f"{runs['drive'].nunique()} drives x {len(SEEDS)} seed(s), {100 / av_every:.0f} % AVs"
+    ax.set_title(f"{runs['drive'].nunique()} drives x {len(RUN.seeds)} seed(s), {100 / av_every:.0f} % AVs"
                  + ("" if speed_planner else ", no planner"), loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"generalisation{suffix}", REC)

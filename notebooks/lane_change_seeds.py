@@ -49,11 +49,7 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 lc_seeds = ex.check_int_list("lc_seeds", lc_seeds, minimum=0)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
@@ -79,8 +75,7 @@ SEEDS = RUN.seeds
 LC_SEEDS = sorted(set(ex.effective(smoke, seeds=lc_seeds).seeds) | {seed})
 N_VEHICLES = RUN.n_vehicles
 STEPS = RUN.n_steps
-MODEL_PATHS = {s: ex.get_model(MODELS, s, True, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s): p for s, p in MODEL_PATHS.items()}
+MODEL_PATHS, TAGS = ex.get_models(MODELS, SEEDS, True, smoke=smoke, data_root=DATA_ROOT)
 print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {seed}); {N_VEHICLES} vehicles")
 
 # %%

@@ -41,11 +41,7 @@ claimed_boundary = 18.0  # the paper's "unstable below 18 m/s" (m/s)
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
 if fuel_model_file is not None and not (isinstance(fuel_model_file, str) and Path(fuel_model_file).is_file()):

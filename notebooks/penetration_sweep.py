@@ -47,16 +47,11 @@ classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
@@ -77,21 +72,15 @@ from trafficsmooth import studies
 from trafficsmooth.data import eval_drive
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
-WORKERS = RUN.workers
-SEEDS = RUN.seeds
-MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
-EFFECTIVE = dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, workers=WORKERS)
-DRIVE_IDS = RUN.drives
+MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
 PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
-runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, DRIVE_IDS, classic, N_VEHICLES, STEPS, DATA_ROOT, WORKERS)
+runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, RUN.drives, classic,
+                                RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 summary = runs.groupby(["controller", "target_pct"], sort=True)[
     ["penetration_pct", "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct", "distance_change_pct",
      "collisions", "av_failsafe_share"]].mean().reset_index()
-REC = ex.record(PARAMS, [eval_drive(i) for i in DRIVE_IDS], models=TAGS, seed=seed, data_root=DATA_ROOT,
-                effective=dict(EFFECTIVE, penetrations=PENETRATIONS), mpg_definition="paper")
+REC = ex.record(PARAMS, [eval_drive(i) for i in RUN.drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+                effective=dict(vars(RUN), penetrations=PENETRATIONS), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"penetration_sweep_runs{suffix}", REC)
 outputs.save_table(summary, out_dir / f"penetration_sweep_summary{suffix}", REC)
 display(summary.round(3))
@@ -99,7 +88,7 @@ display(summary.round(3))
 # %%
 with plots.figure(plots.DOUBLE_COLUMN, 2.5, ncols=2) as (fig, (ax_gain, ax_tradeoff)):
     plots.penetration_curves(ax_gain, ax_tradeoff, runs)
-    ax_gain.set_title(f"Drives {', '.join(map(str, DRIVE_IDS))}, mean", loc="left")
+    ax_gain.set_title(f"Drives {', '.join(map(str, RUN.drives))}, mean", loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"penetration_sweep{suffix}", REC)
 plt.show()

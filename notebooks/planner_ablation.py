@@ -41,10 +41,7 @@ runs_without = "table1_runs_noplanner.csv"  # Table I runs without the planner, 
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, _, data_root, seed = ex.check_common(smoke, out_dir, None, data_root, seed, models=False)
 runs_with = ex.check_str("runs_with", runs_with)
 runs_without = ex.check_str("runs_without", runs_without)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, data_root=data_root, seed=seed, runs_with=runs_with,

@@ -47,14 +47,9 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
@@ -75,8 +70,7 @@ RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps)
 SEEDS = RUN.seeds
 N_VEHICLES = RUN.n_vehicles
 STEPS = RUN.n_steps
-MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
-TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
+MODEL_PATHS, TAGS = ex.get_models(MODELS, SEEDS, speed_planner, smoke=smoke, data_root=DATA_ROOT)
 _, smoothing = fidelity.evaluate_models(MODEL_PATHS, drives, lane_changes=(None,), n_vehicles=N_VEHICLES,
                                         n_steps=STEPS, data_root=DATA_ROOT)
 REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,

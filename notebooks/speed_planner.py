@@ -49,15 +49,11 @@ models_dir = "../models"  # unused here (no models); kept for the common interfa
 # %%
 from trafficsmooth import experiments as ex
 
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)  # unused, checked all the same
-smoke = ex.check_bool("smoke", smoke)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 if isinstance(drives, str) and drives.strip() == "eval":
     drives = [1, 2, 3, 4, 5, 6]
 else:
     drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-seed = ex.check_int("seed", seed, minimum=0)
 compare_drive = ex.check_int("compare_drive", compare_drive, minimum=1, maximum=6)
 field_shift = ex.check_bool("field_shift", field_shift)
 PARAMS = dict(data_root=data_root, out_dir=out_dir, smoke=smoke, drives=drives, seed=seed,

@@ -65,14 +65,9 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
+speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
 av_every = ex.check_int_list("av_every", av_every, minimum=1)
 lane_changes = ex.check_lane_change_list("lane_changes", lane_changes)
@@ -100,11 +95,10 @@ STEPS = RUN.n_steps
 LANES = list(lane_changes)
 if robustness_lane_changes is not None and robustness_lane_changes not in LANES:
     LANES.append(robustness_lane_changes)
-MODEL_PATHS = {s: ex.get_model(MODELS, s, speed_planner, smoke=smoke, data_root=DATA_ROOT) for s in SEEDS}
+MODEL_PATHS, TAGS = ex.get_models(MODELS, SEEDS, speed_planner, smoke=smoke, data_root=DATA_ROOT)
 if not smoke:
     for p in MODEL_PATHS.values():
         ex.warn_if_not_paper_settings(p)
-TAGS = {ex.model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()}
 print(f"{len(SEEDS)} model(s): {list(TAGS)}; lane-change sets {LANES}; {N_VEHICLES} vehicles; "
       f"{'whole drives' if STEPS is None else f'{STEPS} steps'}")
 

@@ -51,11 +51,7 @@ curves = True  # draw training_curves{suffix} and training_summary{suffix} for a
 # %%
 from trafficsmooth import experiments as ex
 
-smoke = ex.check_bool("smoke", smoke)
-out_dir = ex.check_dir("out_dir", out_dir)
-models_dir = ex.check_dir("models_dir", models_dir)
-data_root = ex.check_dir("data_root", data_root, must_exist=True, optional=True)
-seed = ex.check_int("seed", seed, minimum=0)
+smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 iterations = ex.check_int("iterations", iterations, minimum=1)
 speed_planner = ex.check_bool("speed_planner", speed_planner)

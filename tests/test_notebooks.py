@@ -361,6 +361,39 @@ def test_parameter_checks_name_the_parameter():
             call()
 
 
+def test_common_checks_normalise_and_name_the_parameter(tmp_path):
+    from trafficsmooth import experiments as ex
+
+    common = ex.check_common(False, str(tmp_path / "out"), "../models", str(tmp_path), 3)
+    assert common == (False, tmp_path / "out", (ex.notebook_dir() / "../models").resolve(), tmp_path, 3)
+    assert common.models_dir.name == "models" and common.models_dir.is_absolute()
+    assert ex.check_common(True, str(tmp_path), "ignored", None, 0, models=False).models_dir is None
+    for args, name in [((1, tmp_path, tmp_path, None, 0), "smoke"), ((False, "", tmp_path, None, 0), "out_dir"),
+                       ((False, tmp_path, None, None, 0), "models_dir"),
+                       ((False, tmp_path, tmp_path, tmp_path / "missing", 0), "data_root"),
+                       ((False, tmp_path, tmp_path, None, -1), "seed")]:
+        with pytest.raises(ValueError, match=name):
+            ex.check_common(*args)
+    assert ex.check_planner(False, None) == (False, "_noplanner")
+    assert ex.check_planner(True, None) == (True, "")
+    assert ex.check_planner(True, "_x") == (True, "_x")
+    with pytest.raises(ValueError, match="speed_planner"):
+        ex.check_planner("no", None)
+
+
+def test_get_models_gives_paths_by_seed_and_by_tag(tmp_path):
+    from trafficsmooth import experiments as ex
+
+    for s in (0, 2):
+        (tmp_path / f"noplanner_seed{s}").mkdir()
+        (tmp_path / f"noplanner_seed{s}" / "model.zip").write_bytes(b"")
+    paths, tags = ex.get_models(tmp_path, [2, 0], speed_planner=False)
+    assert paths == {2: tmp_path / "noplanner_seed2" / "model.zip", 0: tmp_path / "noplanner_seed0" / "model.zip"}
+    assert tags == {"noplanner_seed2": paths[2], "noplanner_seed0": paths[0]}
+    with pytest.raises(FileNotFoundError, match="noplanner_seed1"):
+        ex.get_models(tmp_path, [0, 1], speed_planner=False)
+
+
 def test_smoke_limits_are_one_table():
     from trafficsmooth import experiments as ex
 

@@ -7,7 +7,7 @@ import math
 import os
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -151,3 +151,34 @@ def check_lane_change_list(name: str, value: Any) -> list[str | None]:
     return [check_lane_changes(f"{name}[{i}]", v) for i, v in enumerate(value)]
 
 
+
+
+class CommonParameters(NamedTuple):
+    """The parameters every notebook has, checked (:func:`check_common`)."""
+
+    smoke: bool
+    out_dir: Path
+    models_dir: Path | None
+    data_root: Path | None
+    seed: int
+
+
+def check_common(smoke: Any, out_dir: Any, models_dir: Any, data_root: Any, seed: Any, *,
+                 models: bool = True) -> CommonParameters:
+    """The checks of the five parameters every notebook has: ``smoke`` (bool), ``out_dir`` (a folder path; the
+    run makes it), ``models_dir`` (a folder path; not checked, and None, for a notebook without models:
+    ``models=False``), ``data_root`` (an existing folder, or None for the default lookup) and ``seed`` (an
+    integer >= 0). Unpack the result into the same names."""
+    return CommonParameters(
+        smoke=check_bool("smoke", smoke),
+        out_dir=check_dir("out_dir", out_dir),
+        models_dir=check_dir("models_dir", models_dir) if models else None,
+        data_root=check_dir("data_root", data_root, must_exist=True, optional=True),
+        seed=check_int("seed", seed, minimum=0),
+    )
+
+
+def check_planner(speed_planner: Any, suffix: Any) -> tuple[bool, str]:
+    """``speed_planner`` (bool) and the output-name ``suffix`` that follows from it (:func:`check_suffix`)."""
+    speed_planner = check_bool("speed_planner", speed_planner)
+    return speed_planner, check_suffix("suffix", suffix, speed_planner)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 from .smoke import SMOKE
@@ -83,6 +84,13 @@ def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = Tr
             "or run this notebook with -p smoke True"
         )
     return path
+
+
+def get_models(models_dir: str | os.PathLike, seeds: Sequence[int], speed_planner: bool = True, smoke: bool = False,
+               data_root: str | None = None) -> tuple[dict[int, Path], dict[str, Path]]:
+    """:func:`get_model` for each seed: ``(paths by seed, paths by tag)``, the second for the records."""
+    paths = {s: get_model(models_dir, s, speed_planner, smoke=smoke, data_root=data_root) for s in seeds}
+    return paths, {model_tag(s, speed_planner): p for s, p in paths.items()}
 
 
 def model_settings(path: str | os.PathLike) -> dict:

@@ -44,44 +44,18 @@ ABLATION_SEEDS ?= 0 1 2
 NOPLANNER_MODELS := $(foreach s,$(ABLATION_SEEDS),$(MODELS_DIR)/noplanner_seed$(s)/model.zip)
 FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 
-# The project's own notebooks (notebooks/X.py, paired with X.ipynb by jupytext), in the order smoke-figures runs them.
-OWN_NOTEBOOKS := train data_overview models_overview fig2_av_speeds fig4_time_space fig5_av_gap table1_mpg \
-                 planner_ablation smoothing fidelity lane_change_seeds classic_controllers penetration_sweep \
-                 gap_threshold_sweep generalisation
+# Every output is declared once, beside its rule: $(call output,notebook,target,stems) adds the notebook to
+# OWN_NOTEBOOKS, the target to FIGURE_TARGETS (what `make figures` makes) and the stems (the names, without
+# extension, of the files the rule writes into figures/; a stem also stands for stem_*) to GENERATED_STEMS (what
+# `make clean-figures` removes). `make print-VAR` shows one of them; tests/test_makefile.py checks them against
+# figures/ and notebooks/.
+output = $(eval OWN_NOTEBOOKS += $(1))$(eval FIGURE_TARGETS += $(2))$(eval GENERATED_STEMS += $(3))
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
-OTHER_NOTEBOOKS := $(filter-out $(OWN_NOTEBOOKS) lane_change_calibration,$(ALL_NOTEBOOKS))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
                $(filter-out train lane_change_calibration planner_ablation,$(ALL_NOTEBOOKS))
 
 # $(call run_nb,notebook,executed copy name,papermill arguments)
 run_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/$(1).ipynb $(NB_OUT)/$(2).ipynb $(3)
-
-FIGURE_TARGETS := \
-	$(FIG)/training_curves.png \
-	$(FIG)/fig3_eval_drives.png \
-	$(FIG)/fuel_map.png \
-	$(FIG)/fig2_av_speeds.png \
-	$(FIG)/fig4_time_space.png \
-	$(FIG)/fig5_av_gap.png \
-	$(FIG)/table1_mpg.csv \
-	$(FIG)/training_curves_noplanner.png \
-	$(FIG)/table1_mpg_noplanner.csv \
-	$(FIG)/planner_ablation.csv \
-	$(FIG)/smoothing_drive6.png \
-	$(FIG)/fidelity_grid.csv \
-	$(FIG)/classic_controllers.png \
-	$(FIG)/penetration_sweep.png \
-	$(FIG)/gap_threshold_sweep.png \
-	$(FIG)/generalisation.png \
-	$(FIG)/lane_change_seeds.png \
-	$(FIG)/synthetic_inrix_rmse.csv \
-	$(foreach n,$(OTHER_NOTEBOOKS),$(NB_OUT)/$(n).done)
-
-figures: $(FIGURE_TARGETS)
-	@echo "figures and tables are in $(FIG)/; executed notebooks in $(NB_OUT)/"
-
-# every notebook run waits for the pair check (order-only: it never makes a figure out of date)
-$(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(CALIBRATED): | notebooks-check
 
 .PRECIOUS: $(MODELS_DIR)/%/model.zip
 
@@ -93,88 +67,117 @@ $(MODELS_DIR)/noplanner_seed%/model.zip: | $(STAMP)
 	$(call run_nb,train,train_noplanner_seed$*,-p seeds $* -p iterations $(ITERATIONS) -p speed_planner False -p curves False --log-output)
 
 # ---- training curves (and training_summary): every seed, the models are reused -----------------------------
+$(call output,train,$(FIG)/training_curves.png,training_curves training_summary)
 $(FIG)/training_curves.png: $(PLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_planner,-p seeds "$(SEEDS)" -p iterations $(ITERATIONS) -p speed_planner True)
 
+$(call output,train,$(FIG)/training_curves_noplanner.png,)
 $(FIG)/training_curves_noplanner.png: $(NOPLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_noplanner,-p seeds "$(ABLATION_SEEDS)" -p iterations $(ITERATIONS) -p speed_planner False)
 
 # ---- data and models overview: fig3_eval_drives, training_drives, drive_catalogue; fuel_map, idm_string_stability
+$(call output,data_overview,$(FIG)/fig3_eval_drives.png,fig3_eval_drives training_drives drive_catalogue)
 $(FIG)/fig3_eval_drives.png: $(NB)/data_overview.ipynb $(call nb_lib,data_overview) | $(STAMP)
 	$(call run_nb,data_overview,data_overview,)
 
+$(call output,models_overview,$(FIG)/fuel_map.png,fuel_map idm_string_stability)
 $(FIG)/fuel_map.png: $(NB)/models_overview.ipynb $(call nb_lib,models_overview) | $(STAMP)
 	$(call run_nb,models_overview,models_overview,)
 
 # ---- figures 2, 4, 5: one policy (the first seed) on evaluation drive 6 --------------------------------------
+$(call output,fig2_av_speeds,$(FIG)/fig2_av_speeds.png,fig2_av_speeds)
 $(FIG)/fig2_av_speeds.png: $(FIG_MODEL) $(NB)/fig2_av_speeds.ipynb $(call nb_lib,fig2_av_speeds) | $(STAMP)
 	$(call run_nb,fig2_av_speeds,fig2_av_speeds,-p model_seed $(MODEL_SEED))
 
+$(call output,fig4_time_space,$(FIG)/fig4_time_space.png,fig4_time_space)
 $(FIG)/fig4_time_space.png: $(FIG_MODEL) $(NB)/fig4_time_space.ipynb $(call nb_lib,fig4_time_space) | $(STAMP)
 	$(call run_nb,fig4_time_space,fig4_time_space,-p model_seed $(MODEL_SEED))
 
+$(call output,fig5_av_gap,$(FIG)/fig5_av_gap.png,fig5_av_gap)
 $(FIG)/fig5_av_gap.png: $(FIG_MODEL) $(NB)/fig5_av_gap.ipynb $(call nb_lib,fig5_av_gap) | $(STAMP)
 	$(call run_nb,fig5_av_gap,fig5_av_gap,-p model_seed $(MODEL_SEED))
 
 # ---- lane-change calibration (its own notebook writes data/lane_change_calibrated.json) ----------------------
 ifneq ($(filter lane_change_calibration,$(ALL_NOTEBOOKS)),)
 CALIBRATED := data/lane_change_calibrated.json
-# (the JSON depends on the detector, the fits and the lane-change model only, not on the plotting code)
+# (the JSON depends on the detector, the fits and the lane-change model only, not on the plotting code). Its
+# figures are kept by clean-figures, as the committed JSON they document is (Table I's records name its checksum).
+$(call output,lane_change_calibration,$(CALIBRATED),)
+KEPT_STEMS := lane_change_detector_examples lane_change_fit lane_change_coefficients
 $(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
                lib/trafficsmooth/lanes.py | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,)
 endif
 
 # ---- Table I (with the robustness rows of the calibrated lane changes) and the planner ablation -------------
-# table1_mpg.csv stands for table1_mpg.{csv,md,json}, table1_mpg_layout.*, table1_runs.*, mpg_by_seed.*, table1_dots.*
+$(call output,table1_mpg,$(FIG)/table1_mpg.csv,table1_mpg table1_runs mpg_by_seed table1_summary table1_dots)
 $(FIG)/table1_mpg.csv: $(PLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,table1_mpg) $(CALIBRATED) | $(STAMP)
 	$(call run_nb,table1_mpg,table1_mpg,-p seeds "$(SEEDS)" -p speed_planner True)
 
+$(call output,table1_mpg,$(FIG)/table1_mpg_noplanner.csv,)
 $(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,table1_mpg) $(CALIBRATED) | $(STAMP)
 	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False)
 
-# the speed-planner ablation compares the runs of both tables (planner_ablation.csv stands for planner_ablation.*
-# and planner_ablation_by_seed.*); table1_runs*.csv are written with table1_mpg*.csv
+# the speed-planner ablation compares the runs of both tables (table1_runs*.csv are written with table1_mpg*.csv)
+$(call output,planner_ablation,$(FIG)/planner_ablation.csv,planner_ablation)
 $(FIG)/planner_ablation.csv: $(FIG)/table1_mpg.csv $(FIG)/table1_mpg_noplanner.csv $(NB)/planner_ablation.ipynb $(call nb_lib,planner_ablation) | $(STAMP)
 	$(call run_nb,planner_ablation,planner_ablation,)
 
 # ---- smoothing along the platoon (Figs. 2 and 4 claims) for the default policies ------------------------------
-# smoothing_drive6.png stands for smoothing_drive6.*, smoothing_all_drives.*, fig2_smoothing_table.*, smoothing_slots.*
+$(call output,smoothing,$(FIG)/smoothing_drive6.png,smoothing_drive6 smoothing_all_drives fig2_smoothing_table smoothing_slots)
 $(FIG)/smoothing_drive6.png: $(PLANNER_MODELS) $(NB)/smoothing.ipynb $(call nb_lib,smoothing) | $(STAMP)
 	$(call run_nb,smoothing,smoothing,-p seeds "$(SEEDS)")
 
 # ---- the fidelity grid (grids/fidelity.toml): every configuration with trained models --------------------------
-# fidelity_grid.csv stands for fidelity_grid.*, fidelity_cells.*, fidelity_table1_dots.*, fidelity_av_smoothing.*;
-# per-configuration evaluations are cached in figures/fidelity/<configuration>/ (keyed by model checksums)
+# per-configuration evaluations are cached in figures/fidelity/<configuration>/ (keyed by model checksums, kept by
+# clean-figures)
 GRID_MODELS := $(wildcard $(MODELS_DIR)/fidelity/*/*/model.zip)
 # (the grid's spawn_authors configurations are the default models, with and without the planner)
+$(call output,fidelity,$(FIG)/fidelity_grid.csv,fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing)
 $(FIG)/fidelity_grid.csv: grids/fidelity.toml $(GRID_MODELS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(NB)/fidelity.ipynb $(call nb_lib,fidelity) | $(STAMP)
 	$(call run_nb,fidelity,fidelity,)
 
 # ---- beyond the paper: classical controllers and the bound, penetration, gap thresholds, generalisation ------
-# each X.png stands for X.{png,pdf,json} and the notebook's tables (X_runs.*, X_summary.*, ...)
 SWEEP_SEEDS := $(wordlist 1,2,$(SEEDS))
+$(call output,classic_controllers,$(FIG)/classic_controllers.png,classic_controllers)
 $(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipynb $(call nb_lib,classic_controllers) | $(STAMP)
 	$(call run_nb,classic_controllers,classic_controllers,-p seeds "$(SEEDS)")
 
+$(call output,penetration_sweep,$(FIG)/penetration_sweep.png,penetration_sweep)
 $(FIG)/penetration_sweep.png: $(FIG_MODEL) $(NB)/penetration_sweep.ipynb $(call nb_lib,penetration_sweep) | $(STAMP)
 	$(call run_nb,penetration_sweep,penetration_sweep,-p seeds $(MODEL_SEED))
 
+$(call output,gap_threshold_sweep,$(FIG)/gap_threshold_sweep.png,gap_threshold_sweep gap_threshold_runs gap_threshold_summary gap_threshold_retrained)
 $(FIG)/gap_threshold_sweep.png: $(PLANNER_MODELS) $(NB)/gap_threshold_sweep.ipynb $(call nb_lib,gap_threshold_sweep) | $(STAMP)
 	$(call run_nb,gap_threshold_sweep,gap_threshold_sweep,-p seeds "$(SWEEP_SEEDS)")
 
+$(call output,generalisation,$(FIG)/generalisation.png,generalisation)
 $(FIG)/generalisation.png: $(PLANNER_MODELS) $(NB)/generalisation.ipynb $(call nb_lib,generalisation) | $(STAMP)
 	$(call run_nb,generalisation,generalisation,-p seeds "$(SWEEP_SEEDS)")
 
+# the same for the policies trained without the speed planner (the first two ablation seeds)
+$(call output,generalisation,$(FIG)/generalisation_noplanner.png,)
+$(FIG)/generalisation_noplanner.png: $(NOPLANNER_MODELS) $(NB)/generalisation.ipynb $(call nb_lib,generalisation) | $(STAMP)
+	$(call run_nb,generalisation,generalisation_noplanner,-p seeds "$(wordlist 1,2,$(ABLATION_SEEDS))" -p speed_planner False)
+
 # ---- lane-change randomness (the named variant lc_seeds): Table I's "w/ LC" cells over several lane-change seeds
+$(call output,lane_change_seeds,$(FIG)/lane_change_seeds.png,lane_change_seeds)
 $(FIG)/lane_change_seeds.png: $(PLANNER_MODELS) $(NB)/lane_change_seeds.ipynb $(call nb_lib,lane_change_seeds) | $(STAMP)
 	$(call run_nb,lane_change_seeds,lane_change_seeds,-p seeds "$(SWEEP_SEEDS)")
 
 # ---- synthetic INRIX against the real INRIX of the 11 drives that have it (the table behind SyntheticParams) ----
+$(call output,,$(FIG)/synthetic_inrix_rmse.csv,synthetic_inrix_rmse)
 $(FIG)/synthetic_inrix_rmse.csv: scripts/validate_synthetic_inrix.py $(call nb_lib,validate_synthetic_inrix) | $(STAMP)
 	$(PY) scripts/validate_synthetic_inrix.py --out $(FIG)/synthetic_inrix_rmse
 
-# ---- any other notebook in notebooks/ (e.g. speed_planner.ipynb): run it with its defaults -------------------
+# ---- the speed planner on the six evaluation drives, and synthetic against real INRIX on drive 6 ---------------
+$(call output,speed_planner,$(FIG)/speed_planner_drives.png,speed_planner_drives synthetic_vs_real_inrix)
+$(FIG)/speed_planner_drives.png: $(NB)/speed_planner.ipynb $(call nb_lib,speed_planner) | $(STAMP)
+	$(call run_nb,speed_planner,speed_planner,)
+
+# ---- any other notebook in notebooks/ (one without a rule above): run it with its defaults --------------------
+OTHER_NOTEBOOKS := $(filter-out $(OWN_NOTEBOOKS),$(ALL_NOTEBOOKS))
+FIGURE_TARGETS += $(foreach n,$(OTHER_NOTEBOOKS),$(NB_OUT)/$(n).done)
 .SECONDEXPANSION:
 $(NB_OUT)/%.done: $(NB)/%.ipynb $$(call nb_lib,$$*) | $(STAMP)
 	$(call run_nb,$*,$*,) && touch $@
@@ -197,14 +200,18 @@ smoke-figures: $(STAMP)
 	@echo "smoke outputs in $(SMOKE_OUT)/"
 
 # ---- cleaning: generated figures and tables only (models and data are kept) --------------------------------
-GENERATED_STEMS := fig2_av_speeds fig3_eval_drives fig4_time_space fig5_av_gap training_drives drive_catalogue \
-	fuel_map idm_string_stability training_curves training_summary table1_mpg table1_mpg_layout table1_runs \
-	mpg_by_seed planner_ablation table1_summary table1_dots smoothing_drive6 smoothing_all_drives fig2_smoothing_table \
-	smoothing_slots fidelity_grid fidelity_cells fidelity_table1_dots fidelity_av_smoothing \
-	classic_controllers penetration_sweep gap_threshold_sweep gap_threshold_runs gap_threshold_summary \
-	generalisation synthetic_inrix_rmse lane_change_seeds
 clean-figures:
 	rm -rf $(NB_OUT) $(SMOKE_OUT)
 	rm -f $(foreach s,$(GENERATED_STEMS),$(FIG)/$(s).* $(FIG)/$(s)_*.*)
+
+# ---- every declared output (after the last declaration) ----------------------------------------------------------
+figures: $(FIGURE_TARGETS)
+	@echo "figures and tables are in $(FIG)/; executed notebooks in $(NB_OUT)/"
+
+# every notebook run waits for the pair check (order-only: it never makes a figure out of date)
+$(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS): | notebooks-check
+
+print-%:                 ## print a variable, e.g. make print-FIGURE_TARGETS
+	@echo $($*)
 
 .PHONY: figures smoke-figures clean-figures

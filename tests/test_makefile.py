@@ -1,0 +1,67 @@
+"""notebooks.mk's lists come from one declaration per output ($(call output,...)): check them against what is in
+figures/ and notebooks/, through make itself."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ROOT / "figures"
+
+pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+
+
+def make_var(name: str) -> list[str]:
+    out = subprocess.run(["make", "-s", "--no-print-directory", f"print-{name}"], cwd=ROOT, capture_output=True,
+                         text=True, check=True, timeout=120)
+    return out.stdout.split()
+
+
+def _covered(filename: str, stems: list[str]) -> bool:
+    stem = filename.split(".", 1)[0]
+    return any(stem == s or stem.startswith(f"{s}_") for s in stems)
+
+
+def test_every_file_in_figures_is_declared_by_a_rule():
+    """A committed output no rule declares would be neither remade by `make figures` nor removed by
+    `make clean-figures`."""
+    stems = make_var("GENERATED_STEMS") + make_var("KEPT_STEMS")
+    files = [p.name for p in FIGURES.iterdir() if p.is_file() and not p.name.startswith(".")]
+    assert files, "figures/ is empty"
+    orphans = sorted(f for f in files if not _covered(f, stems))
+    assert not orphans, f"files in figures/ that no $(call output,...) in notebooks.mk declares: {orphans}"
+
+
+def test_every_declared_stem_and_target_exists():
+    """A declaration without its files is stale (a renamed output, or a rule that no longer writes it)."""
+    files = [p.name for p in FIGURES.iterdir() if p.is_file()]
+    for stem in make_var("GENERATED_STEMS") + make_var("KEPT_STEMS"):
+        assert any(f.split(".", 1)[0] == stem for f in files), f"declared stem {stem!r} has no file in figures/"
+    for target in make_var("FIGURE_TARGETS"):
+        assert (ROOT / target).is_file(), f"declared target {target} does not exist"
+
+
+def test_every_notebook_has_its_own_rule():
+    """Only a notebook a user adds falls to the generic rule (run with its defaults); the project's own are
+    declared, and each declared notebook exists."""
+    own = set(make_var("OWN_NOTEBOOKS"))
+    notebooks = {p.stem for p in (ROOT / "notebooks").glob("*.ipynb")}
+    assert notebooks - own == set(), "notebooks without a rule in notebooks.mk"
+    assert own - notebooks == set(), "notebooks.mk declares notebooks that do not exist"
+    assert make_var("OTHER_NOTEBOOKS") == []
+
+
+def test_clean_figures_keeps_the_calibration_and_what_is_not_generated():
+    """`make -n clean-figures` removes each generated stem's files and nothing of the kept stems."""
+    out = subprocess.run(["make", "-n", "-s", "--no-print-directory", "clean-figures"], cwd=ROOT,
+                         capture_output=True, text=True, check=True, timeout=120).stdout
+    removed = " ".join(line for line in out.splitlines() if line.startswith("rm -f"))
+    for stem in make_var("GENERATED_STEMS"):
+        assert f"figures/{stem}.*" in removed and f"figures/{stem}_*.*" in removed
+    for stem in make_var("KEPT_STEMS"):
+        assert f"figures/{stem}" not in removed
+    assert "data/" not in removed and "models" not in removed

@@ -26,6 +26,14 @@ def test_bad_input_is_one_error_line_and_status_2(capsys, main, argv, words):
     assert len(err) == 1 and err[0].startswith("error: ") and words in err[0], err
 
 
+def test_a_boolean_flag_takes_only_true_or_false(capsys):
+    assert [cli.parse_bool(w) for w in ("true", "False", " yes", "0", "ON")] == [True, False, True, False, True]
+    with pytest.raises(SystemExit) as e:
+        train.main(["--out", "/tmp/never-written", "--speed-planner", "maybe"])
+    assert e.value.code == 2
+    assert "--speed-planner: expected true or false, got 'maybe'" in capsys.readouterr().err
+
+
 def test_debug_shows_the_traceback():
     with pytest.raises(ValueError, match="evaluation drive index"):
         cli.run(evaluate.main, ["--eval-index", "9", "--debug"])

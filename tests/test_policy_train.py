@@ -56,23 +56,27 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     from dataclasses import fields
 
     from trafficsmooth.cli import field_docs
-    from trafficsmooth.env import EnvConfig
+    from trafficsmooth.env import REWARD_SETS, EnvConfig, EpisodeSettings
 
     for cls in (TrainSettings, EnvConfig):
         docs = field_docs(cls)
         undocumented = [f.name for f in fields(cls) if not docs.get(f.name)]
         assert not undocumented, f"{cls.__name__} fields without a docstring: {undocumented}"
+    # one declaration: the episode settings are the fields both classes inherit, and neither re-declares one
+    episode = {f.name for f in fields(EpisodeSettings)}
+    for cls in (TrainSettings, EnvConfig):
+        assert episode <= {f.name for f in fields(cls)}
+        assert not episode & set(cls.__annotations__), f"{cls.__name__} re-declares an episode setting"
+    assert {f.name for f in fields(TrainSettings)} & {f.name for f in fields(EnvConfig)} == episode | {"reward"}
     # every environment setting of a run reaches its EnvConfig, whatever its value
     s = TrainSettings(n_humans=7, horizon=11, action_repeat=3, speed_planner=False, augmented_value=False,
                       episode_end="continuing", idm="itsc", spawn="equilibrium", reward="authors_itsc",
                       gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0)
+    assert all(getattr(s, k) != getattr(TrainSettings(), k) for k in episode), "a setting is left at its default"
     cfg = s.env_config("/some/data")
-    assert (cfg.n_humans, cfg.horizon, cfg.action_repeat, cfg.speed_planner, cfg.augmented) == (7, 11, 3, False, False)
-    assert (cfg.episode_end, cfg.idm, cfg.spawn) == ("continuing", "itsc", "equilibrium")
-    assert (cfg.gap_closing_accel, cfg.gap_closing_min, cfg.gap_closing_time) == (1.0, 60.0, 3.0)
-    from trafficsmooth.env import REWARD_SETS
-
+    assert {k: getattr(cfg, k) for k in episode} == {k: getattr(s, k) for k in episode}
     assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.data_root == "/some/data"
+    assert cfg.n_obs == 14 and TrainSettings().env_config().n_obs > 14
 
 
 def test_a_diverged_training_stops_with_an_error(tmp_path, monkeypatch):

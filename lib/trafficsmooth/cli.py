@@ -19,6 +19,17 @@ def add_debug_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
 
 
+BOOL_WORDS = {"1": True, "true": True, "yes": True, "on": True, "0": False, "false": False, "no": False, "off": False}
+
+
+def parse_bool(text: str) -> bool:
+    """An argparse ``type`` for true|false flags: any other word is a usage error, not a silent False."""
+    try:
+        return BOOL_WORDS[text.strip().lower()]
+    except KeyError:
+        raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}") from None
+
+
 def run(main: Callable[[list[str] | None], int], argv: Sequence[str] | None = None) -> int:
     """Call ``main(argv)`` under the conventions above and return the exit status."""
     args = list(sys.argv[1:] if argv is None else argv)

@@ -22,7 +22,7 @@ idx   entry                                       unit    scale
 13    planner target 1 km downstream              m/s     40
 ====  ==========================================  ======  =======
 
-With ``augmented=True`` (training), value-function-only entries follow (hidden from the policy, §III-B):
+With ``augmented_value=True`` (training), value-function-only entries follow (hidden from the policy, §III-B):
 
 ====  ==========================================  ========
 idx   entry                                       scale
@@ -118,35 +118,47 @@ at all, as in the authors' code; the platoon jumps to a new chunk and the value 
 
 
 @dataclass(frozen=True)
-class EnvConfig:
-    """What an episode is: drives, platoon, horizon, observation switches, reward weights, IDM set."""
+class EpisodeSettings:
+    """The settings of a training episode that a run chooses: platoon, horizon, observation switches, IDM
+    set, spawn rule and the AV wrapper's gap closing. Declared once, here: :class:`EnvConfig` and
+    :class:`~trafficsmooth.train.TrainSettings` both derive from it. Each field's docstring is its
+    ``--help`` text."""
 
-    drives: tuple[str, ...] = ()
-    """Training drives by name; empty = the four of data/splits.json."""
     n_humans: int = 24
-    """IDM humans behind the AV in each platoon."""
+    """IDM humans behind the AV in each training platoon."""
     horizon: int = HORIZON
-    """Policy steps per episode."""
+    """Policy steps per episode (the paper's 50, i.e. 50 s at action_repeat 10)."""
     action_repeat: int = ACTION_REPEAT
     """Simulation steps of 0.1 s per policy action."""
     speed_planner: bool = True
-    """False feeds DEFAULT_TARGET_SPEED instead of the planner (the paper's ablation)."""
-    augmented: bool = True
-    """Append the value-function-only observations."""
+    """Feed the speed planner's targets; false: the constant DEFAULT_TARGET_SPEED (the paper's ablation)."""
+    augmented_value: bool = True
+    """The value function also sees the value-only observations (§III-B, the augmented value function)."""
     episode_end: str = "terminal"
-    """One of :data:`EPISODE_ENDS`."""
+    """What the horizon is to the learner: terminal, time_limit or continuing (env.EPISODE_ENDS)."""
     idm: str = DEFAULT_IDM
-    """IDM set of the humans (:data:`trafficsmooth.idm.IDM_SETS`)."""
+    """IDM set of the humans (idm.IDM_SETS)."""
+    spawn: str = "authors"
+    """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
+    or equilibrium (the IDM equilibrium gap, the first models' setting) (sim.SPAWN_RULES)."""
+    gap_closing_accel: float = GAP_CLOSING_ACCEL
+    """Acceleration the AV wrapper forces at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors'
+    code."""
+    gap_closing_min: float = GAP_CLOSING_MIN
+    """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
+    gap_closing_time: float = GAP_CLOSING_TIME
+    """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
+
+
+@dataclass(frozen=True)
+class EnvConfig(EpisodeSettings):
+    """What an episode is: the :class:`EpisodeSettings`, plus the drives, the reward weights and the data
+    folder."""
+
+    drives: tuple[str, ...] = ()
+    """Training drives by name; empty = the four of data/splits.json."""
     reward: RewardWeights = RewardWeights()
     """Weights c1..c4 of the reward terms (:data:`REWARD_SETS` names some)."""
-    spawn: str = "authors"
-    """Start gaps of each chunk's platoon: "authors" (3 s / 1.1 s headways, the default) or "equilibrium"."""
-    gap_closing_accel: float = GAP_CLOSING_ACCEL
-    """Acceleration forced at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors' code."""
-    gap_closing_min: float = GAP_CLOSING_MIN
-    """g of h_max = max(g, τ v) (m); the paper's 120 m."""
-    gap_closing_time: float = GAP_CLOSING_TIME
-    """τ of h_max = max(g, τ v) (s); the paper's 6 s."""
     data_root: str | None = None
     """I-24 data folder; None: ``$I24_DATA``, else ../shared/data/i24."""
 
@@ -158,7 +170,7 @@ class EnvConfig:
 
     @property
     def n_obs(self) -> int:
-        return N_POLICY_OBS + (N_VALUE_ONLY_OBS if self.augmented else 0)
+        return N_POLICY_OBS + (N_VALUE_ONLY_OBS if self.augmented_value else 0)
 
     def drive_names(self) -> tuple[str, ...]:
         return self.drives or tuple(load_splits()["train"])
@@ -314,7 +326,7 @@ class PlatoonBatch:
         obs = np.empty((self.n_envs, self.config.n_obs))
         observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
                    gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
-        if self.config.augmented:
+        if self.config.augmented_value:
             extra = obs[:, N_POLICY_OBS:]
             extra[:, 0] = self.t_action / self.config.horizon
             extra[:, 1] = self.config.horizon / 100.0

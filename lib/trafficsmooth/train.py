@@ -38,7 +38,15 @@ from tqdm.auto import tqdm
 
 from . import cli
 from .data import load_drive, load_splits
-from .env import EPISODE_ENDS, N_POLICY_OBS, REWARD_SETS, REWARD_TERMS, EnvConfig, TrafficSmoothingVecEnv
+from .env import (
+    EPISODE_ENDS,
+    N_POLICY_OBS,
+    REWARD_SETS,
+    REWARD_TERMS,
+    EnvConfig,
+    EpisodeSettings,
+    TrafficSmoothingVecEnv,
+)
 from .idm import IDM_SETS
 from .outputs import atomic_path, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
@@ -47,11 +55,11 @@ from .sim import SPAWN_RULES
 
 
 @dataclass(frozen=True)
-class TrainSettings:
-    """Everything that defines a training run (written to the model's sidecar, flat: its keys are the
-    settings of grid and sweep files). The environment's settings take their defaults from
-    :class:`~trafficsmooth.env.EnvConfig`, and :meth:`env_config` passes them on by name; each field's
-    docstring is its ``--help`` text."""
+class TrainSettings(EpisodeSettings):
+    """Everything that defines a training run: the episode's settings (:class:`~trafficsmooth.env.EpisodeSettings`,
+    shared with the environment's :class:`~trafficsmooth.env.EnvConfig`) and PPO's. Written to the model's
+    sidecar flat: its keys are the settings of grid and sweep files. Each field's docstring is its ``--help``
+    text."""
 
     seed: int = 0
     """Seed of the policy's initial weights, SB3's sampling and the environment's random stream."""
@@ -71,31 +79,8 @@ class TrainSettings:
     """Discount factor (the paper's 0.999)."""
     gae_lambda: float = 0.99
     """GAE lambda (the paper's 0.99)."""
-    speed_planner: bool = EnvConfig.speed_planner
-    """Feed the speed planner's targets; false: the constant DEFAULT_TARGET_SPEED (the paper's ablation)."""
-    augmented_value: bool = EnvConfig.augmented
-    """The value function also sees the value-only observations (§III-B, the augmented value function)."""
-    horizon: int = EnvConfig.horizon
-    """Policy steps per episode (the paper's 50, i.e. 50 s at action_repeat 10)."""
-    episode_end: str = EnvConfig.episode_end
-    """What the horizon is to the learner: terminal, time_limit or continuing (env.EPISODE_ENDS)."""
-    action_repeat: int = EnvConfig.action_repeat
-    """Simulation steps of 0.1 s per policy action."""
-    n_humans: int = EnvConfig.n_humans
-    """IDM humans behind the AV in each training platoon."""
-    idm: str = EnvConfig.idm
-    """IDM set of the humans (idm.IDM_SETS)."""
-    spawn: str = EnvConfig.spawn
-    """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
-    or equilibrium (the IDM equilibrium gap, the first models' setting) (sim.SPAWN_RULES)."""
     reward: str = "paper"
     """Reward weight set (env.REWARD_SETS)."""
-    gap_closing_accel: float = EnvConfig.gap_closing_accel
-    """Acceleration the AV wrapper forces at or beyond h_max (m/s^2)."""
-    gap_closing_min: float = EnvConfig.gap_closing_min
-    """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
-    gap_closing_time: float = EnvConfig.gap_closing_time
-    """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
     checkpoint_every: int = 100
     """Save a checkpoint every N iterations (a killed run resumes from the last one)."""
     torch_threads: int = 1
@@ -106,10 +91,9 @@ class TrainSettings:
         return self.n_envs * self.n_steps
 
     def env_config(self, data_root: str | None = None) -> EnvConfig:
-        """The environment of this run: every setting that EnvConfig has by the same name, plus the two
-        that are named differently here (augmented_value, and reward as the name of a weight set)."""
-        same = {f.name for f in fields(EnvConfig)} & {f.name for f in fields(TrainSettings)}
-        return EnvConfig(**{k: getattr(self, k) for k in same - {"reward"}}, augmented=self.augmented_value,
+        """The environment of this run: its episode settings, the weights of its reward set and the data
+        folder."""
+        return EnvConfig(**{f.name: getattr(self, f.name) for f in fields(EpisodeSettings)},
                          reward=REWARD_SETS[self.reward], data_root=data_root)
 
     def validate(self) -> None:
@@ -380,16 +364,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
     ap.add_argument("--fresh", action="store_true", help="ignore checkpoints in --out and start over")
     defaults, docs = TrainSettings(), cli.field_docs(TrainSettings)
-    for f in fields(TrainSettings):
+    episode = {f.name for f in fields(EpisodeSettings)}
+    groups = {False: ap.add_argument_group("run and PPO settings (TrainSettings)"),
+              True: ap.add_argument_group("episode settings (EpisodeSettings, shared with the environment)")}
+    for f in sorted(fields(TrainSettings), key=lambda f: f.name in episode):
         val = getattr(defaults, f.name)
         flag = "--" + f.name.replace("_", "-")
         doc = docs.get(f.name, "").replace("%", "%%")
+        group = groups[f.name in episode]
         if isinstance(val, bool):
-            ap.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes", "on"), default=val,
-                            metavar="true|false", help=f"{doc} (default {val})")
+            group.add_argument(flag, type=cli.parse_bool, default=val, metavar="true|false",
+                               help=f"{doc} (default {val})")
         else:
-            ap.add_argument(flag, type=type(val), default=val, choices=SETTING_CHOICES.get(f.name),
-                            help=f"{doc} (default {val})")
+            group.add_argument(flag, type=type(val), default=val, choices=SETTING_CHOICES.get(f.name),
+                               help=f"{doc} (default {val})")
     args = ap.parse_args(argv)
     settings = TrainSettings(**{f.name: getattr(args, f.name) for f in fields(TrainSettings)})
     t0 = time.perf_counter()

@@ -56,7 +56,7 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     from dataclasses import fields
 
     from trafficsmooth.cli import field_docs
-    from trafficsmooth.env import REWARD_SETS, EnvConfig, EpisodeSettings
+    from trafficsmooth.env import N_POLICY_OBS, REWARD_SETS, EnvConfig, EpisodeSettings
 
     for cls in (TrainSettings, EnvConfig):
         docs = field_docs(cls)
@@ -76,7 +76,7 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     cfg = s.env_config("/some/data")
     assert {k: getattr(cfg, k) for k in episode} == {k: getattr(s, k) for k in episode}
     assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.data_root == "/some/data"
-    assert cfg.n_obs == 14 and TrainSettings().env_config().n_obs > 14
+    assert cfg.n_obs == N_POLICY_OBS < TrainSettings().env_config().n_obs
 
 
 def test_a_diverged_training_stops_with_an_error(tmp_path, monkeypatch):

@@ -68,6 +68,7 @@ from . import fast as fast_kernel
 from .data import Drive, load_drive, load_splits
 from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from .idm import DEFAULT_IDM, free_road_term
+from .planner import DEFAULT_TARGET_SPEED
 from .safety import (
     AV_MAX_ACCEL,
     AV_MAX_DECEL,
@@ -91,8 +92,6 @@ N_POLICY_OBS = 5 + HISTORY + len(PLANNER_OFFSETS)
 N_VALUE_ONLY_OBS = 8
 REWARD_TERMS = fast_kernel.TERM_NAMES
 """Names of the four reward terms (the keys of :func:`reward_terms`), in the kernel's order."""
-DEFAULT_TARGET_SPEED = 33.0
-"""Target speed fed to the policy when the speed planner is switched off (m/s)."""
 
 
 @dataclass(frozen=True)

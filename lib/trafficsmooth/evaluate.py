@@ -108,7 +108,7 @@ def gap_closing_of(controller: Controller, gap_closing_min: float | None = None,
     return float(g), float(tau)
 
 
-def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = "authors",
+def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = DEFAULT_IDM,
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
              gap_closing_min: float | None = None, gap_closing_time: float | None = None) -> RunResult:

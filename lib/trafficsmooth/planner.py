@@ -59,6 +59,10 @@ import numpy as np
 
 from .inrix import SegmentSpeeds, has_inrix, load_inrix
 
+DEFAULT_TARGET_SPEED = 33.0
+"""Target speed (m/s) before the planner's first update or without data, and the constant target the policy
+sees when the planner is switched off (the paper's ablation)."""
+
 OBSERVATION_OFFSETS = (0.0, 200.0, 500.0, 1000.0)
 """Positions ahead of the AV (m) at which the policy observes the target speed (paper §III-A)."""
 TIME_EPS = 1e-9
@@ -81,7 +85,7 @@ class PlannerParams:
 
     window: float = 5000.0
     cutoff: float = 15.0
-    default_speed: float = 33.0
+    default_speed: float = DEFAULT_TARGET_SPEED
     n_points: int = 100
     field_shift: bool = False
     shift_speed: float = 4.2

@@ -97,3 +97,16 @@ def test_a_notebook_run_killed_anywhere_leaves_whole_files_and_a_rerun_completes
                                                               ("_runs", ("csv", "md", "json"))) for e in exts]
     assert all(_complete(out / f) for f in expected)
     assert not [f.name for f in out.rglob(".*.tmp*")], "temporary files left behind"
+
+
+def test_records_name_the_platform_the_float_results_depend_on():
+    import platform
+
+    from trafficsmooth.outputs import provenance
+
+    info = provenance({"a": 1})["platform"]
+    assert info["python"] == platform.python_version() and info["machine"] == platform.machine()
+    simd = info["numpy_simd"]
+    assert isinstance(simd, list) and simd, "numpy's SIMD levels were not found"
+    if platform.machine() == "x86_64":
+        assert simd[0].startswith("X86_") or simd[0].startswith("SSE")

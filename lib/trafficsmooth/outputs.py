@@ -11,6 +11,7 @@ import contextlib
 import glob
 import json
 import os
+import platform
 import subprocess
 import tempfile
 from collections.abc import Iterator, Mapping
@@ -100,6 +101,20 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+def platform_info() -> dict[str, Any]:
+    """The machine's part in a result: Python, the CPU architecture and the SIMD levels numpy dispatches to.
+    numpy's vectorised math differs in the last bits between SIMD levels (e.g. AVX2 and AVX-512), which can flip
+    a discrete count such as a throughput line crossing: outputs are bit-identical only on the same level."""
+    info: dict[str, Any] = {"python": platform.python_version(), "machine": platform.machine()}
+    try:
+        from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
+
+        info["numpy_simd"] = list(__cpu_baseline__) + [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+    except ImportError:  # numpy's private module moved: record what is known
+        info["numpy_simd"] = "unknown"
+    return info
+
+
 def portable_path(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> str:
     """``path`` relative to the repository (or as ``<data>/...`` under the I-24 data folder: ``data_root``,
     ``$I24_DATA`` or the default one) when inside it."""
@@ -136,6 +151,7 @@ def provenance(parameters: Mapping[str, Any], data_checksums: Mapping[str, str] 
         "data_sha256": dict(data_checksums or {}),
         "git_commit": git_commit(),
         "packages": package_versions(),
+        "platform": platform_info(),
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
 

@@ -58,7 +58,6 @@ compare_drive = ex.check_int("compare_drive", compare_drive, minimum=1, maximum=
 field_shift = ex.check_bool("field_shift", field_shift)
 PARAMS = dict(data_root=data_root, out_dir=out_dir, smoke=smoke, drives=drives, seed=seed,
               compare_drive=compare_drive, field_shift=field_shift)
-RECORD_PARAMS = {k: (str(v) if v is not None and k in ("data_root", "out_dir") else v) for k, v in PARAMS.items()}
 
 # %%
 import dataclasses
@@ -66,118 +65,28 @@ import dataclasses
 import matplotlib.pyplot as plt
 import numpy as np
 
-from trafficsmooth import outputs, plots
-from trafficsmooth.data import data_root as find_data_root
+from trafficsmooth import outputs, planner_plots
 from trafficsmooth.data import load_drive, load_splits
-from trafficsmooth.inrix import has_inrix, load_inrix
-from trafficsmooth.planner import PlannerParams, SpeedPlanner, segments_for_drive
+from trafficsmooth.inrix import load_inrix
+from trafficsmooth.planner import PlannerParams
 from trafficsmooth.synthetic_inrix import SyntheticParams, covered_cells, speeds_at_real_cells, synthetic_inrix
 from trafficsmooth.synthetic_inrix import rmse as rmse_of
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
-BASE = find_data_root(DATA_ROOT).resolve()
 EVAL_NAMES = load_splits()["eval"]
 SELECTED = ex.effective(smoke, drives=drives).drives
 PLANNER_PARAMS = dataclasses.replace(PlannerParams(), field_shift=field_shift)
-PLOT_DT = 1.0  # time step of the target-speed curve (s)
 print(f"outputs in {out_dir}; drives {SELECTED}; smoke={smoke}; planner {PLANNER_PARAMS}")
 
-
 # %%
-def checksums(drive, seg) -> dict:
-    """SHA-256 of the drive file (relative to the data folder) and of the INRIX files behind ``seg``."""
-    try:
-        key = str(drive.path.resolve().relative_to(BASE))
-    except ValueError:
-        key = str(drive.path)
-    out = {key: drive.sha256}
-    out.update({k: v for k, v in seg.sha256.items() if k != str(drive.path)})
-    return out
-
-
-def cell_edges(seg, t_end: float, x_lo: float, x_hi: float):
-    """Time edges (update k holds until update k+1; the last until t_end) and position edges (m)."""
-    t_edges = np.append(seg.update_times, max(t_end, seg.update_times[-1] + 1.0))
-    x_edges = np.append(seg.segment_starts, seg.segment_ends[-1])
-    return t_edges, x_edges
-
-
-def heat_map(ax, seg, t_end, x_lim):
-    t_edges, x_edges = cell_edges(seg, t_end, *x_lim)
-    return ax.pcolormesh(t_edges, x_edges / 1000.0, seg.speeds.T, cmap=plots.SPEED_CMAP, vmin=0.0,
-                         vmax=plots.SPEED_VMAX, shading="flat", rasterized=True)
-
-
-def drive_column(axes, index: int, first: bool):
-    """Draw drive ``index`` into a column of three axes (leader speed, segment speeds, planner target);
-    returns the heat map (for the colour bar), the provenance of the column and a one-line summary."""
-    ax_v, ax_h, ax_p = axes
-    name = EVAL_NAMES[index - 1]
-    drive = load_drive(name, DATA_ROOT)
-    real = has_inrix(name, DATA_ROOT)
-    seg = segments_for_drive(drive, DATA_ROOT, synthetic_if_missing=True, seed=seed)
-    planner = SpeedPlanner.from_segments(seg, PLANNER_PARAMS)
-    step = int(round(PLOT_DT / (drive.t[1] - drive.t[0])))
-    t, x, v = drive.t[::step], drive.x[::step], drive.v[::step]
-    target = planner.targets(t, x, offsets=(0.0, 1000.0))           # (n, 2) m/s
-    x_lim = (-3.0, drive.x[-1] / 1000.0 + 2.0)                         # km
-    source = "real INRIX" if real else "synthetic INRIX"
-    ax_v.plot(t, v, color=plots.LEADER_COLOR, lw=0.7, label="trajectory leader")
-    ax_v.set_title(f"Drive {index}\n{source}", loc="left")
-    mesh = heat_map(ax_h, seg, drive.duration, x_lim)
-    ax_h.plot(drive.t, drive.x / 1000.0, color="white", lw=1.4)
-    ax_h.plot(drive.t, drive.x / 1000.0, color="black", lw=0.6, label="the drive")
-    ax_h.set_ylim(*x_lim)
-    ax_p.plot(t, v, color="0.75", lw=0.5, label="drive speed")
-    ax_p.plot(t, target[:, 0], color=plots.FIRST_AV_COLOR, lw=0.9, label="target at the vehicle")
-    ax_p.plot(t, target[:, 1], color=plots.FIRST_AV_COLOR, lw=0.7, ls="--", label="target 1 km ahead")
-    ax_p.set_xlabel("Time (s)")
-    for ax in (ax_v, ax_p):
-        ax.set_ylim(0, 36)
-        ax.grid(True)
-    ax_v.set_xlim(min(seg.update_times[0], 0.0), drive.duration)
-    if first:
-        ax_v.set_ylabel("Leader speed (m/s)")
-        ax_h.set_ylabel("Position (km)")
-        ax_p.set_ylabel("Planner target (m/s)")
-    record = {"drive_index": index, "drive": name, "inrix": source,
-              "synthetic_params": None if real else dataclasses.asdict(SyntheticParams()),
-              "checksums": checksums(drive, seg)}
-    summary = (f"drive {index} ({name}, {source}): {seg.n_updates} updates x {seg.n_segments} segments; "
-               f"target {target[:, 0].min():.1f}..{target[:, 0].max():.1f} m/s")
-    return mesh, record, summary
-
-
-def planner_figure(indices):
-    """Every selected drive in one figure: a column per drive, rows leader speed, segment speeds, target."""
-    n = len(indices)
-    with plots.paper_style():
-        fig, axes = plt.subplots(3, n, figsize=(plots.DOUBLE_COLUMN, 5.2), squeeze=False, sharex="col", sharey="row",
-                                 height_ratios=[1.0, 1.4, 1.0])
-        columns = [drive_column(axes[:, j], i, j == 0) for j, i in enumerate(indices)]
-        for ax in axes[:2].flat:
-            plt.setp(ax.get_xticklabels(), visible=False)
-        fig.colorbar(columns[-1][0], ax=axes[1, :], label="Segment speed (m/s)", fraction=0.03, pad=0.01)
-        handles = [h for row in (0, 1, 2) for h in zip(*axes[row, 0].get_legend_handles_labels(), strict=True)]
-        fig.legend(*zip(*handles, strict=True), loc="outside lower center", ncol=len(handles), frameon=False)
-        fig.suptitle("Speed planner on the evaluation drives: INRIX segment speeds as broadcast and the target "
-                     "speed (the leader's positions stand in for the first AV's)")
-    checks, drives_rec = {}, []
-    for _, rec, summary in columns:
-        checks |= rec.pop("checksums")
-        drives_rec.append(rec)
-        print(summary)
-    record = outputs.provenance({**RECORD_PARAMS, "planner_params": dataclasses.asdict(PLANNER_PARAMS),
-                                 "drives_shown": drives_rec,
-                                 "target_proxy": "trajectory leader's positions stand in for the first AV's"},
-                                data_checksums=checks, seed=seed, data_root=DATA_ROOT)
-    written = outputs.save_figure(fig, out_dir / "speed_planner_drives", record=record)
-    print(f"-> {[p.name for p in written]}")
-    return fig
-
-
-# %%
-fig = planner_figure(SELECTED)
+DRIVES = [planner_plots.planner_drive(i, DATA_ROOT, seed=seed, params=PLANNER_PARAMS) for i in SELECTED]
+fig, summaries = planner_plots.planner_drives_figure(DRIVES)
+print("\n".join(summaries))
+REC = ex.record(PARAMS, [d.drive.name for d in DRIVES], seed=seed, data_root=DATA_ROOT,
+                planner_params=dataclasses.asdict(PLANNER_PARAMS), drives_shown=[d.record() for d in DRIVES],
+                target_proxy="trajectory leader's positions stand in for the first AV's")
+written = outputs.save_figure(fig, out_dir / "speed_planner_drives", record=REC)
+print(f"-> {[p.name for p in written]}")
 plt.show()
 plt.close(fig)
 
@@ -198,29 +107,10 @@ seen = speeds_at_real_cells(syn, real)
 ok = covered_cells(real, drive) & np.isfinite(seen)  # the cells scripts/validate_synthetic_inrix.py scores
 rmse = rmse_of(seen[ok] - real.speeds[ok])
 baseline = rmse_of(drive.v.mean() - real.speeds[ok])
-x_lim = (-3.0, drive.x[-1] / 1000.0 + 2.0)
-t_lim = (min(real.update_times[0], syn.update_times[0]), drive.duration)
-with plots.paper_style():
-    fig, axes = plt.subplots(1, 2, figsize=(plots.DOUBLE_COLUMN, 2.6), sharex=True, sharey=True,
-                             layout="constrained")
-    for ax, seg, label in ((axes[0], real, "Real INRIX"), (axes[1], syn, f"Synthetic INRIX (seed {seed})")):
-        mesh = heat_map(ax, seg, drive.duration, x_lim)
-        ax.plot(drive.t, drive.x / 1000.0, color="white", lw=1.6)
-        ax.plot(drive.t, drive.x / 1000.0, color="black", lw=0.7)
-        ax.set_title(f"{label}: {seg.n_segments} segments, {seg.n_updates} updates", loc="left")
-        ax.set_xlabel("Time since the drive's start (s)")
-        ax.set_xlim(*t_lim)
-        ax.set_ylim(*x_lim)
-    axes[0].set_ylabel("Position (km)")
-    fig.colorbar(mesh, ax=axes, label="Speed (m/s)", fraction=0.04, pad=0.01)
-    fig.suptitle(f"Drive {compare_drive}: synthetic vs real segment speeds, RMSE {rmse:.2f} m/s over "
-                 f"{int(ok.sum())} cells (constant drive-mean speed: {baseline:.2f} m/s)")
-record = outputs.provenance(
-    {**RECORD_PARAMS, "drive": name,
-     "rmse_m_s": rmse, "rmse_constant_m_s": baseline, "n_cells": int(ok.sum()),
-     "synthetic_params": dataclasses.asdict(SyntheticParams())},
-    data_checksums=checksums(drive, real), seed=seed, data_root=DATA_ROOT)
-written = outputs.save_figure(fig, out_dir / "synthetic_vs_real_inrix", record=record)
+fig = planner_plots.inrix_comparison_figure(drive, compare_drive, real, syn, seed, rmse, baseline, int(ok.sum()))
+REC = ex.record(PARAMS, [name], seed=seed, data_root=DATA_ROOT, drive=name, rmse_m_s=rmse,
+                rmse_constant_m_s=baseline, n_cells=int(ok.sum()), synthetic_params=dataclasses.asdict(SyntheticParams()))
+written = outputs.save_figure(fig, out_dir / "synthetic_vs_real_inrix", record=REC)
 print(f"drive {compare_drive}: RMSE {rmse:.2f} m/s (baseline {baseline:.2f}) -> {[p.name for p in written]}")
 plt.show()
 plt.close(fig)

@@ -235,3 +235,65 @@ def test_calibrate_round_trip_through_json(tmp_path):
     np.testing.assert_allclose(p_cut_out(v, params), cal.cut_out(v), rtol=1e-12)
     np.testing.assert_allclose(p_cut_in(h[1:3], v[1:3], params), 2e-4 + 1e-5 * h[1:3], rtol=FIT_RTOL)
     assert params.ratio_mean == pytest.approx(0.5, abs=0.03)
+
+
+def _fake_calibration(breakpoint=20.0):
+    """A Calibration stand-in with known coefficients: cut-in pieces c = (1e-3, -1e-5, 0) below and
+    (2e-3, 0, 0) above ``breakpoint``, cut-out (1e-4, 1e-5, 0), gap ratio N(0.4, 0.2)."""
+    from types import SimpleNamespace
+
+    low, high, out = (1e-3, -1e-5, 0.0), (2e-3, 0.0, 0.0), (1e-4, 1e-5, 0.0)
+
+    class CutIn:
+        def __init__(self):
+            self.breakpoint, self.low, self.high = breakpoint, SimpleNamespace(coeffs=low), SimpleNamespace(coeffs=high)
+
+        def __call__(self, h, v):
+            h, v = np.asarray(h, float), np.asarray(v, float)
+            return np.where(v <= breakpoint, low[0] + low[1] * h, high[0] + 0 * h)
+
+    class CutOut:
+        coeffs = out
+
+        def __call__(self, v):
+            return out[0] + out[1] * np.asarray(v, float)
+
+    return SimpleNamespace(cut_in=CutIn(), cut_out=CutOut(), gap_ratio=SimpleNamespace(mean=0.4, std=0.2))
+
+
+def test_coefficient_table_and_operating_points_by_hand():
+    from trafficsmooth.lane_calibration import report
+
+    paper = load_lane_change_params("paper")
+    cal = _fake_calibration()
+    boot = pd.DataFrame({f"{k}_c{i}": np.linspace(0.0, 1.0, 41) * (i + 1) for k in ("in_low", "in_high", "out")
+                         for i in range(3)} | {"ratio_mean": np.linspace(0.3, 0.5, 41), "ratio_std": np.nan})
+    assert report.bootstrap_ci(boot, "in_low_c0") == pytest.approx((0.025, 0.975))  # percentiles of 0..1
+    assert all(np.isnan(report.bootstrap_ci(boot, "ratio_std")))  # no values
+    assert all(np.isnan(report.bootstrap_ci(pd.DataFrame(), "x")))
+    tab = report.coefficient_table(cal, paper, boot)
+    assert len(tab) == 1 + 9 + 2
+    assert tab.iloc[0].ours == 20.0 and tab.iloc[0].authors == paper.in_breaks[0]
+    low_c1 = tab[(tab.part.str.startswith("cut-in, v_lead <=")) & tab.coefficient.str.startswith("c1")].iloc[0]
+    assert low_c1.ours == -1e-5 and low_c1.authors == pytest.approx(paper.in_coeffs[0][1] / paper.in_divisors[0])
+    assert (low_c1.ours_ci_lo, low_c1.ours_ci_hi) == pytest.approx((0.05, 1.95))  # c1 draws are 2 x 0..1
+    out_c0 = tab[(tab.part == "cut-out") & tab.coefficient.str.startswith("c0")].iloc[0]
+    assert out_c0.authors == pytest.approx(paper.out_coeffs[0] / paper.out_divisor)
+
+    points = report.operating_points(cal, paper, boot, points=((50.0, 10.0), (50.0, 30.0)))
+    assert points["P_in ours"].tolist() == pytest.approx([1e-3 - 5e-4, 2e-3])
+    assert points["P_out ours"].tolist() == pytest.approx([2e-4, 4e-4])
+    assert points["P_in authors'"].tolist() == pytest.approx(p_cut_in(np.array([50.0, 50.0]), np.array([10.0, 30.0]),
+                                                                      paper).tolist())
+    # every draw's probability is clipped to [0, 1]: draws c = (s, 2s, 3s), s in 0..1, at h = 50 give >= 1 for s > 0
+    assert points["P_in ours 97.5%"].tolist() == [1.0, 1.0] and points["P_in ours 2.5%"].min() >= 0.0
+    assert "P_in ours 2.5%" not in report.operating_points(cal, paper, pd.DataFrame()).columns
+
+
+def test_check_positive_names_the_parameter():
+    from trafficsmooth import experiments as ex
+
+    assert ex.check_positive("jump_min", 5) == 5.0
+    for bad in (0, -1.0, "5", True, float("inf")):
+        with pytest.raises(ValueError, match="jump_min"):
+            ex.check_positive("jump_min", bad)

@@ -27,6 +27,7 @@ from .params import (  # noqa: F401
     check_lane_change_list,
     check_lane_changes,
     check_planner,
+    check_positive,
     check_str,
     check_suffix,
     notebook_dir,

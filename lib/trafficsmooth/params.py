@@ -52,6 +52,14 @@ def check_float(name: str, value: Any, minimum: float | None = None, maximum: fl
     return value
 
 
+def check_positive(name: str, value: Any) -> float:
+    """A finite real number > 0."""
+    value = check_float(name, value, minimum=0.0)
+    if value <= 0:
+        raise _fail(name, value, "expected a number > 0")
+    return value
+
+
 def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
     choices = list(choices)
     if not any(value == c and isinstance(value, bool) == isinstance(c, bool) for c in choices):

@@ -29,6 +29,19 @@ def test_a_figure_written_twice_is_byte_identical(tmp_path):
     assert digests[0] == digests[1]
 
 
+def test_a_figure_saved_outside_any_style_embeds_truetype_fonts(tmp_path):
+    """matplotlib's default PDF font type (3) is read when saving; save_figure sets 42 whatever the caller's
+    rcParams."""
+    assert plt.rcParams["pdf.fonttype"] == 3
+    fig, ax = plt.subplots()
+    ax.set_title("Speed (m/s)")
+    save_figure(fig, tmp_path / "f")
+    plt.close(fig)
+    pdf = (tmp_path / "f.pdf").read_bytes()
+    assert b"/Subtype /Type3" not in pdf and b"/FontFile2" in pdf
+    assert plt.rcParams["pdf.fonttype"] == 3  # restored
+
+
 def test_a_failed_write_leaves_nothing(tmp_path):
     class Broken:
         def to_csv(self, *args, **kwargs):

@@ -158,16 +158,22 @@ def provenance(parameters: Mapping[str, Any], data_checksums: Mapping[str, str] 
 
 _FIXED_METADATA = {"pdf": {"CreationDate": None, "ModDate": None}, "svg": {"Date": None}}
 """Metadata that would embed the time of writing, removed so that a rerun writes the same bytes."""
+_EMBEDDED_FONTS = {"pdf.fonttype": 42, "ps.fonttype": 42}
+"""TrueType fonts in PDF and PS (matplotlib's default, Type 3, is refused by IEEE's PDF checks); read at save
+time, so set here rather than only in the style a figure was drawn in."""
 
 
 def save_figure(fig, stem: str | os.PathLike, record: Mapping[str, Any] | None = None,
                 formats: tuple[str, ...] = ("png", "pdf"), dpi: int = 200) -> list[Path]:
-    """Save a matplotlib figure as ``stem.png`` and ``stem.pdf`` (atomically), and ``stem.json`` if ``record``."""
+    """Save a matplotlib figure as ``stem.png`` and ``stem.pdf`` (atomically, fonts embedded as TrueType), and
+    ``stem.json`` if ``record``."""
+    import matplotlib as mpl
+
     stem = Path(stem)
     written = []
     for ext in formats:
         target = stem.with_suffix(f".{ext}")
-        with atomic_path(target) as tmp:
+        with atomic_path(target) as tmp, mpl.rc_context(_EMBEDDED_FONTS):
             fig.savefig(tmp, format=ext, dpi=dpi, bbox_inches="tight", metadata=_FIXED_METADATA.get(ext))
         written.append(target)
     if record is not None:

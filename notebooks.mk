@@ -102,11 +102,16 @@ ifneq ($(filter lane_change_calibration,$(ALL_NOTEBOOKS)),)
 CALIBRATED := data/lane_change_calibrated.json
 # (the JSON depends on the detector, the fits and the lane-change model only, not on the plotting code). Its
 # figures are kept by clean-figures, as the committed JSON they document is (Table I's records name its checksum).
+# The notebook rewrites the JSON only when the coefficients change (not for a new provenance alone), so a run
+# that changes nothing leaves the JSON, and Table I behind it, up to date; its stamp records the run.
 $(call output,lane_change_calibration,$(CALIBRATED),)
 KEPT_STEMS := lane_change_detector_examples lane_change_fit lane_change_coefficients
-$(CALIBRATED): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
-               lib/trafficsmooth/lanes.py | $(STAMP)
-	$(call run_nb,lane_change_calibration,lane_change_calibration,)
+CALIBRATION_RUN := $(NB_OUT)/lane_change_calibration.done
+$(CALIBRATED): $(CALIBRATION_RUN) ;
+$(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
+                    lib/trafficsmooth/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
+	$(call run_nb,lane_change_calibration,lane_change_calibration,) && touch $@
+FORCE:
 endif
 
 # ---- Table I (with the robustness rows of the calibrated lane changes) and the planner ablation -------------
@@ -209,9 +214,9 @@ figures: $(FIGURE_TARGETS)
 	@echo "figures and tables are in $(FIG)/; executed notebooks in $(NB_OUT)/"
 
 # every notebook run waits for the pair check (order-only: it never makes a figure out of date)
-$(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS): | notebooks-check
+$(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(CALIBRATION_RUN): | notebooks-check
 
 print-%:                 ## print a variable, e.g. make print-FIGURE_TARGETS
 	@echo $($*)
 
-.PHONY: figures smoke-figures clean-figures
+.PHONY: figures smoke-figures clean-figures FORCE

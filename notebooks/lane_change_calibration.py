@@ -182,12 +182,14 @@ points
 # ## Writing the coefficients
 #
 # Same schema as `lane_change_paper.json` (divisors 1), plus counts, exposure, the drives used and skipped,
-# the detector's thresholds, the bootstrap intervals and the provenance. Written atomically.
+# the detector's thresholds, the bootstrap intervals and the provenance. Written atomically, and only when
+# something but the provenance changed.
 
 # %%
 doc = report.calibrated_document(cal, boot_tab, points, outputs.provenance(params, {}, seed, data_root=ROOT))
 params_from_dict(doc, str(JSON_OUT))  # the simulator can read it
-outputs.write_json(JSON_OUT, doc)
+# unchanged coefficients leave the file (and the checksum every Table I record names) as it is
+written = outputs.write_json_if_changed(JSON_OUT, doc, ignore=("provenance",))
 ours = load_lane_change_params(JSON_OUT)
-print(f"wrote {JSON_OUT}")
+print(f"{'wrote' if written else 'unchanged (only the provenance would differ), kept'} {JSON_OUT}")
 print(ours)

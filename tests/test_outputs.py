@@ -1,6 +1,7 @@
 """Outputs: figures written twice are the same bytes (no embedded dates); writes are atomic."""
 
 import hashlib
+import json
 import time
 
 import matplotlib
@@ -123,3 +124,24 @@ def test_records_name_the_platform_the_float_results_depend_on():
     assert isinstance(simd, list) and simd, "numpy's SIMD levels were not found"
     if platform.machine() == "x86_64":
         assert simd[0].startswith("X86_") or simd[0].startswith("SSE")
+
+
+def test_write_json_if_changed_leaves_a_file_with_the_same_content_alone(tmp_path):
+    import os
+
+    from trafficsmooth.outputs import write_json_if_changed
+
+    path = tmp_path / "coefficients.json"
+    assert write_json_if_changed(path, {"c": [1.0, 2.0], "provenance": {"git_commit": "a"}})  # missing: written
+    os.utime(path, (1_000_000, 1_000_000))
+    before = path.read_bytes()
+    # only the provenance differs: left alone, bytes and time stamp
+    assert not write_json_if_changed(path, {"c": [1.0, 2.0], "provenance": {"git_commit": "b"}})
+    assert path.read_bytes() == before and path.stat().st_mtime == 1_000_000
+    # a coefficient differs in its last digit: written
+    assert write_json_if_changed(path, {"c": [1.0, 2.0000000000000004], "provenance": {"git_commit": "b"}})
+    assert '"git_commit": "b"' in path.read_text()
+    # a key added, or a file that is not JSON: written
+    assert write_json_if_changed(path, {"c": [1.0, 2.0000000000000004], "n": 1, "provenance": {}})
+    path.write_text("{not json")
+    assert write_json_if_changed(path, {"c": [1.0]}) and json.loads(path.read_text()) == {"c": [1.0]}

@@ -55,6 +55,23 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
     return write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n")
 
 
+def write_json_if_changed(path: str | os.PathLike, obj: Any, ignore: tuple[str, ...] = ("provenance",)) -> bool:
+    """Write ``obj`` as :func:`write_json` does unless ``path`` already holds the same document apart from the
+    top-level keys ``ignore``; True if written. A file left alone keeps its bytes and time stamp, so make does
+    not redo what depends on it, and records that name its checksum stay true."""
+    path = Path(path)
+    new = json.loads(json.dumps(obj, sort_keys=True, default=_jsonable))
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        old = None
+    if isinstance(old, dict) and isinstance(new, dict) and \
+            {k: v for k, v in old.items() if k not in ignore} == {k: v for k, v in new.items() if k not in ignore}:
+        return False
+    write_json(path, obj)
+    return True
+
+
 def _jsonable(obj: Any) -> Any:
     if hasattr(obj, "tolist"):
         return obj.tolist()

@@ -106,12 +106,15 @@ CALIBRATED := data/lane_change_calibrated.json
 # that changes nothing leaves the JSON, and Table I behind it, up to date; its stamp records the run.
 $(call output,lane_change_calibration,$(CALIBRATED),)
 KEPT_STEMS := lane_change_detector_examples lane_change_fit lane_change_coefficients
-CALIBRATION_RUN := $(NB_OUT)/lane_change_calibration.done
+CALIBRATION_RUN := output/lane_change_calibration.done
 $(CALIBRATED): $(CALIBRATION_RUN) ;
 $(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
                     lib/trafficsmooth/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,) && touch $@
 FORCE:
+# (the stamp lies outside $(NB_OUT), so clean-figures keeps it; a fresh clone has none and runs the notebook once,
+# which keeps the JSON but rewrites the sidecars of its figures. The figures are not redrawn when only the
+# plotting code, lane_change_plots.py, changes.)
 endif
 
 # ---- Table I (with the robustness rows of the calibrated lane changes) and the planner ablation -------------
@@ -217,6 +220,6 @@ figures: $(FIGURE_TARGETS)
 $(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(CALIBRATION_RUN): | notebooks-check
 
 print-%:                 ## print a variable, e.g. make print-FIGURE_TARGETS
-	@echo $($*)
+	@:$(info $($*))
 
 .PHONY: figures smoke-figures clean-figures FORCE

@@ -135,7 +135,7 @@ events.groupby("kind")[["gap_before", "gap_after", "jump", "ratio", "v_lead_befo
 examples = lane_change_plots.example_events(cands)
 record = outputs.provenance(params, checksums, seed, data_root=ROOT) | {
     "examples": examples[["drive", "kind", "row_before", "row_after", "jump", "reason"]].to_dict(orient="records")}
-with plots.paper_style():  # saved in the paper's style too (its PDF font type is read when saving)
+with plots.paper_style():  # saved in the style too: tick labels are made when the figure is drawn
     fig = lane_change_plots.detector_examples_figure(examples, lane_change_plots.radar_reader(direction, ROOT),
                                                      direction)
     outputs.save_figure(fig, OUT / "lane_change_detector_examples", record)

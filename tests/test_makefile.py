@@ -56,12 +56,21 @@ def test_every_notebook_has_its_own_rule():
 
 
 def test_clean_figures_keeps_the_calibration_and_what_is_not_generated():
-    """`make -n clean-figures` removes each generated stem's files and nothing of the kept stems."""
+    """`make -n clean-figures` removes every file of each generated stem and no file of a kept stem (the globs
+    are matched against the files in figures/, so a stem that is a prefix of a kept one would be caught)."""
+    import fnmatch
+    import shlex
+
     out = subprocess.run(["make", "-n", "-s", "--no-print-directory", "clean-figures"], cwd=ROOT,
                          capture_output=True, text=True, check=True, timeout=120).stdout
-    removed = " ".join(line for line in out.splitlines() if line.startswith("rm -f"))
-    for stem in make_var("GENERATED_STEMS"):
-        assert f"figures/{stem}.*" in removed and f"figures/{stem}_*.*" in removed
-    for stem in make_var("KEPT_STEMS"):
-        assert f"figures/{stem}" not in removed
-    assert "data/" not in removed and "models" not in removed
+    globs = [g for line in out.splitlines() if line.startswith("rm -f") for g in shlex.split(line)[2:]]
+    assert globs and not any(g.startswith(("data", "models")) for g in globs)
+    files = [f"figures/{p.name}" for p in FIGURES.iterdir() if p.is_file()]
+    removed = {f for f in files if any(fnmatch.fnmatch(f, g) for g in globs)}
+    generated, kept = make_var("GENERATED_STEMS"), make_var("KEPT_STEMS")
+    for f in files:
+        name = f.split("/", 1)[1]
+        if _covered(name, kept) and not _covered(name, generated):
+            assert f not in removed, f"clean-figures would remove {f}, a file of a kept stem"
+        elif _covered(name, generated):
+            assert f in removed, f"clean-figures would leave {f} behind"

@@ -33,14 +33,16 @@ def test_a_figure_written_twice_is_byte_identical(tmp_path):
 def test_a_figure_saved_outside_any_style_embeds_truetype_fonts(tmp_path):
     """matplotlib's default PDF font type (3) is read when saving; save_figure sets 42 whatever the caller's
     rcParams."""
-    assert plt.rcParams["pdf.fonttype"] == 3
-    fig, ax = plt.subplots()
-    ax.set_title("Speed (m/s)")
-    save_figure(fig, tmp_path / "f")
-    plt.close(fig)
+    import matplotlib as mpl
+
+    with mpl.rc_context({"pdf.fonttype": 3}):  # matplotlib's default, whatever a matplotlibrc says
+        fig, ax = plt.subplots()
+        ax.set_title("Speed (m/s)")
+        save_figure(fig, tmp_path / "f")
+        plt.close(fig)
+        assert plt.rcParams["pdf.fonttype"] == 3  # restored after the save
     pdf = (tmp_path / "f.pdf").read_bytes()
     assert b"/Subtype /Type3" not in pdf and b"/FontFile2" in pdf
-    assert plt.rcParams["pdf.fonttype"] == 3  # restored
 
 
 def test_a_failed_write_leaves_nothing(tmp_path):
@@ -141,6 +143,9 @@ def test_write_json_if_changed_leaves_a_file_with_the_same_content_alone(tmp_pat
     # a coefficient differs in its last digit: written
     assert write_json_if_changed(path, {"c": [1.0, 2.0000000000000004], "provenance": {"git_commit": "b"}})
     assert '"git_commit": "b"' in path.read_text()
+    # NaN (a bootstrap interval without draws) equals NaN
+    assert write_json_if_changed(path, {"ci": [float("nan"), 1.0]})
+    assert not write_json_if_changed(path, {"ci": [float("nan"), 1.0], "provenance": {"git_commit": "c"}})
     # a key added, or a file that is not JSON: written
     assert write_json_if_changed(path, {"c": [1.0, 2.0000000000000004], "n": 1, "provenance": {}})
     path.write_text("{not json")

@@ -60,13 +60,16 @@ def write_json_if_changed(path: str | os.PathLike, obj: Any, ignore: tuple[str, 
     top-level keys ``ignore``; True if written. A file left alone keeps its bytes and time stamp, so make does
     not redo what depends on it, and records that name its checksum stay true."""
     path = Path(path)
-    new = json.loads(json.dumps(obj, sort_keys=True, default=_jsonable))
+
+    def canonical(doc: Any) -> str:  # strings, so that NaN equals NaN
+        kept = {k: v for k, v in doc.items() if k not in ignore} if isinstance(doc, dict) else doc
+        return json.dumps(kept, sort_keys=True, default=_jsonable)
+
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
         old = None
-    if isinstance(old, dict) and isinstance(new, dict) and \
-            {k: v for k, v in old.items() if k not in ignore} == {k: v for k, v in new.items() if k not in ignore}:
+    if old is not None and canonical(old) == canonical(json.loads(json.dumps(obj, default=_jsonable))):
         return False
     write_json(path, obj)
     return True

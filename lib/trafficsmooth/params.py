@@ -54,10 +54,10 @@ def check_float(name: str, value: Any, minimum: float | None = None, maximum: fl
 
 def check_positive(name: str, value: Any) -> float:
     """A finite real number > 0."""
-    value = check_float(name, value, minimum=0.0)
-    if value <= 0:
-        raise _fail(name, value, "expected a number > 0")
-    return value
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating) \
+            or not math.isfinite(value) or not value > 0:
+        raise _fail(name, value, "expected a finite number > 0")
+    return float(value)
 
 
 def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:

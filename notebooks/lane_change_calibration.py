@@ -136,8 +136,7 @@ examples = lane_change_plots.example_events(cands)
 record = outputs.provenance(params, checksums, seed, data_root=ROOT) | {
     "examples": examples[["drive", "kind", "row_before", "row_after", "jump", "reason"]].to_dict(orient="records")}
 with plots.paper_style():  # saved in the style too: tick labels are made when the figure is drawn
-    fig = lane_change_plots.detector_examples_figure(examples, lane_change_plots.radar_reader(direction, ROOT),
-                                                     direction)
+    fig = lane_change_plots.detector_examples_figure(examples, lane_change_plots.radar_reader(ROOT), direction)
     outputs.save_figure(fig, OUT / "lane_change_detector_examples", record)
 plt.show()
 

@@ -66,14 +66,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from trafficsmooth import outputs, planner_plots
-from trafficsmooth.data import load_drive, load_splits
+from trafficsmooth.data import eval_drive, load_drive
 from trafficsmooth.inrix import load_inrix
 from trafficsmooth.planner import PlannerParams
 from trafficsmooth.synthetic_inrix import SyntheticParams, covered_cells, speeds_at_real_cells, synthetic_inrix
 from trafficsmooth.synthetic_inrix import rmse as rmse_of
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
-EVAL_NAMES = load_splits()["eval"]
 SELECTED = ex.effective(smoke, drives=drives).drives
 PLANNER_PARAMS = dataclasses.replace(PlannerParams(), field_shift=field_shift)
 print(f"outputs in {out_dir}; drives {SELECTED}; smoke={smoke}; planner {PLANNER_PARAMS}")
@@ -99,7 +98,7 @@ plt.close(fig)
 # `scripts/validate_synthetic_inrix.py` gives the table over all 11 drives with real INRIX.
 
 # %%
-name = EVAL_NAMES[compare_drive - 1]
+name = eval_drive(compare_drive)
 drive = load_drive(name, DATA_ROOT)
 real = load_inrix(name, DATA_ROOT)
 syn = synthetic_inrix(drive, seed=seed)

@@ -68,7 +68,7 @@ from . import fast as fast_kernel
 from .data import Drive, load_drive, load_splits
 from .fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from .idm import DEFAULT_IDM, free_road_term
-from .planner import DEFAULT_TARGET_SPEED
+from .planner import DEFAULT_TARGET_SPEED, SpeedPlanner, planner_for_drive
 from .safety import (
     AV_MAX_ACCEL,
     AV_MAX_DECEL,
@@ -190,8 +190,6 @@ def make_planner(drive: Drive, enabled: bool, data_root: str | None = None, seed
     """The drive's speed planner (real INRIX when available, else synthetic), or a constant when disabled."""
     if not enabled:
         return ConstantPlanner()
-    from .planner import planner_for_drive
-
     return planner_for_drive(drive, root=data_root, synthetic_if_missing=True, seed=seed)
 
 
@@ -199,8 +197,6 @@ def make_planner_stack(drives: Sequence[Drive], enabled: bool, data_root: str | 
     """One planner for several drives (query with ``drive=index``), or a constant when disabled."""
     if not enabled:
         return ConstantPlanner()
-    from .planner import SpeedPlanner
-
     return SpeedPlanner.stack([make_planner(d, True, data_root, seed=i) for i, d in enumerate(drives)])
 
 

@@ -14,7 +14,7 @@ import pandas as pd
 
 from . import lane_calibration as lc
 from . import plots
-from .data import DT
+from .data import DT, resolve_drive
 from .lanes import LaneChangeParams, p_cut_in, p_cut_out
 
 EXAMPLE_WINDOW = 40
@@ -27,14 +27,13 @@ WELL_MEASURED_STEPS = 1000
 """Bins with at least this exposure set the y range; wider error bars of thinner bins are cut."""
 
 
-def radar_reader(direction: str, root: str | Path) -> Callable[[str], lc.RadarSeries]:
-    """A function that reads (once) a drive's radar from the data folder ``root`` of ``direction``."""
+def radar_reader(root: str | Path | None = None) -> Callable[[str], lc.RadarSeries]:
+    """A function that reads (once) a drive's radar, the drive given by name, from the data folder ``root``."""
     cache: dict[str, lc.RadarSeries] = {}
 
     def series_of(drive: str) -> lc.RadarSeries:
         if drive not in cache:
-            folder = next(d for d in lc.directions(direction) if (Path(root) / d / drive / "trajectory.csv").is_file())
-            cache[drive] = lc.read_radar(Path(root) / folder / drive / "trajectory.csv")
+            cache[drive] = lc.read_radar(resolve_drive(drive, root))
         return cache[drive]
 
     return series_of

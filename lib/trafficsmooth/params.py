@@ -53,11 +53,11 @@ def check_float(name: str, value: Any, minimum: float | None = None, maximum: fl
 
 
 def check_positive(name: str, value: Any) -> float:
-    """A finite real number > 0."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating) \
-            or not math.isfinite(value) or not value > 0:
-        raise _fail(name, value, "expected a finite number > 0")
-    return float(value)
+    """A finite real number > 0 (:func:`check_float` with an open lower bound)."""
+    number = check_float(name, value)
+    if not number > 0:
+        raise _fail(name, value, "expected a number > 0")
+    return number
 
 
 def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
@@ -157,8 +157,6 @@ def check_lane_change_list(name: str, value: Any) -> list[str | None]:
     if not isinstance(value, list | tuple) or not value:
         raise _fail(name, value, "expected a non-empty list of None / 'paper' / 'calibrated'")
     return [check_lane_changes(f"{name}[{i}]", v) for i, v in enumerate(value)]
-
-
 
 
 class CommonParameters(NamedTuple):

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from . import plots
-from .data import Drive, load_drive, load_splits
+from .data import Drive, eval_drive, load_drive
 from .inrix import SegmentSpeeds, has_inrix
 from .planner import PlannerParams, SpeedPlanner, segments_for_drive
 from .synthetic_inrix import SyntheticParams
@@ -50,7 +50,7 @@ def planner_drive(index: int, data_root: str | None = None, seed: int = 0,
                   params: PlannerParams | None = None) -> PlannerDrive:
     """Evaluation drive ``index`` (1..6) and its planner (``params``, default :class:`PlannerParams`): real
     INRIX where the drive has it, else synthetic INRIX drawn with ``seed``."""
-    name = load_splits()["eval"][index - 1]
+    name = eval_drive(index)
     drive = load_drive(name, data_root)
     segments = segments_for_drive(drive, data_root, synthetic_if_missing=True, seed=seed)
     return PlannerDrive(index, drive, segments, SpeedPlanner.from_segments(segments, params or PlannerParams()),

@@ -94,7 +94,7 @@ def test_a_diverged_training_stops_with_an_error(tmp_path, monkeypatch):
 
 
 def test_settings_validation_names_the_parameter():
-    with pytest.raises(ValueError, match="batch_size 7 must divide"):
+    with pytest.raises(ValueError, match=r"batch_size \(--batch-size\) 7 must divide"):
         TrainSettings(batch_size=7).validate()
 
 
@@ -105,9 +105,9 @@ def test_smoke_training_checkpoints_and_resumes(tmp_path):
     assert latest_checkpoint(tmp_path)[1] == 2
     rows = (tmp_path / "progress.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[0].startswith("iteration,timesteps,wall_s,reward_per_step,penalty_energy")
-    # a longer run in the same folder resumes from iteration 2 instead of starting over
+    # a longer run in the same folder (allowed to replace the 2-iteration model) resumes from iteration 2
     s3 = TrainSettings(**TINY, iterations=3)
-    path = train(s3, tmp_path)
+    path = train(s3, tmp_path, overwrite=True)
     rows = (tmp_path / "progress.csv").read_text().splitlines()
     assert [int(r.split(",")[0]) for r in rows[1:]] == [1, 2, 3]
     record = json.loads(path.with_suffix(".json").read_text())
@@ -151,6 +151,21 @@ def test_a_training_killed_anywhere_resumes_without_a_lost_or_repeated_iteration
     record = json.loads((tmp_path / "model.json").read_text())
     assert record["final"]["iteration"] == 12
     assert (tmp_path / "checkpoints" / "iter_00012.zip").is_file()
+    # and bit for bit what an uninterrupted run gives (every progress column but the wall time, the weights)
+    straight = tmp_path / "straight"
+    subprocess.run([*cmd[:4], str(straight), *cmd[5:]], capture_output=True, check=True, timeout=300)
+
+    def without_wall(folder):
+        return [r.split(",")[:2] + r.split(",")[3:] for r in (folder / "progress.csv").read_text().splitlines()]
+
+    assert without_wall(tmp_path) == without_wall(straight)
+    assert _policy_tensors(tmp_path / "model.zip") == _policy_tensors(straight / "model.zip")
+
+
+def _policy_tensors(path) -> dict[str, list]:
+    from stable_baselines3 import PPO
+
+    return {k: v.tolist() for k, v in PPO.load(path).policy.state_dict().items()}
 
 
 def test_a_training_killed_after_its_last_checkpoint_still_records_the_final_iteration(tmp_path):
@@ -163,3 +178,148 @@ def test_a_training_killed_after_its_last_checkpoint_still_records_the_final_ite
     record = json.loads((tmp_path / "model.json").read_text())
     assert record["final"]["iteration"] == 2 and record["resumed_from_iteration"] == 2
     assert record["final"]["reward_per_step"] < 0
+
+
+# ---- no command loses work (issue 19) ------------------------------------------------------------------------
+FAST = dict(n_envs=4, n_steps=30, batch_size=60, n_epochs=1, speed_planner=False, checkpoint_every=2, horizon=20)
+
+
+def _snapshot(folder):
+    """Bytes and modification times of the finished run's files."""
+    return {n: ((folder / n).read_bytes(), (folder / n).stat().st_mtime_ns)
+            for n in ("model.zip", "model.json", "progress.csv")}
+
+
+def _cli(args, capsys):
+    from trafficsmooth import cli
+    from trafficsmooth.train import main
+
+    code = cli.run(main, args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _flags(settings: dict) -> list[str]:
+    return [a for k, v in settings.items() for a in (f"--{k.replace('_', '-')}", str(v).lower())]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished 3-iteration run (settings, folder); tests copy the folder before touching it."""
+    folder = tmp_path_factory.mktemp("finished")
+    settings = TrainSettings(**FAST, iterations=3)
+    train(settings, folder)
+    return settings, folder
+
+
+def _copy(folder, tmp_path):
+    import shutil
+
+    shutil.copytree(folder, tmp_path / "run")
+    shutil.rmtree(tmp_path / "run" / "checkpoints")  # as in a fresh clone (checkpoints/ is gitignored)
+    return tmp_path / "run"
+
+
+def test_a_rerun_of_a_finished_training_changes_nothing(finished, tmp_path, capsys):
+    settings, folder = finished
+    run = _copy(folder, tmp_path)
+    before = _snapshot(run)
+    code, out, _ = _cli(["--out", str(run), *_flags({**FAST, "iterations": 3})], capsys)
+    assert code == 0 and "up to date" in out
+    assert train(settings, run) == run / "model.zip"
+    assert _snapshot(run) == before and not (run / "checkpoints").exists()
+
+
+def test_a_folder_holding_a_model_of_other_settings_is_refused_naming_the_keys(finished, tmp_path, capsys):
+    _, folder = finished
+    run = _copy(folder, tmp_path)
+    before = _snapshot(run)
+    code, _, err = _cli(["--out", str(run), *_flags({**FAST, "iterations": 4, "learning_rate": 0.001})], capsys)
+    assert code == 2 and err.count("\n") == 1 and err.startswith("error: ")
+    assert "iterations (3 there, 4 requested)" in err and "learning_rate" in err and "--overwrite" in err
+    assert _snapshot(run) == before and sorted(p.name for p in run.iterdir()) == sorted(before)
+
+
+def test_an_overwrite_replaces_the_old_model_only_when_it_has_finished(finished, tmp_path):
+    from stable_baselines3 import PPO
+
+    from trafficsmooth.train import PROGRESS_PARTIAL, read_sidecar
+
+    _, folder = finished
+    run = _copy(folder, tmp_path)
+    before = _snapshot(run)
+    other = TrainSettings(**{**FAST, "iterations": 4, "seed": 1})
+
+    def stop_at_3(row):
+        if row["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(other, run, overwrite=True, report=stop_at_3)
+    assert _snapshot(run) == before  # the old model, its sidecar and its log, untouched
+    assert len((run / PROGRESS_PARTIAL).read_text().splitlines()) == 1 + 3
+    path = train(other, run, overwrite=True)
+    record = read_sidecar(path)
+    assert record["parameters"]["seed"] == 1 and record["resumed_from_iteration"] == 2
+    assert [int(r.split(",")[0]) for r in (run / "progress.csv").read_text().splitlines()[1:]] == [1, 2, 3, 4]
+    assert not (run / PROGRESS_PARTIAL).exists() and cached_model(other, run) == path
+    PPO.load(path)
+
+
+def test_checkpoints_of_other_settings_are_not_resumed(finished, tmp_path, capsys):
+    import shutil
+
+    _, folder = finished
+    run = tmp_path / "run"
+    shutil.copytree(folder / "checkpoints", run / "checkpoints")
+    code, _, err = _cli(["--out", str(run), *_flags({**FAST, "iterations": 3, "seed": 5})], capsys)
+    assert code == 2 and "seed (0 there, 5 requested)" in err and "--fresh" in err
+    assert not (run / "model.zip").exists()
+
+
+def test_a_killed_and_resumed_training_is_bit_identical_to_an_uninterrupted_one(finished, tmp_path, capsys):
+    """Every tensor of the policy and the optimiser, and every progress row except the wall time."""
+    import csv
+
+    from stable_baselines3 import PPO
+
+    settings, straight = finished
+
+    def stop_at_3(row):
+        if row["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(settings, tmp_path, report=stop_at_3)
+    assert latest_checkpoint(tmp_path)[1] == 2 and not (tmp_path / "model.zip").exists()
+    capsys.readouterr()
+    train(settings, tmp_path)
+    assert "resuming from iteration 2 of 3" in capsys.readouterr().err
+
+    def rows(folder):
+        with open(folder / "progress.csv", newline="") as f:
+            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+    assert rows(tmp_path) == rows(straight)
+    a, b = PPO.load(straight / "model.zip"), PPO.load(tmp_path / "model.zip")
+    for name, tensor in a.policy.state_dict().items():
+        assert th.equal(tensor, b.policy.state_dict()[name]), name
+    opt_a, opt_b = a.policy.optimizer.state_dict()["state"], b.policy.optimizer.state_dict()["state"]
+    for k in opt_a:
+        for name in opt_a[k]:
+            assert th.equal(th.as_tensor(opt_a[k][name]), th.as_tensor(opt_b[k][name])), (k, name)
+
+
+@pytest.mark.parametrize(("flag", "value", "words"), [
+    ("--checkpoint-every", "0", "checkpoint_every (--checkpoint-every) must be an integer >= 1"),
+    ("--torch-threads", "0", "torch_threads (--torch-threads) must be an integer >= 1"),
+    ("--learning-rate", "-1", "learning_rate (--learning-rate) must be a finite number > 0"),
+    ("--learning-rate", "nan", "learning_rate (--learning-rate) must be a finite number > 0"),
+    ("--seed", "-1", "seed (--seed) must be an integer >= 0"),
+    ("--gap-closing-min", "inf", "gap_closing_min (--gap-closing-min) must be a finite number > 0 m"),
+])
+def test_a_bad_training_setting_is_one_error_naming_its_flag_and_nothing_is_written(tmp_path, capsys, flag, value,
+                                                                                      words):
+    code, _, err = _cli(["--out", str(tmp_path / "run"), flag, value], capsys)
+    assert code == 2 and err == f"error: {words}, got {float(value) if 'rate' in flag or 'min' in flag else value}\n"
+    assert not (tmp_path / "run").exists()

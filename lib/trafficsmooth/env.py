@@ -55,6 +55,7 @@ Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see 
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -275,6 +276,23 @@ class PlatoonBatch:
     def seed(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
 
+    _FIXED = frozenset({"n_envs", "config", "fast", "drives", "planner", "platoon", "chunk_steps", "fuel",
+                        "_fuel_coeffs", "_constants", "_drive_rows", "_scratch"})
+    """Attributes set once by ``__init__`` from the config and the data; everything else is episode state."""
+
+    def episode_state(self) -> dict[str, Any]:
+        """A deep copy of everything that changes while the platoons drive (the random generator, the chunks,
+        the simulator with its vehicles, the AV's speed history, the episode's miles and gallons): what a
+        checkpoint needs to resume mid-episode bit for bit. About 1.3 MB for 100 platoons."""
+        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._FIXED})
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`episode_state` returned (on a batch built with the same config)."""
+        unknown = set(state) & self._FIXED
+        if unknown:
+            raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
+        self.__dict__.update(copy.deepcopy(state))
+
     def reset(self) -> np.ndarray:
         """New chunks for all environments; returns the observations (n_envs, n_obs)."""
         self.drive_idx = self.rng.integers(0, len(self.drives), size=self.n_envs)
@@ -440,6 +458,15 @@ class TrafficSmoothingVecEnv(VecEnv):
             self._seed = None
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self.batch.reset()
+
+    def episode_state(self) -> dict[str, Any]:
+        """The platoons' state (:meth:`PlatoonBatch.episode_state`) and the seed still to apply at the next
+        reset: with :meth:`restore_episode_state`, a checkpoint resumes mid-episode bit for bit."""
+        return {"batch": self.batch.episode_state(), "pending_seed": self._seed}
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        self.batch.restore_episode_state(state["batch"])
+        self._seed = state["pending_seed"]
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)

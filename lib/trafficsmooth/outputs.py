@@ -51,8 +51,14 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
     return Path(path)
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as the JSON text every record is written in (sorted keys, indented, arrays and paths as lists
+    and strings)."""
+    return json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n"
+
+
 def write_json(path: str | os.PathLike, obj: Any) -> Path:
-    return write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n")
+    return write_text(path, json_text(obj))
 
 
 def write_json_if_changed(path: str | os.PathLike, obj: Any, ignore: tuple[str, ...] = ("provenance",)) -> bool:

@@ -76,8 +76,8 @@ def test_the_cheap_examples_run(tmp_path):
         pytest.skip("the committed default model is missing")
     py = [sys.executable, "-m"]
     runs = [
-        ["trafficsmooth.export", str(model), "--out", "policy.onnx"],
-        ["trafficsmooth.evaluate", "--eval-index", "6", "--controller", "onnx", "--model", "policy.onnx", "--json",
+        ["trafficsmooth.export", str(model), "--out", "output/policy.onnx"],
+        ["trafficsmooth.evaluate", "--eval-index", "6", "--controller", "onnx", "--model", "output/policy.onnx", "--json",
          "--steps", "300", "--vehicles", "30"],
         ["trafficsmooth.evaluate", "--eval-index", "6", "--controller", "fs", "--json", "--steps", "300",
          "--vehicles", "30"],
@@ -86,4 +86,17 @@ def test_the_cheap_examples_run(tmp_path):
     for argv in runs:
         done = subprocess.run(py + argv, cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, (argv, done.stderr[-1500:])
-    assert (tmp_path / "policy.onnx").is_file()
+    assert (tmp_path / "output" / "policy.onnx").is_file()
+
+
+GITIGNORED_OR_MODELS = ("output/", "runs/", "models/", "/tmp/")
+
+
+def test_the_examples_write_under_ignored_folders_or_models():
+    """An example's --out / --emissions / papermill output never lands in the repository's root or in figures/."""
+    for argv in MODULE_COMMANDS + PAPERMILL_COMMANDS:
+        outs = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in ("--out", "--emissions")]
+        if argv in PAPERMILL_COMMANDS:
+            outs.append(argv[1])
+        for out in outs:
+            assert out.startswith(GITIGNORED_OR_MODELS), f"{' '.join(argv)}: writes {out}"

@@ -34,7 +34,7 @@ from typing import Any
 
 from . import cli
 from .paths import FIGURES_DIR, REPO_ROOT
-from .train import SETTING_CHOICES, TrainSettings, cached_model
+from .train import SETTING_CHOICES, TrainSettings, cached_model, model_differences
 
 
 @dataclass(frozen=True)
@@ -256,8 +256,10 @@ def main(argv: list[str] | None = None) -> int:
     grid = load_grid(args.grid)
     if args.command == "status":
         for t in grid.trials():
-            state = "done" if is_done(t, args.data_root) else "todo"
-            print(f"{state:4s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}")
+            diffs = model_differences(t.settings, t.out_dir, args.data_root)
+            state = "todo" if diffs is None else "done" if not diffs else "differs"
+            note = f"  (a model of other settings: {'; '.join(diffs)}; train refuses it)" if diffs else ""
+            print(f"{state:7s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}{note}")
         return 0
     if args.command == "evaluate":
         from .fidelity import evaluate_grid

@@ -77,8 +77,8 @@ def test_the_cheap_examples_run(tmp_path):
     py = [sys.executable, "-m"]
     runs = [
         ["trafficsmooth.export", str(model), "--out", "output/policy.onnx"],
-        ["trafficsmooth.evaluate", "--eval-index", "6", "--controller", "onnx", "--model", "output/policy.onnx", "--json",
-         "--steps", "300", "--vehicles", "30"],
+        ["trafficsmooth.evaluate", "--eval-index", "6", "--controller", "onnx", "--model", "output/policy.onnx",
+         "--json", "--steps", "300", "--vehicles", "30"],
         ["trafficsmooth.evaluate", "--eval-index", "6", "--controller", "fs", "--json", "--steps", "300",
          "--vehicles", "30"],
         ["trafficsmooth.grid", "status", str(REPO_ROOT / "grids" / "fidelity.toml")],

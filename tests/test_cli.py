@@ -13,7 +13,7 @@ BAD_CALLS = [
     (evaluate.main, ["--drive", "/abs/path/that/does/not/exist/trajectory.csv"], "no such file or folder"),
     (evaluate.main, ["--drive", "no-such-drive-name"], "no drive named 'no-such-drive-name'"),
     (evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", "/no/model.zip"], "no trained model"),
-    (train.main, ["--out", "/tmp/never-written", "--iterations", "0"], "iterations must be >= 1"),
+    (train.main, ["--out", "/tmp/never-written", "--iterations", "0"], "(--iterations) must be an integer >= 1"),
     (grid.main, ["status", "/no/grid.toml"], "no grid file"),
     (data.main, ["--root", "/no/data/folder", "check"], "zenodo"),
 ]

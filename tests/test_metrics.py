@@ -149,3 +149,19 @@ def test_generated_outputs_do_not_mark_the_commit_dirty(tmp_path, monkeypatch):
     subprocess.run(["git", "checkout", "-q", "data/splits.json"], cwd=repo, check=True)
     (repo / "lib" / "a.py").write_text("x = 2\n")
     assert outputs.git_commit().endswith("-dirty")
+
+
+def test_the_failsafe_share_is_a_measure_of_controlled_avs():
+    """The all-IDM controller never commands its AVs (they drive as humans, without failsafe): no share, and the
+    record says why; a commanded run's share is that of its record, unchanged."""
+    from trafficsmooth.data import eval_drive, load_drive
+    from trafficsmooth.evaluate import make_controller, missing_reasons
+    from trafficsmooth.metrics import av_failsafe_share
+
+    drive = load_drive(eval_drive(6))
+    idm = simulate(drive, Platoon.build(30, av_every=10), IDMController(), n_steps=600)
+    assert np.isnan(idm.metrics["av_failsafe_share"])
+    assert np.isfinite(av_failsafe_share(idm.recorder))  # its AV slots were past the warm-up: missing by choice
+    assert "--controller idm" in missing_reasons(dict(idm.metrics, controller="idm"))["av_failsafe_share"]
+    pi = simulate(drive, Platoon.build(30, av_every=10), make_controller("pi"), n_steps=600)
+    assert pi.metrics["av_failsafe_share"] == av_failsafe_share(pi.recorder)

@@ -91,3 +91,19 @@ def test_a_committed_policy_behind_fuzzed_leaders(seed, lane_changes):
     rec = run.recorder
     reached = ((rec.x[1:rec.n] >= 0.0) & (rec.kind[1:rec.n] > 0)).any()
     assert np.isfinite(m["system_mpg_x_ge_0"]) or not reached
+
+
+def test_the_stress_report_gives_finite_figures_or_says_why_there_are_none(capsys):
+    """One batch has lane changes or not, so a short run lacks one of the two braking figures: it says so."""
+    import math
+    import re
+
+    assert stress.main(["--profiles", "3"]) in (0, 1)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert not any(re.search(r"\binf\b", line) for line in lines), lines
+    name, profiles, collisions, gap, accel = lines[-1].split()
+    assert name == "stress" and int(profiles) == 3 and int(collisions) >= 0 and math.isfinite(float(gap))
+    assert math.isfinite(float(accel)) or (accel == "nan" and "(the last field): none (" in lines[-2])
+    quiet = stress.report_lines(stress.BatchResult(4, min_gap_m=1.0))  # no run with lane changes, no braking
+    assert "with lane changes none (no profile ran with lane changes)" in quiet[0]
+    assert "none (no follower braked harder than the vehicle ahead of it)" in quiet[-2] and quiet[-1].endswith(" nan")

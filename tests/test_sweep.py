@@ -23,7 +23,7 @@ BAD = [
     ("name: x\ngrid: {gap_closing_accel: [1.0]}\nseeds: []\n", "'seeds' must be a non-empty list"),
     ("name: x\ngrid: {gap_closing_accel: [1.0]}\nseeds: [0]\nextra: 1\n", "unknown key(s) ['extra']"),
     ("name: x\ngrid: {seed: [1, 2]}\nseeds: [0]\n", "set the seeds with the top-level 'seeds' list"),
-    ("name: x\nfixed: {batch_size: 7}\nseeds: [0]\n", "batch_size 7 must divide"),
+    ("name: x\nfixed: {batch_size: 7}\nseeds: [0]\n", "batch_size (--batch-size) 7 must divide"),
     ("name: [x\n", "not valid YAML"),
 ]
 
@@ -65,3 +65,33 @@ def test_a_smoke_sweep_on_a_local_ray_and_its_resume(tmp_path):
     s = sweep.load_sweep(path)
     assert sweep.pending(s) == []
     assert sweep.train_sweep(s, cpus=2, verbose=0, storage=tmp_path / "ray") == []  # nothing left to train
+
+
+def test_the_local_ray_starts_with_its_memory_monitor_off(tmp_path, monkeypatch):
+    """Ray's memory monitor would kill a trial when another process fills the machine's memory: the local Ray
+    starts with it off (the raylet reads the environment at its start); a value the user set wins."""
+    import os
+
+    ray = pytest.importorskip("ray")
+    seen = []
+    monkeypatch.delenv("RAY_memory_monitor_refresh_ms", raising=False)
+    monkeypatch.setattr(ray, "init", lambda **kw: seen.append((os.environ.get("RAY_memory_monitor_refresh_ms"), kw)))
+    sweep.init_local_ray(cpus=2, verbose=0)
+    assert seen[-1][0] == "0" and seen[-1][1]["num_cpus"] == 2
+    assert "RAY_memory_monitor_refresh_ms" not in os.environ  # restored once Ray has started
+    monkeypatch.setenv("RAY_memory_monitor_refresh_ms", "500")
+    sweep.init_local_ray(cpus=2, verbose=0)
+    assert seen[-1][0] == "500"
+
+    class Started(Exception):
+        pass
+
+    def fake_init(cpus=None, verbose=1):
+        raise Started(cpus)
+
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "shutdown", lambda: None)
+    monkeypatch.setattr(sweep, "init_local_ray", fake_init)
+    s = sweep.load_sweep(_write(tmp_path, f"name: x\ndir: {tmp_path}/m\nfixed: {TINY}\nseeds: [0]\n"))
+    with pytest.raises(Started):  # the sweep's own local Ray goes through init_local_ray
+        sweep.train_sweep(s, cpus=2, verbose=0, storage=tmp_path / "ray")

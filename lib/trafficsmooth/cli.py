@@ -30,6 +30,38 @@ def parse_bool(text: str) -> bool:
         raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}") from None
 
 
+def int_arg(minimum: int | None = None, maximum: int | None = None, hint: str = "") -> Callable[[str], int]:
+    """An argparse ``type``: an integer in [``minimum``, ``maximum``] (either bound may be None); any other word is a
+    usage error that argparse prefixes with the flag: ``argument --seed: expected an integer >= 0, got '-1'``
+    (``invalid int value: 'x'; expected ...`` for a word that is no integer).
+    ``hint`` is appended to that message (why the bound is there).
+
+    argparse names the flag only for an ``ArgumentTypeError`` (with its message) or a ``TypeError``/``ValueError``
+    (with "invalid <type> value" instead of the message); anything else raised by a ``type`` escapes unnamed."""
+    if minimum is not None and maximum is not None:
+        allowed = f"an integer in {minimum}..{maximum}"
+    elif minimum is not None:
+        allowed = f"an integer >= {minimum}"
+    elif maximum is not None:
+        allowed = f"an integer <= {maximum}"
+    else:
+        allowed = "an integer"
+
+    why = f" ({hint})" if hint else ""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid int value: {text!r}; expected {allowed}{why}") from None
+        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+            raise argparse.ArgumentTypeError(f"expected {allowed}, got {text!r}{why}")
+        return value
+
+    parse.__name__ = "int"  # argparse's "invalid int value" wording, should anything bypass the message
+    return parse
+
+
 def run(main: Callable[[list[str] | None], int], argv: Sequence[str] | None = None) -> int:
     """Call ``main(argv)`` under the conventions above and return the exit status."""
     args = list(sys.argv[1:] if argv is None else argv)

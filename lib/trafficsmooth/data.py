@@ -68,7 +68,7 @@ class Drive:
             (last value repeated), so that ``x``, ``v`` and ``accel`` are exactly consistent.
         accel_reported: the file's ``Acceleration`` column (m/s^2), NaN where absent.
         sha256: checksum of the file's bytes.
-        repairs: human-readable notes on what was interpolated.
+        repairs: human-readable notes on what was interpolated, each naming the column and the rows.
     """
 
     name: str
@@ -224,8 +224,16 @@ def _fill_short_nan_runs(values: np.ndarray, path: Path, col: str, repairs: list
         )
     idx = np.arange(len(values))
     filled = np.interp(idx, idx[~nan], values[~nan])
-    repairs.append(f"{col}: interpolated {int(nan.sum())} missing value(s) in {len(starts)} run(s)")
+    repairs.append(f"column {col!r}: interpolated {int(nan.sum())} missing value(s) in {len(starts)} run(s): "
+                   + _row_runs(starts, ends))
     return filled
+
+
+def _row_runs(starts: np.ndarray, ends: np.ndarray, most: int = 10) -> str:
+    """Human names of the data row runs [starts[i], ends[i]), the first ``most`` of them."""
+    names = [_line(int(a)) if b - a == 1 else f"rows {a}-{b - 1} (lines {a + 2}-{b + 1})"
+             for a, b in zip(starts[:most], ends[:most], strict=True)]
+    return ", ".join(names) + (f" and {len(starts) - most} more" if len(starts) > most else "")
 
 
 def load_drive(name_or_path: str | os.PathLike, root: str | os.PathLike | None = None) -> Drive:
@@ -279,7 +287,11 @@ def _load_drive_cached(path: Path, _mtime_ns: int) -> Drive:
     n = int(round(t_rel[-1] / DT)) + 1
     grid = np.arange(n) * DT
     if n != len(time):
-        repairs.append(f"Time: {n - len(time)} missing 0.1 s step(s) filled by linear interpolation")
+        holes = np.flatnonzero(np.round(steps) > 1)
+        where = ", ".join(f"{int(round(steps[k])) - 1} after {_line(int(k))}" for k in holes[:10])
+        where += f" and {len(holes) - 10} more hole(s)" if len(holes) > 10 else ""
+        repairs.append(f"column 'Time': {n - len(time)} missing 0.1 s step(s) filled by linear interpolation "
+                       f"({where})")
         speed = np.interp(grid, t_rel, speed)
         accel_rep = np.interp(grid, t_rel, accel_rep)
 

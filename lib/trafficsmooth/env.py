@@ -395,9 +395,15 @@ class PlatoonBatch:
         """Apply one action per environment for ``action_repeat`` steps.
 
         Returns observations (n_envs, n_obs), rewards (n_envs,), whether the episodes ended, and the
-        reward terms and episode metrics (each (n_envs,)).
+        reward terms and episode metrics (each (n_envs,)). A NaN or infinite action is a ValueError (it would
+        reach the planner's index arithmetic and the reward), checked once here for both paths.
         """
-        cmd = np.clip(np.asarray(actions, dtype=float).reshape(self.n_envs), AV_MAX_DECEL, AV_MAX_ACCEL)
+        actions = np.asarray(actions, dtype=float).reshape(self.n_envs)
+        if not np.isfinite(actions).all():
+            bad = np.flatnonzero(~np.isfinite(actions))
+            raise ValueError(f"the action is not finite: {actions[bad[0]]} for environment {int(bad[0])} "
+                             f"({bad.size} of {self.n_envs}); expected accelerations in m/s^2")
+        cmd = np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL)
         cmd_rows = cmd[self._order]
         terms, speeds = (self._repeat_fast if self.fast else self._repeat_numpy)(cmd_rows)
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]

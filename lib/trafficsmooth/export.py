@@ -29,7 +29,7 @@ import torch as th
 from . import cli
 from .data import file_sha256
 from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
-from .outputs import atomic_path
+from .outputs import atomic_path, blocking_file
 from .policy import PolicyController
 from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 
@@ -68,12 +68,14 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
 
     from .train import read_sidecar
 
-    controller = PolicyController.load(model_path)
-    actor = _Actor(controller.policy).eval()
-    n_obs = controller.n_obs
     out = Path(out)
     if out.suffix != ".onnx":
         raise ValueError(f"--out must end in .onnx, got {out}")
+    if (blocker := blocking_file(out.parent)) is not None:
+        raise NotADirectoryError(f"--out {out}: {blocker} is a file, not a folder")
+    controller = PolicyController.load(model_path)
+    actor = _Actor(controller.policy).eval()
+    n_obs = controller.n_obs
     with atomic_path(out) as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
         th.onnx.export(actor, (th.zeros(1, n_obs),), str(tmp), dynamo=False, opset_version=OPSET,

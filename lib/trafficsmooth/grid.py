@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("command", choices=["train", "status", "evaluate"],
                     help="train the unfinished trials, list them, or evaluate the finished ones on Table I")
     ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
-    ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (one core each)")
+    ap.add_argument("--jobs", type=cli.int_arg(1), default=2, help="trainings at a time (one core each, >= 1)")
     ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
     ap.add_argument("--eval-spawn-authors", nargs="*", default=[],
                     help="evaluate: also evaluate these configurations with the authors' start gaps")

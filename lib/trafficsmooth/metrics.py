@@ -145,9 +145,13 @@ def _miles_and_gallons(v: np.ndarray, a: np.ndarray, counted: np.ndarray, dt: fl
     return miles, gallons
 
 
-def av_failsafe_share(rec: Recorder, warmup_end: float = WARMUP_END) -> float:
-    """Share of the AV samples at position >= ``warmup_end`` whose space gap is at or below the failsafe
-    threshold h_min = 6 v_diff (the TTC failsafe brakes there); NaN without such samples."""
+def av_failsafe_share(rec: Recorder, warmup_end: float = WARMUP_END, av_controlled: bool = True) -> float:
+    """Share of the samples of controlled AVs (AVs at position >= ``warmup_end``) whose space gap is at or below
+    the failsafe threshold h_min = 6 v_diff (the TTC failsafe brakes there); NaN without such samples: no AV,
+    no AV past ``warmup_end``, or ``av_controlled=False`` (no AV was ever commanded, as with the all-IDM
+    controller: its AVs drive as humans and have no failsafe, so the share would describe humans)."""
+    if not av_controlled:
+        return float("nan")
     n = rec.n
     kind, x, v = rec.kind[1:n], rec.x[1:n], rec.v[1:n]
     gaps = rec.gaps()[1:n]
@@ -160,7 +164,8 @@ def av_failsafe_share(rec: Recorder, warmup_end: float = WARMUP_END) -> float:
 
 
 def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=None,
-          warmup_end: float = WARMUP_END, mpg_definition: str = DEFAULT_MPG_DEFINITION) -> dict:
+          warmup_end: float = WARMUP_END, mpg_definition: str = DEFAULT_MPG_DEFINITION,
+          av_controlled: bool = True) -> dict:
     """Metrics of one recorded run. Keys:
 
     ``system_mpg`` (mi/gal, by ``mpg_definition``), ``system_mpg_<definition>`` for every definition of
@@ -168,7 +173,8 @@ def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=Non
     and ``vehicle_mpg`` (array over vehicle ids, NaN where nothing counted) by ``mpg_definition``,
     ``throughput_veh_per_h`` (mean over positions), ``throughput_by_position`` (dict m -> veh/h),
     ``collisions`` (follower samples with a space gap <= 0), ``min_gap_m``, ``n_vehicles`` (distinct followers),
-    ``av_failsafe_share`` (:func:`av_failsafe_share`).
+    ``av_failsafe_share`` (:func:`av_failsafe_share`; ``av_controlled=False`` when the AVs were never
+    commanded).
     """
     if mpg_definition not in MPG_DEFINITIONS:
         raise ValueError(f"mpg_definition must be one of {MPG_DEFINITIONS}, got {mpg_definition!r}")
@@ -198,7 +204,7 @@ def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=Non
         collisions=int(np.sum(gaps <= 0.0)),
         min_gap_m=float(np.nanmin(gaps)),
         n_vehicles=int(followers.sum()),
-        av_failsafe_share=av_failsafe_share(rec, warmup_end),
+        av_failsafe_share=av_failsafe_share(rec, warmup_end, av_controlled),
     )
     return out
 

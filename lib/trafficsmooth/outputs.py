@@ -25,12 +25,30 @@ from .paths import DEFAULT_DATA_ROOT, REPO_ROOT
 TRACKED_PACKAGES = ("numpy", "pandas", "torch", "stable_baselines3", "gymnasium", "matplotlib", "trafficsmooth")
 
 
+def blocking_file(folder: str | os.PathLike) -> Path | None:
+    """The file (anything but a folder) at ``folder`` or at one of its parents, which keeps ``folder`` from being
+    created; None if there is none. Checks without creating anything."""
+    folder = Path(folder)
+    return next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+
+
+def make_folder(folder: str | os.PathLike, context: str = "cannot create the folder") -> Path:
+    """Create ``folder`` and its parents (nothing if it exists). A file where a folder must be is a
+    NotADirectoryError naming that file, after ``context`` (instead of "[Errno 17] File exists")."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise NotADirectoryError(f"{context}: {blocking_file(folder) or folder} is a file, not a folder") from None
+    return folder
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it to ``path`` if the block succeeds. Temporary files
     of ``path`` left by a killed writer are removed first."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent, f"cannot write {path}")
     for stale in path.parent.glob(f".{glob.escape(path.name)}.*.tmp{glob.escape(path.suffix)}"):
         stale.unlink(missing_ok=True)  # left by a writer killed before its rename
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)

@@ -10,6 +10,8 @@ batched forward pass, holding each action for ``action_repeat`` steps as in trai
 
 from __future__ import annotations
 
+import pickle
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -122,7 +124,12 @@ class PolicyController:
         if not path.is_file():
             raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
         record = read_sidecar(path)
-        model = PPO.load(path, device="cpu")
+        try:
+            model = PPO.load(path, device="cpu")
+        except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as e:
+            cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
+            raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
+                             "a model.zip saved by python -m trafficsmooth.train") from None
         check_policy(model.policy, path)
         if record:
             params = record["parameters"]

@@ -138,6 +138,8 @@ class LeaderSchedule:
     def from_chunks(cls, drive: Drive, starts: np.ndarray, n_steps: int) -> LeaderSchedule:
         """One environment per entry of ``starts`` (row indices into ``drive``), each ``n_steps`` long."""
         starts = np.asarray(starts, dtype=np.int64)
+        if n_steps < 1:
+            raise ValueError(f"a leader schedule needs at least 1 step, got n_steps={n_steps}")
         if starts.min() < 0 or starts.max() + n_steps > drive.n_steps - 1:
             raise ValueError(
                 f"chunk of {n_steps} steps from row {int(starts.max())} runs past the end of drive "
@@ -173,7 +175,8 @@ def spawn_gaps(platoon: Platoon, leader_v0: np.ndarray, idm: IDMParams, rule: st
             bad = float(leader_v0[leader_v0 >= idm.v0].max())
             raise ValueError(
                 f"no IDM equilibrium gap at the leader's first speed {bad:.2f} m/s: it is not below the IDM "
-                f"set's v0 = {idm.v0} m/s; use the spawn rule 'authors' or an IDM set with a larger v0")
+                f"set's v0 = {idm.v0} m/s; use the spawn rule 'authors' (--spawn authors) or an IDM set with a "
+                "larger v0")
         gap = equilibrium_gap(leader_v0, idm)
         return np.broadcast_to(gap[:, None], (len(leader_v0), len(kinds))).copy()
     if rule == "authors":
@@ -287,7 +290,11 @@ class Simulator:
         if self.n_avs:
             r, c = self.av_rows, self.av_cols - 1
             if av_accel is not None:
-                wrapped = av_wrapped_accel(np.asarray(av_accel, dtype=float), vf[r, c], vl[r, c], gap[r, c],
+                av_accel = np.asarray(av_accel, dtype=float)
+                if not np.isfinite(av_accel).all():
+                    raise ValueError(f"the AV command is not finite: {av_accel[~np.isfinite(av_accel)][:3]} "
+                                     "(expected accelerations in m/s^2)")
+                wrapped = av_wrapped_accel(av_accel, vf[r, c], vl[r, c], gap[r, c],
                                            self.gap_closing_accel, self.gap_closing_min, self.gap_closing_time)
                 if av_as_human is not None:
                     wrapped = np.where(av_as_human, acc[r, c], wrapped)

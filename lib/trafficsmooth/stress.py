@@ -68,7 +68,9 @@ def random_leader(rng: np.random.Generator, n_steps: int, spikes: bool = True) -
 class BatchResult:
     """Counts and extremes over the profiles run. ``min_follower_accel`` (m/s^2) is the hardest braking of a
     follower beyond that of the vehicle ahead of it (at that step or the one before), AVs brought to their
-    speed cap left out, over the runs without lane changes; ``min_follower_accel_lc`` the same with them."""
+    speed cap left out, over the runs without lane changes; ``min_follower_accel_lc`` the same with them.
+    Either stays +inf where no such braking happened (or no such run: ``profiles_lc`` of the profiles had lane
+    changes); :func:`report_lines` says so instead of printing it."""
 
     profiles: int
     collisions: int = 0
@@ -78,6 +80,7 @@ class BatchResult:
     decel_violations: int = 0
     speed_violations: int = 0
     non_finite: int = 0
+    profiles_lc: int = 0
 
     def merge(self, other: BatchResult) -> BatchResult:
         return BatchResult(self.profiles + other.profiles, self.collisions + other.collisions,
@@ -85,7 +88,8 @@ class BatchResult:
                            min(self.min_follower_accel, other.min_follower_accel),
                            min(self.min_follower_accel_lc, other.min_follower_accel_lc),
                            self.decel_violations + other.decel_violations,
-                           self.speed_violations + other.speed_violations, self.non_finite + other.non_finite)
+                           self.speed_violations + other.speed_violations, self.non_finite + other.non_finite,
+                           self.profiles_lc + other.profiles_lc)
 
 
 def run_batch(rng: np.random.Generator, n_envs: int, n_steps: int, n_followers: int, av_every: int | None,
@@ -110,7 +114,7 @@ def run_batch(rng: np.random.Generator, n_envs: int, n_steps: int, n_followers: 
 
         changer = LaneChanger.for_simulator(sim, lane_changes, rng)
     human_cap = max(p.v0, MAX_LEADER_SPEED) + TOLERANCE
-    res = BatchResult(n_envs)
+    res = BatchResult(n_envs, profiles_lc=n_envs if lane_changes is not None else 0)
     for _ in range(n_steps):
         cmd = rng.uniform(AV_MAX_DECEL, AV_MAX_ACCEL, size=sim.n_avs) if sim.n_avs else None
         kind = sim.state.kind[:, 1:]
@@ -169,19 +173,38 @@ def stress(n_profiles: int, seed: int = 0, batch: int = 500, progress: bool = Tr
     return total
 
 
+def _braking(value: float, runs: int, kind: str, digits: int = 2) -> str:
+    """The hardest follower braking ``value`` (m/s^2) of the ``runs`` profiles of ``kind``, or why there is none."""
+    if np.isfinite(value):
+        return f"{value:.{digits}f} m/s2"
+    if runs == 0:
+        return f"none (no profile ran {kind})"
+    return "none (no follower braked harder than the vehicle ahead of it)"
+
+
+def report_lines(r: BatchResult) -> list[str]:
+    """What ``python -m trafficsmooth.stress`` prints: the checks, the hardest braking with and without lane
+    changes (finite, or why there is none), and last ``stress <profiles> <collisions> <min gap m> <min follower
+    accel m/s2>``, the last field ``nan`` when a line above says why there is none."""
+    lines = [f"decel violations {r.decel_violations}, speed violations {r.speed_violations}, non-finite values "
+             f"{r.non_finite}; hardest follower braking with lane changes "
+             f"{_braking(r.min_follower_accel_lc, r.profiles_lc, 'with lane changes', 1)} (reported, not checked)"]
+    last = f"{r.min_follower_accel:.2f}"
+    if not np.isfinite(r.min_follower_accel):
+        last = "nan"
+        lines.append("hardest follower braking without lane changes (the last field): "
+                     + _braking(r.min_follower_accel, r.profiles - r.profiles_lc, "without lane changes"))
+    return lines + [f"stress {r.profiles} {r.collisions} {r.min_gap_m:.3f} {last}"]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.stress", description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
-    ap.add_argument("--profiles", type=int, default=10_000, help="random leader profiles (default 10,000)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--profiles", type=cli.int_arg(1), default=10_000, help="random leader profiles (default 10,000)")
+    ap.add_argument("--seed", type=cli.int_arg(0), default=0, help="seed of the profiles (>= 0)")
     args = ap.parse_args(argv)
-    if args.profiles < 1:
-        raise ValueError(f"--profiles must be >= 1, got {args.profiles}")
     r = stress(args.profiles, args.seed)
-    print(f"decel violations {r.decel_violations}, speed violations {r.speed_violations}, "
-          f"non-finite values {r.non_finite}; hardest follower braking with lane changes "
-          f"{r.min_follower_accel_lc:.1f} m/s2 (reported, not checked)")
-    print(f"stress {r.profiles} {r.collisions} {r.min_gap_m:.3f} {r.min_follower_accel:.2f}")
+    print("\n".join(report_lines(r)))
     return 0 if (r.collisions == r.decel_violations == r.speed_violations == r.non_finite == 0) else 1
 
 

@@ -30,6 +30,7 @@ Command line::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import json
 import math
@@ -170,13 +171,47 @@ def pending(sweep: Sweep, data_root: str | None = None) -> list[SweepTrial]:
     return [t for t in sweep.trials if cached_model(t.settings, t.out_dir, data_root) is None]
 
 
+LOCAL_RAY_ENV = {"RAY_memory_monitor_refresh_ms": "0"}
+"""Environment of the local Ray that :func:`train_sweep` starts (a value already set wins). Ray's memory monitor
+kills a trial's worker, an OutOfMemoryError deep in Ray, as soon as the machine's memory use passes its
+threshold (95 %), whichever process uses the memory; a refresh period of 0 switches the monitor off (Ray's
+documented switch), so a memory spike of another process does not stop the sweep. A real shortage is then
+the kernel's to handle, and a killed trial fails the sweep with its message (:func:`train_sweep`)."""
+
+
+@contextlib.contextmanager
+def local_ray_env():
+    """Set :data:`LOCAL_RAY_ENV` (where not already set) while the block starts a local Ray; restore after. The
+    raylet, the process that monitors memory, inherits the environment when it starts."""
+    saved = {k: os.environ.get(k) for k in LOCAL_RAY_ENV}
+    for key, value in LOCAL_RAY_ENV.items():
+        os.environ.setdefault(key, value)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def init_local_ray(cpus: int | None = None, verbose: int = 1) -> None:
+    """Start a local Ray with ``cpus`` CPUs (default: all) and :data:`LOCAL_RAY_ENV`."""
+    import ray
+
+    with local_ray_env():
+        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=verbose > 1, configure_logging=False)
+
+
 def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = None,
                 data_root: str | None = None, verbose: int = 1,
                 storage: str | os.PathLike | None = None) -> list[SweepTrial]:
     """Train the pending trials of ``sweep`` on Ray Tune, one CPU each; returns the trials it ran.
 
-    Without ``address`` a local Ray with ``cpus`` CPUs (default: all) is started and stopped here. Ray
-    Tune's own records go to ``storage`` (default ``output/ray/``, not committed).
+    Without ``address`` a local Ray with ``cpus`` CPUs (default: all) is started and stopped here, its memory
+    monitor off (:data:`LOCAL_RAY_ENV`). Ray Tune's own records go to ``storage`` (default ``output/ray/``, not
+    committed).
     """
     from dataclasses import asdict
 
@@ -188,9 +223,10 @@ def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = Non
         return []
     root = None if data_root is None else str(Path(data_root).resolve())
     started = not ray.is_initialized()
-    if started:
-        ray.init(address=address, num_cpus=None if address else cpus, include_dashboard=False,
-                 log_to_driver=verbose > 1, configure_logging=False)
+    if started and address:
+        ray.init(address=address, include_dashboard=False, log_to_driver=verbose > 1, configure_logging=False)
+    elif started:
+        init_local_ray(cpus, verbose)
     try:
         space = {"trial": tune.grid_search([t.name for t in todo])}
         by_name = {t.name: t for t in todo}
@@ -275,13 +311,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.sweep", description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("file", help="sweep file (YAML): name, grid, fixed, seeds, evaluation")
-    ap.add_argument("--cpus", type=int, default=None, help="CPUs of the local Ray (default: all); one per trial")
+    ap.add_argument("--cpus", type=cli.int_arg(1), default=None,
+                    help="CPUs of the local Ray (default: all); one per trial")
     ap.add_argument("--address", default=None, help="an existing Ray cluster ('auto' or host:port)")
     ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
     ap.add_argument("--status", action="store_true", help="list the trials, done or pending, and stop")
     args = ap.parse_args(argv)
-    if args.cpus is not None and args.cpus < 1:
-        ap.error(f"--cpus must be >= 1, got {args.cpus}")
     from .outputs import portable_path
 
     sweep = load_sweep(args.file)

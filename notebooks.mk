@@ -4,8 +4,12 @@
 #                                executed copies of the notebooks in output/notebooks/ (gitignored)
 #   make figures SEEDS="0 1"     fewer model seeds (default 0 1 2 3; figures 2, 4, 5 use the first one)
 #   make figures ABLATION_SEEDS="0 1"  seeds of the no-planner ablation (default 0 1 2)
-#   make figures ITERATIONS=500  PPO iterations of the models (paper 2500); a model trained with other settings
-#                                is resumed/retrained by train.ipynb when the curves are drawn
+#   make figures ITERATIONS=500  PPO iterations of the models (paper 2500)
+#                                SEEDS, ABLATION_SEEDS or ITERATIONS other than their defaults make a make-level
+#                                variant: figures in figures/variants/make/<key=value,...>/ (e.g. iterations=500),
+#                                models (ITERATIONS only) in models/variants/<key=value>/, executed notebooks in
+#                                output/notebooks/variants/<key=value,...>/; the committed figures, models and
+#                                lane-change calibration are never rewritten
 #   make smoke-figures           every notebook with -p smoke True into output/smoke/ (a few minutes, no real model)
 #   make models/planner_seed0/model.zip    one model (notebooks/train.ipynb; hours on one core)
 #   make clean-figures           remove what these rules generate in figures/ and output/ (never models/)
@@ -20,12 +24,37 @@
 # with -p speed_planner False (outputs *_noplanner), and planner_ablation.ipynb compares the two tables.
 
 SEEDS ?= 0 1 2 3
+ABLATION_SEEDS ?= 0 1 2
 ITERATIONS ?= 2500
 MODEL_SEED := $(firstword $(SEEDS))
 NB := notebooks
-NB_OUT := output/notebooks
-FIG := figures
-MODELS_DIR := models
+
+# A make-level variant: the values of SEEDS, ABLATION_SEEDS and ITERATIONS that differ from the defaults above,
+# named as trafficsmooth.notebook_run.variant_name names a notebook's overrides (key=value sorted by key, joined
+# with commas, a list's items with "-"). Its figures go to figures/variants/make/<variant>/ and, when ITERATIONS
+# differs (the only one that changes the models), its models to models/variants/<iterations=N>/; every notebook
+# run is then given -p out_dir (and -p models_dir) explicitly. Without a variant the notebooks' defaults apply.
+empty :=
+space := $(empty) $(empty)
+comma := ,
+variant_list = $(subst $(space),-,$(strip $(1)))
+VARIANT_KEYS :=
+MODEL_VARIANT_KEYS :=
+ifneq ($(strip $(ABLATION_SEEDS)),0 1 2)
+VARIANT_KEYS += ablation_seeds=$(call variant_list,$(ABLATION_SEEDS))
+endif
+ifneq ($(strip $(ITERATIONS)),2500)
+VARIANT_KEYS += iterations=$(strip $(ITERATIONS))
+MODEL_VARIANT_KEYS += iterations=$(strip $(ITERATIONS))
+endif
+ifneq ($(strip $(SEEDS)),0 1 2 3)
+VARIANT_KEYS += seeds=$(call variant_list,$(SEEDS))
+endif
+MAKE_VARIANT := $(subst $(space),$(comma),$(strip $(VARIANT_KEYS)))
+MODEL_VARIANT := $(subst $(space),$(comma),$(strip $(MODEL_VARIANT_KEYS)))
+NB_OUT := output/notebooks$(if $(MAKE_VARIANT),/variants/$(MAKE_VARIANT))
+FIG := figures$(if $(MAKE_VARIANT),/variants/make/$(MAKE_VARIANT))
+MODELS_DIR := models$(if $(MODEL_VARIANT),/variants/$(MODEL_VARIANT))
 SMOKE_OUT ?= output/smoke
 PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 
@@ -40,7 +69,6 @@ $(NB_DEPS): scripts/notebook_deps.py $(DEPS_OF) $(NB_LIB)
 -include $(NB_DEPS)
 nb_lib = $(or $(LIB_$(1)),$(NB_LIB)) data/splits.json
 PLANNER_MODELS := $(foreach s,$(SEEDS),$(MODELS_DIR)/planner_seed$(s)/model.zip)
-ABLATION_SEEDS ?= 0 1 2
 NOPLANNER_MODELS := $(foreach s,$(ABLATION_SEEDS),$(MODELS_DIR)/noplanner_seed$(s)/model.zip)
 FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 
@@ -54,26 +82,37 @@ ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
                $(filter-out train lane_change_calibration planner_ablation,$(ALL_NOTEBOOKS))
 
-# $(call run_nb,notebook,executed copy name,papermill arguments)
-run_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/$(1).ipynb $(NB_OUT)/$(2).ipynb $(3)
+# $(call run_nb,notebook,executed copy name,papermill arguments); in a make-level variant it passes the variant's
+# out_dir, and models_dir to the notebooks that have one (all but NO_MODELS_DIR)
+NO_MODELS_DIR := lane_change_calibration planner_ablation
+variant_args = $(if $(MAKE_VARIANT),-p out_dir $(abspath $(FIG))$(if $(filter $(1),$(NO_MODELS_DIR)),, \
+               -p models_dir $(abspath $(MODELS_DIR))))
+run_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/$(1).ipynb $(NB_OUT)/$(2).ipynb $(call variant_args,$(1)) $(3)
+# $(call train_nb,executed copy name,papermill arguments): one model into $(MODELS_DIR), nothing drawn (curves False);
+# out_dir is the scratch folder of the executed notebooks, as the run writes nothing there
+train_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/train.ipynb $(NB_OUT)/$(1).ipynb -p out_dir $(abspath $(NB_OUT)) \
+           -p models_dir $(abspath $(MODELS_DIR)) -p curves False $(2)
 
 .PRECIOUS: $(MODELS_DIR)/%/model.zip
 
 # ---- models: one train.ipynb run per seed (no curves; the curves run below draws all seeds) --------------
 $(MODELS_DIR)/planner_seed%/model.zip: | $(STAMP)
-	$(call run_nb,train,train_planner_seed$*,-p seeds $* -p iterations $(ITERATIONS) -p speed_planner True -p curves False --log-output)
+	$(call train_nb,train_planner_seed$*,-p seeds $* -p iterations $(ITERATIONS) -p speed_planner True --log-output)
 
 $(MODELS_DIR)/noplanner_seed%/model.zip: | $(STAMP)
-	$(call run_nb,train,train_noplanner_seed$*,-p seeds $* -p iterations $(ITERATIONS) -p speed_planner False -p curves False --log-output)
+	$(call train_nb,train_noplanner_seed$*,-p seeds $* -p iterations $(ITERATIONS) -p speed_planner False --log-output)
 
 # ---- training curves (and training_summary): every seed, the models are reused -----------------------------
+# (the no-planner runs name their outputs with -p suffix _noplanner: their seeds, ABLATION_SEEDS, are not the
+# notebooks' defaults, and a run with other parameters than the defaults that names no suffix writes into
+# figures/variants/<notebook>/..., see trafficsmooth.notebook_run)
 $(call output,train,$(FIG)/training_curves.png,training_curves training_summary)
 $(FIG)/training_curves.png: $(PLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_planner,-p seeds "$(SEEDS)" -p iterations $(ITERATIONS) -p speed_planner True)
 
 $(call output,train,$(FIG)/training_curves_noplanner.png,)
 $(FIG)/training_curves_noplanner.png: $(NOPLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
-	$(call run_nb,train,train_noplanner,-p seeds "$(ABLATION_SEEDS)" -p iterations $(ITERATIONS) -p speed_planner False)
+	$(call run_nb,train,train_noplanner,-p seeds "$(ABLATION_SEEDS)" -p iterations $(ITERATIONS) -p speed_planner False -p suffix _noplanner)
 
 # ---- data and models overview: fig3_eval_drives, training_drives, drive_catalogue; fuel_map, idm_string_stability
 $(call output,data_overview,$(FIG)/fig3_eval_drives.png,fig3_eval_drives training_drives drive_catalogue)
@@ -106,11 +145,14 @@ CALIBRATED := data/lane_change_calibrated.json
 # that changes nothing leaves the JSON, and Table I behind it, up to date; its stamp records the run.
 $(call output,lane_change_calibration,$(CALIBRATED),)
 KEPT_STEMS := lane_change_detector_examples lane_change_fit lane_change_coefficients
+# (a make-level variant does not depend on the calibration's inputs: it uses the committed JSON, never reruns it)
+ifeq ($(MAKE_VARIANT),)
 CALIBRATION_RUN := output/lane_change_calibration.done
 $(CALIBRATED): $(CALIBRATION_RUN) ;
 $(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
                     lib/trafficsmooth/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,) && touch $@
+endif
 FORCE:
 # (the stamp lies outside $(NB_OUT), so clean-figures keeps it; a fresh clone has none and runs the notebook once,
 # which keeps the JSON but rewrites the sidecars of its figures. The figures are not redrawn when only the
@@ -124,7 +166,7 @@ $(FIG)/table1_mpg.csv: $(PLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,ta
 
 $(call output,table1_mpg,$(FIG)/table1_mpg_noplanner.csv,)
 $(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(NB)/table1_mpg.ipynb $(call nb_lib,table1_mpg) $(CALIBRATED) | $(STAMP)
-	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False)
+	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False -p suffix _noplanner)
 
 # the speed-planner ablation compares the runs of both tables (table1_runs*.csv are written with table1_mpg*.csv)
 $(call output,planner_ablation,$(FIG)/planner_ablation.csv,planner_ablation)
@@ -166,7 +208,7 @@ $(FIG)/generalisation.png: $(PLANNER_MODELS) $(NB)/generalisation.ipynb $(call n
 # the same for the policies trained without the speed planner (the first two ablation seeds)
 $(call output,generalisation,$(FIG)/generalisation_noplanner.png,)
 $(FIG)/generalisation_noplanner.png: $(NOPLANNER_MODELS) $(NB)/generalisation.ipynb $(call nb_lib,generalisation) | $(STAMP)
-	$(call run_nb,generalisation,generalisation_noplanner,-p seeds "$(wordlist 1,2,$(ABLATION_SEEDS))" -p speed_planner False)
+	$(call run_nb,generalisation,generalisation_noplanner,-p seeds "$(wordlist 1,2,$(ABLATION_SEEDS))" -p speed_planner False -p suffix _noplanner)
 
 # ---- lane-change randomness (the named variant lc_seeds): Table I's "w/ LC" cells over several lane-change seeds
 $(call output,lane_change_seeds,$(FIG)/lane_change_seeds.png,lane_change_seeds)
@@ -195,8 +237,9 @@ smoke-figures: $(STAMP)
 	rm -rf $(SMOKE_OUT) && mkdir -p $(SMOKE_OUT)/notebooks
 	set -e; for nb in $(SMOKE_ORDER); do \
 	  echo "== $$nb (smoke)"; \
+	  case " $(NO_MODELS_DIR) " in *" $$nb "*) models=;; *) models="-p models_dir $(abspath $(SMOKE_OUT))/models";; esac; \
 	  $(PAPERMILL) $(NB)/$$nb.ipynb $(SMOKE_OUT)/notebooks/$$nb.ipynb -p smoke True \
-	    -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models; \
+	    -p out_dir $(abspath $(SMOKE_OUT)) $$models; \
 	done
 	set -e; for nb in train table1_mpg; do \
 	  echo "== $$nb (smoke, without the speed planner)"; \
@@ -209,7 +252,7 @@ smoke-figures: $(STAMP)
 
 # ---- cleaning: generated figures and tables only (models and data are kept) --------------------------------
 clean-figures:
-	rm -rf $(NB_OUT) $(SMOKE_OUT)
+	rm -rf $(NB_OUT) $(SMOKE_OUT) $(FIG)/variants
 	rm -f $(foreach s,$(GENERATED_STEMS),$(FIG)/$(s).* $(FIG)/$(s)_*.*)
 
 # ---- every declared output (after the last declaration) ----------------------------------------------------------

@@ -53,7 +53,8 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("fidelity", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
 from trafficsmooth.grid import load_grid

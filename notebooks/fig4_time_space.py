@@ -49,7 +49,8 @@ n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("fig4_time_space", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 model_seed = ex.check_int("model_seed", model_seed, minimum=0)
 speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 drive_index = ex.check_int("drive_index", drive_index, minimum=1, maximum=6)

@@ -26,12 +26,15 @@
 # reads.
 #
 # Relative paths (`out_dir`) are taken relative to the `notebooks/` folder, whatever the working directory.
-# In smoke mode only a few drives are used and the coefficients go to `out_dir`, never to `data/`.
+# Only a run of the defaults into figures/ writes `data/lane_change_calibrated.json`; a smoke run (a few drives;
+# outputs in `output/smoke/lane_change_calibration/`), a run with other parameters
+# (`figures/variants/lane_change_calibration/<key=value,...>/`) or one into another `out_dir` writes its
+# coefficients into its `out_dir`, never into `data/`.
 
 # %% tags=["parameters"]
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
 out_dir = "../figures"  # where figures and tables go (relative to notebooks/)
-smoke = False  # True: a few drives, few bootstrap draws, output JSON into out_dir (seconds)
+smoke = False  # True: a few drives, few bootstrap draws, JSON into output/smoke/ (seconds)
 direction = "east"  # drives to calibrate on: "east", "west" or "both"
 # detector thresholds (see trafficsmooth.lane_calibration.DetectorConfig)
 res_tol = 0.5  # m per 0.1 s step of unexplained gap change that makes a step anomalous
@@ -51,7 +54,8 @@ seed = 0
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, _, data_root, seed = ex.check_common(smoke, out_dir, None, data_root, seed, models=False)
+NB = ex.begin("lane_change_calibration", globals())
+smoke, out_dir, _, data_root, seed = NB.check_common(smoke, out_dir, None, data_root, seed, models=False)
 direction = ex.check_choice("direction", direction, ["east", "west", "both"])
 breakpoint_method = ex.check_choice("breakpoint_method", breakpoint_method, ["cv", "ml"])
 res_tol, jump_min, max_gap = (ex.check_positive(n, v) for n, v in
@@ -84,7 +88,8 @@ from trafficsmooth.lanes import PARAM_FILES, load_lane_change_params, params_fro
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 OUT = out_dir
 ROOT = find_data_root(DATA_ROOT)
-JSON_OUT = (OUT / "lane_change_calibrated.json") if smoke else PARAM_FILES["calibrated"]
+# only the run of the defaults into figures/ writes the committed coefficients; any other run writes into out_dir
+JSON_OUT = PARAM_FILES["calibrated"] if NB.is_default else OUT / "lane_change_calibrated.json"
 SMOKE_DRIVES = 6  # drives per direction in smoke mode
 config = lc.DetectorConfig(res_tol=res_tol, jump_min=jump_min, merge_steps=merge_steps, pre_steps=pre_steps,
                            persist_steps=persist_steps, max_transition_steps=max_transition_steps,

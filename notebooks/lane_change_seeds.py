@@ -49,7 +49,8 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("lane_change_seeds", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 lc_seeds = ex.check_int_list("lc_seeds", lc_seeds, minimum=0)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)

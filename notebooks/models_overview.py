@@ -41,7 +41,8 @@ claimed_boundary = 18.0  # the paper's "unstable below 18 m/s" (m/s)
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("models_overview", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
 if fuel_model_file is not None and not (isinstance(fuel_model_file, str) and Path(fuel_model_file).is_file()):

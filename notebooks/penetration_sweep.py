@@ -47,7 +47,8 @@ classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("penetration_sweep", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
 n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
 workers = ex.check_int("workers", workers, minimum=1, maximum=64)

@@ -28,11 +28,12 @@
 #
 # Run it from the repository root with `make figures` (after both Table I runs), or alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/planner_ablation.ipynb output/notebooks/planner_ablation.ipynb`
-# (add `-p smoke True -p out_dir ../output/smoke` for a quick check on the smoke Table I runs).
+# (add `-p smoke True` for a quick check on the smoke Table I runs of `output/smoke/table1_mpg/`, or
+# `-p smoke True -p out_dir ../output/smoke` on those of `make smoke-figures`).
 
 # %% tags=["parameters"]
 smoke = False  # True: the runs tables are smoke runs (same outputs, meaningless numbers)
-out_dir = "../figures"  # where the two runs tables are read and the ablation tables written
+out_dir = "../figures"  # where the two runs tables are read and (see ex.begin) the ablation tables written
 data_root = None  # I-24 data folder (for the drives' checksums); None: $I24_DATA, else ../shared/data/i24
 seed = 0  # unused here (no random draws); kept for the common interface
 runs_with = "table1_runs.csv"  # Table I runs with the planner, in out_dir
@@ -41,7 +42,8 @@ runs_without = "table1_runs_noplanner.csv"  # Table I runs without the planner, 
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, _, data_root, seed = ex.check_common(smoke, out_dir, None, data_root, seed, models=False)
+NB = ex.begin("planner_ablation", globals())
+smoke, out_dir, _, data_root, seed = NB.check_common(smoke, out_dir, None, data_root, seed, models=False)
 runs_with = ex.check_str("runs_with", runs_with)
 runs_without = ex.check_str("runs_without", runs_without)
 PARAMS = dict(smoke=smoke, out_dir=out_dir, data_root=data_root, seed=seed, runs_with=runs_with,
@@ -53,7 +55,8 @@ from IPython.display import display
 from trafficsmooth import outputs
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
-WITH, WITHOUT = out_dir / runs_with, out_dir / runs_without
+RUNS_DIR = NB.outputs_of("table1_mpg")  # out_dir as given; a smoke run: where table1_mpg's smoke runs went
+WITH, WITHOUT = RUNS_DIR / runs_with, RUNS_DIR / runs_without
 a, b = ex.read_runs(WITH, "runs_with"), ex.read_runs(WITHOUT, "runs_without")
 ex.check_comparable_runs(a, b, WITH, WITHOUT)
 REC = ex.record(PARAMS, sorted(set(a.drive)), seed=seed, data_root=DATA_ROOT,

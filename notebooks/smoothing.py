@@ -47,7 +47,8 @@ n_steps = None  # simulate only the first N steps of each drive; None: whole dri
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("smoothing", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 speed_planner, suffix = ex.check_planner(speed_planner, suffix)
 drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)

@@ -49,7 +49,8 @@ models_dir = "../models"  # unused here (no models); kept for the common interfa
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("speed_planner", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 if isinstance(drives, str) and drives.strip() == "eval":
     drives = [1, 2, 3, 4, 5, 6]
 else:

@@ -51,7 +51,8 @@ curves = True  # draw training_curves{suffix} and training_summary{suffix} for a
 # %%
 from trafficsmooth import experiments as ex
 
-smoke, out_dir, models_dir, data_root, seed = ex.check_common(smoke, out_dir, models_dir, data_root, seed)
+NB = ex.begin("train", globals())
+smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 seeds = ex.check_int_list("seeds", seeds, minimum=0)
 iterations = ex.check_int("iterations", iterations, minimum=1)
 speed_planner = ex.check_bool("speed_planner", speed_planner)

@@ -1,6 +1,8 @@
 """The notebooks' one namespace (``from trafficsmooth import experiments as ex``): it re-exports the modules
 that do the work, one job each:
 
+* :mod:`trafficsmooth.notebook_run` - the start of every validation cell (``NB = ex.begin(name, globals())``):
+  unknown parameters, overrides, where a smoke or variant run writes;
 * :mod:`trafficsmooth.params` - parameter checks of the validation cells (``ex.check_int``, ...);
 * :mod:`trafficsmooth.registry` - where models live, training settings, :func:`get_model`;
 * :mod:`trafficsmooth.records` - the provenance next to every output (:func:`record`);
@@ -13,6 +15,11 @@ Library code imports from those modules, not from here.
 
 from __future__ import annotations
 
+from .notebook_run import (  # noqa: F401
+    NotebookRun,
+    begin,
+    variant_name,
+)
 from .params import (  # noqa: F401
     ParameterError,
     _fail,

@@ -230,11 +230,15 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
 
 
 _BASELINES: dict[tuple, RunResult] = {}
+BASELINE_NEUTRAL_ARGUMENTS = frozenset({"progress", "gap_closing_min", "gap_closing_time"})
+"""Arguments of :func:`simulate` that cannot change an all-IDM run (no AV is commanded, so no gap closing):
+left out of the baseline cache's key, so that a study of gap-closing thresholds simulates each baseline once."""
 
 
 def baseline_metrics(drive: Drive, n_vehicles: int, **kwargs) -> RunResult:
     """The all-IDM run of ``n_vehicles`` behind ``drive`` (metrics only; memoised, it is deterministic)."""
-    key = (drive.sha256, n_vehicles, tuple(sorted((k, v) for k, v in kwargs.items() if k != "progress")))
+    key = (drive.sha256, n_vehicles,
+           tuple(sorted((k, v) for k, v in kwargs.items() if k not in BASELINE_NEUTRAL_ARGUMENTS)))
     if key not in _BASELINES:
         run = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kwargs)
         _BASELINES[key] = RunResult(run.drive, run.metrics, None, run.lane_change_counts)
@@ -395,7 +399,9 @@ def main(argv: list[str] | None = None) -> int:
     steps = cli.int_arg(MIN_STEPS, hint="steps of 0.1 s; leave --steps out for the whole drive")
     ap.add_argument("--steps", type=steps, default=None,
                     help=f"simulate only the first N steps (N >= {MIN_STEPS}; default: the whole drive)")
-    ap.add_argument("--emissions", default=None, help="write the emissions table (.parquet or .csv)")
+    ap.add_argument("--emissions", default=None,
+                    help="write the emissions table (.parquet or .csv); with several drives one file each, "
+                         "<stem>_<drive><suffix>")
     ap.add_argument("--json", action="store_true", help="print one JSON object per drive as the last line(s)")
     args = ap.parse_args(argv)
     if args.drive is None and args.eval_index is None:
@@ -413,21 +419,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"warning: {drive.path}: {note}", file=sys.stderr)
         kwargs = dict(idm=args.idm, lane_changes=lane, seed=args.seed, n_steps=args.steps, progress=not args.json,
                       spawn=args.spawn)
-        if args.controller == "idm":
-            run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
-            metrics = run.metrics
-            rec = run.recorder
-        else:
-            metrics = compare(drive, args.vehicles, args.av_every, controller, **kwargs)
-            rec = None
+        run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
+        metrics = run.metrics
+        if args.controller != "idm":  # compare() without simulating the run a second time for its emissions
+            metrics = compare_runs(baseline_metrics(drive, args.vehicles, **kwargs).metrics, run)
         metrics = dict(_public(metrics), drive=drive.name, controller=controller.name, vehicles=args.vehicles,
                        av_every=args.av_every, idm=args.idm, spawn=args.spawn, lane_changes=args.lane_changes,
                        seed=args.seed, drive_sha256=drive.sha256, repairs=list(drive.repairs))
         if args.emissions:
-            if rec is None:
-                rec = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller,
-                               **kwargs).recorder
-            _write_emissions(rec, Path(args.emissions))
+            _write_emissions(run.recorder, emissions_path(Path(args.emissions), drive.name, len(drives)))
         if args.json:
             print(json_record(metrics))
         else:
@@ -436,6 +436,12 @@ def main(argv: list[str] | None = None) -> int:
                   f"min gap {metrics['min_gap_m']:.2f} m"
                   + (f", MPG gain {metrics['mpg_gain_pct']:+.2f} %" if "mpg_gain_pct" in metrics else ""))
     return 0
+
+
+def emissions_path(path: Path, drive_name: str, n_drives: int) -> Path:
+    """The emissions file of one drive: ``--emissions`` itself for a single drive; for several (``--eval-index
+    all``), one file each, the drive's name before the suffix (``emissions_<drive>.parquet``)."""
+    return path if n_drives == 1 else path.with_name(f"{path.stem}_{drive_name}{path.suffix}")
 
 
 def _write_emissions(rec: Recorder, path: Path) -> None:

@@ -171,3 +171,39 @@ def test_fast_path_matches_the_reference_under_another_gap_closing_threshold():
         np.testing.assert_allclose(o1[:, 4], np.maximum(60.0, 3.0 * ref._av_state()[0]) / 200.0, atol=1e-6)
         closing += int(np.sum((gap >= gap_closing_threshold(v, 60.0, 3.0)) & (gap < gap_closing_threshold(v))))
     assert closing > 0, "no step fell between the two thresholds: the test would not see a wrong one"
+
+
+def test_set_attr_reaches_both_paths_from_the_next_reset():
+    """A gap-closing threshold changed with set_attr: after the next reset both paths use it (the kernel's
+    constants included), and they still agree."""
+    envs = {f: TrafficSmoothingVecEnv(N_ENVS, EnvConfig(speed_planner=False, horizon=20), seed=3, fast=f)
+            for f in (False, True)}
+    for env in envs.values():
+        env.set_attr("gap_closing_min", 60.0)
+        env.set_attr("gap_closing_time", 3.0)
+        env.reset()
+    assert envs[True].batch._constants[fast.C_CLOSE_MIN] == 60.0 and envs[False].batch.sim.gap_closing_min == 60.0
+    rng = np.random.default_rng(0)
+    for act in episode_actions(rng, 20):
+        outs = {}
+        for f, env in envs.items():
+            env.step_async(act)
+            outs[f] = env.step_wait()
+        assert_close(outs[False][0], outs[True][0], "observation")
+        assert_close(outs[False][1], outs[True][1], "reward")
+
+
+def test_set_attr_refuses_what_it_cannot_do():
+    env = TrafficSmoothingVecEnv(2, EnvConfig(speed_planner=False), seed=0)
+    with pytest.raises(ValueError, match="share one config"):
+        env.set_attr("gap_closing_min", 60.0, indices=[0])
+    with pytest.raises(ValueError, match="make a new environment"):
+        env.set_attr("n_humans", 5)
+    env.set_attr("gap_closing_min", 60.0, indices=[0, 1])
+    assert env.get_attr("gap_closing_min") == [60.0, 60.0]
+
+
+def test_an_explicit_fast_request_that_cannot_be_met_says_so():
+    with pytest.warns(RuntimeWarning, match="at most 128 followers"):
+        batch = PlatoonBatch(1, EnvConfig(speed_planner=False, n_humans=fast.PAIRWISE_MAX), fast=True)
+    assert not batch.fast

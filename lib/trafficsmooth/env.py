@@ -56,6 +56,7 @@ Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see 
 from __future__ import annotations
 
 import copy
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -258,16 +259,19 @@ class PlatoonBatch:
         self.drives = [load_drive(n, config.data_root) for n in config.drive_names()]
         self.planner = make_planner_stack(self.drives, config.speed_planner, config.data_root)
         self.platoon = Platoon.from_spec(f"1 AV + {config.n_humans} humans")
-        self.fast = self.fast and self.platoon.n_followers <= fast_kernel.PAIRWISE_MAX
+        if self.fast and self.platoon.n_followers > fast_kernel.PAIRWISE_MAX:
+            if fast:
+                warnings.warn(f"fast=True: the numba kernel takes at most {fast_kernel.PAIRWISE_MAX} followers, this "
+                              f"platoon has {self.platoon.n_followers}; using the numpy path (same results, slower)",
+                              RuntimeWarning, stacklevel=2)
+            self.fast = False
         self.chunk_steps = config.horizon * config.action_repeat
         for d in self.drives:
             if d.n_steps <= self.chunk_steps + 1:
                 raise ValueError(f"drive {d.name} ({d.n_steps} rows) is shorter than a chunk of {self.chunk_steps}")
         self.fuel = load_fuel_model()
         self._fuel_coeffs = fast_kernel.fuel_array(self.fuel)
-        self._constants = fast_kernel.constants_array()
-        self._constants[fast_kernel.C_CLOSE_MIN] = config.gap_closing_min
-        self._constants[fast_kernel.C_CLOSE_TIME] = config.gap_closing_time
+        self._constants = fast_kernel.constants_array()  # the gap-closing entries are set at each reset
         self._drive_rows = np.array([d.n_steps for d in self.drives])
         self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
         self.sim: Simulator | None = None
@@ -309,6 +313,8 @@ class PlatoonBatch:
         self._order = order  # row r of the simulator is environment order[r]
         self._rows = np.empty(self.n_envs, dtype=np.int64)
         self._rows[order] = np.arange(self.n_envs)
+        self._constants[fast_kernel.C_CLOSE_MIN] = self.config.gap_closing_min  # as the simulator's, below
+        self._constants[fast_kernel.C_CLOSE_TIME] = self.config.gap_closing_time
         self.sim = Simulator(self.platoon, leader, idm=self.config.idm, spawn=self.config.spawn,
                              gap_closing_accel=self.config.gap_closing_accel,
                              gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
@@ -434,6 +440,11 @@ def per_env_infos(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
                                                                for k in keys), strict=True)]
 
 
+STRUCTURAL_SETTINGS = frozenset({"drives", "data_root", "speed_planner", "n_humans", "horizon", "action_repeat"})
+"""Settings of :class:`EnvConfig` that :class:`PlatoonBatch` is built from (its drives, planner, platoon and
+chunk length): they cannot change on a built environment."""
+
+
 class TrafficSmoothingVecEnv(VecEnv):
     """Stable-Baselines3 VecEnv over :class:`PlatoonBatch`: ``n_envs`` platoons in one array call.
 
@@ -503,6 +514,15 @@ class TrafficSmoothingVecEnv(VecEnv):
         return [getattr(self.batch.config, attr_name, None) for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        """Change a setting of :class:`EnvConfig` for every platoon (they share one config), from the next
+        reset on (the episodes under way finish with the old one). Settings that the batch is built from
+        (:data:`STRUCTURAL_SETTINGS`) cannot change: make a new environment."""
+        if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
+            raise ValueError(f"set_attr({attr_name!r}): the {self.num_envs} platoons share one config; give "
+                             "indices=None (all of them)")
+        if attr_name in STRUCTURAL_SETTINGS:
+            raise ValueError(f"set_attr({attr_name!r}): the environment is built from it (drives, platoon, "
+                             "planner, chunk length); make a new environment instead")
         self.batch.config = replace(self.batch.config, **{attr_name: value})
 
     def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:

@@ -18,8 +18,9 @@
 #
 # Caption of the paper: *Space gap of the first AV in the platoon (in blue) by time, on the same scenario as
 # in Fig. 2. The orange line shows the gap-closing threshold h_max and the green line shows the failsafe
-# threshold h_min.* With h_max = max(120 m, 6 s · v) and h_min = 6 s · v_diff, v_diff = v (1 + 4/30) + 1 −
-# v_lead (§III-A.2); h_min is negative when the leader is much faster (the axis starts at 0 m).
+# threshold h_min.* With h_max = max(g, τ v), the policy's own gap-closing setting (the paper's g = 120 m and
+# τ = 6 s for the default models), and h_min = 6 s · v_diff, v_diff = v (1 + 4/30) + 1 − v_lead (§III-A.2);
+# h_min is negative when the leader is much faster (the axis starts at 0 m).
 #
 # Outputs: `fig5_av_gap{suffix}` (PNG, PDF, JSON with the time spent at each threshold).
 #
@@ -73,18 +74,22 @@ STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 # %%
-from trafficsmooth.safety import failsafe_threshold, gap_closing_threshold
+from trafficsmooth.safety import GAP_CLOSING_MIN, GAP_CLOSING_TIME, failsafe_threshold, gap_closing_threshold
 
 run, series = ex.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, lane_changes=lane_changes,
                               n_steps=STEPS, seed=seed, data_root=DATA_ROOT)
 first = int(ex.av_ids(series)[0])
 tr = ex.vehicle_and_leader(run.recorder, first)
 h_min = failsafe_threshold(tr["v"], tr["v_lead"])
-h_max = gap_closing_threshold(tr["v"])
+TRAINED = ex.model_settings(MODEL)  # the policy's own h_max = max(g, τ v), as its wrapper applies it
+G_CLOSE = TRAINED.get("gap_closing_min", GAP_CLOSING_MIN)
+TAU_CLOSE = TRAINED.get("gap_closing_time", GAP_CLOSING_TIME)
+h_max = gap_closing_threshold(tr["v"], G_CLOSE, TAU_CLOSE)
+print(f"h_max = max({G_CLOSE:g} m, {TAU_CLOSE:g} s · v), the policy's gap-closing setting")
 warmup = tr["x"] < 0
 on = tr["present"] & ~warmup
 share = dict(
-    controlled_s=float(on.sum() * 0.1),
+    controlled_s=float(on.sum() * run.recorder.dt),
     at_or_below_h_min_pct=float(100 * np.mean(tr["gap"][on] <= h_min[on])) if on.any() else np.nan,
     at_or_above_h_max_pct=float(100 * np.mean(tr["gap"][on] >= h_max[on])) if on.any() else np.nan,
     mean_gap_m=float(np.nanmean(tr["gap"][on])) if on.any() else np.nan,

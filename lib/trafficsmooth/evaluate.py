@@ -200,15 +200,14 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     changer = None
     capacity = None
     if lane_changes is not None:
-        from .lanes import LaneChanger, load_lane_change_params
+        from .lanes import LaneChanger
 
         capacity = lane_change_capacity(len(platoon.kinds))
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
                     gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL),
                     gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time)
     if lane_changes is not None:
-        changer = LaneChanger(load_lane_change_params(lane_changes), np.random.default_rng(seed),
-                              np.array([platoon.n_followers]))
+        changer = LaneChanger.for_simulator(sim, lane_changes, seed)
     controller.reset(sim, drive)
     rec = Recorder(sim, leader.n_steps)
     cuts = np.zeros(2, dtype=np.int64)

@@ -85,3 +85,20 @@ def test_follower_stopper_needs_the_drive_for_the_planner():
         FollowerStopperController().reset(sim)
     with pytest.raises(ValueError, match="desired_speed"):
         FollowerStopperController(desired_speed=0.0)
+
+
+def test_a_policy_trained_with_the_planner_needs_the_drive_as_the_follower_stopper_does():
+    """One behaviour for every controller that reads the speed planner: no drive, a ValueError saying so."""
+    from trafficsmooth.env import ConstantPlanner, EnvConfig, TrafficSmoothingVecEnv
+    from trafficsmooth.policy import PolicyController
+    from trafficsmooth.train import TrainSettings, build_model
+
+    settings = TrainSettings(n_envs=1, n_steps=30, batch_size=30, speed_planner=False)
+    policy = build_model(settings, TrafficSmoothingVecEnv(1, EnvConfig(speed_planner=False), seed=0)).policy
+
+    sim = _one_av_sim(40.0)
+    with pytest.raises(ValueError, match="trained with the speed planner.*pass the drive"):
+        PolicyController(policy, speed_planner=True).reset(sim)
+    without = PolicyController(policy, speed_planner=False)
+    without.reset(sim)
+    assert isinstance(without.planner, ConstantPlanner)

@@ -150,11 +150,13 @@ class PolicyController:
         return cls(model.policy, **kwargs)
 
     def reset(self, sim: Simulator, drive=None) -> None:
-        self.planner = make_planner(drive, self.speed_planner, self.data_root) if drive is not None else None
-        if self.planner is None:
-            from .env import ConstantPlanner
-
-            self.planner = ConstantPlanner()
+        """Start a run on ``sim`` behind ``drive``. A policy trained with the speed planner needs the drive (the
+        planner's targets come from its INRIX, real or synthetic): without one it is a ValueError, as for the
+        FollowerStopper with the planner's U; a policy trained without the planner needs none."""
+        if drive is None and self.speed_planner:
+            raise ValueError("this policy was trained with the speed planner, whose targets come from the drive: "
+                             "pass the drive to reset (or load a policy trained with speed_planner=False)")
+        self.planner = make_planner(drive, self.speed_planner, self.data_root)
         v = sim.state.v[sim.av_rows, sim.av_cols]
         self.recent = np.repeat(v[:, None], HISTORY + 1, axis=1)
         self.action = np.zeros(sim.n_avs)

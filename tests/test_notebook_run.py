@@ -137,16 +137,38 @@ def test_other_parameters_write_a_variant_folder():
     assert _run("smoothing", seeds="0 1 2 3").out_dir == FIGURES  # the default, spelt as make passes it
     # models_overview has no suffix: its outputs are protected the same way
     assert _run("models_overview", v_max=30).out_dir == FIGURES / "variants" / "models_overview" / "v_max=30"
-    # location and neutral parameters are no overrides
-    assert _run("classic_controllers", workers=1, data_root=str(REPO)).out_dir == FIGURES
+    # neutral parameters, and the default folders given explicitly, are no overrides
+    from trafficsmooth.data import data_root as default_data_root
+
+    assert _run("classic_controllers", workers=1, data_root=str(default_data_root())).out_dir == FIGURES
+    assert _run("table1_mpg", models_dir=str(MODELS)).out_dir == FIGURES
     assert _run("train", curves=False).out_dir == FIGURES
 
 
-def test_speed_planner_false_alone_is_a_variant_and_with_a_suffix_is_named():
-    """Alone it would write the *_noplanner outputs with the notebook's default seeds over make's ablation."""
+def test_other_models_or_data_are_a_variant_too(tmp_path):
+    """Table I of other models (e.g. trained with 500 iterations) must not land on the committed Table I."""
+    nb = _run("table1_mpg", models_dir=str(MODELS / "variants" / "iterations=500"))
+    assert nb.out_dir == FIGURES / "variants" / "table1_mpg" / "models_dir=iterations_500" and not nb.is_default
+    nb = _run("lane_change_calibration", data_root=str(tmp_path))
+    assert nb.out_dir.parent == FIGURES / "variants" / "lane_change_calibration" and not nb.is_default
+
+
+def test_the_ablations_suffix_does_not_name_other_ablation_runs():
+    """make's no-planner rule (ablation seeds, suffix _noplanner) is the default no-planner run; the same
+    suffix with other seeds is a variant, as is the suffix on a run with the planner."""
+    assert _run("table1_mpg", seeds="0 1 2", speed_planner=False, suffix="_noplanner").out_dir == FIGURES
+    assert _run("table1_mpg", seeds="0 1 2", speed_planner=False).out_dir == FIGURES
+    nb = _run("train", seeds="0", speed_planner=False, suffix="_noplanner")
+    assert nb.out_dir == FIGURES / "variants" / "train" / "seeds=0" and not nb.named
+    assert _run("table1_mpg", suffix="_noplanner").out_dir.parent == FIGURES / "variants" / "table1_mpg"
+
+
+def test_speed_planner_false_with_other_seeds_than_the_ablations_is_a_variant():
+    """Alone it would write the *_noplanner outputs with the notebook's default seeds (four) over make's ablation
+    (three seeds): the seeds are the override."""
     nb = _run("table1_mpg", speed_planner=False)
-    assert nb.out_dir == FIGURES / "variants" / "table1_mpg" / "speed_planner=False"
-    assert _run("table1_mpg", speed_planner=False, suffix="_noplanner").out_dir == FIGURES
+    assert nb.out_dir == FIGURES / "variants" / "table1_mpg" / "seeds=0-1-2-3"
+    assert _run("table1_mpg", speed_planner=False, suffix="_noplanner", seeds="0 1 2").out_dir == FIGURES
     nb = _run("table1_mpg", speed_planner=False, suffix="")  # no suffix at all: the default outputs' names
     assert nb.overrides == {"speed_planner": False}
     assert nb.out_dir == FIGURES / "variants" / "table1_mpg" / "speed_planner=False"
@@ -335,3 +357,10 @@ def test_a_misspelt_parameter_fails_naming_it(tmp_path):
     assert "ParameterError" in done.stderr and "'vmax' (closest declared: 'v_max')" in done.stderr, \
         done.stderr[-3000:]
     assert not (tmp_path / "out").exists()
+
+
+def test_papermill_inject_paths_are_not_unknown_parameters():
+    from trafficsmooth.notebook_run import unknown_parameters
+
+    namespace = {"PAPERMILL_INPUT_PATH": "a.ipynb", "PAPERMILL_OUTPUT_PATH": "b.ipynb", "vmax": 30, "smoke": False}
+    assert unknown_parameters(namespace, {"smoke": False}) == ["vmax"]

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from . import paths
+from .data import data_root as default_data_root
 from .params import CommonParameters, ParameterError, check_common
 
 LOCATION = ("smoke", "out_dir", "models_dir", "data_root")
@@ -254,10 +255,23 @@ class NotebookRun:
         return (self.smoke is False and not self.overrides and not self.named
                 and self.out_dir == paths.FIGURES_DIR.resolve())
 
-    def locations(self, smoke: bool, out_dir: Path, models_dir: Path | None) -> tuple[Path, Path | None, str]:
-        """``(out_dir, models_dir, why)`` that this run uses, for the checked ``smoke``, ``out_dir`` and
-        ``models_dir`` (absolute)."""
+    def input_overrides(self, models_dir: Path | None, data_root: Path | None) -> dict[str, str]:
+        """The models and data folders of a run where they are not the defaults (the repository's models/; the
+        default data lookup, ``$I24_DATA`` then ../shared/data/i24): other inputs give other outputs, so for the
+        figures/ redirect they count as overrides, by their path relative to the repository when inside it."""
+        out = {}
+        if models_dir is not None and models_dir != paths.MODELS_DIR.resolve():
+            out["models_dir"] = _shown(models_dir)
+        if data_root is not None and data_root != Path(default_data_root()).resolve():
+            out["data_root"] = _shown(data_root)
+        return out
+
+    def locations(self, smoke: bool, out_dir: Path, models_dir: Path | None,
+                  data_root: Path | None = None) -> tuple[Path, Path | None, str]:
+        """``(out_dir, models_dir, why)`` that this run uses, for the checked ``smoke``, ``out_dir``,
+        ``models_dir`` and ``data_root`` (absolute)."""
         figures, models = paths.FIGURES_DIR.resolve(), paths.MODELS_DIR.resolve()
+        inputs = self.input_overrides(models_dir, data_root)
         in_figures = _inside(out_dir, figures)
         if smoke:
             if in_figures:
@@ -270,9 +284,10 @@ class NotebookRun:
             return out_dir, models_dir, "out_dir as given"
         if self.named:
             return out_dir, models_dir, "the outputs are named by the suffix"
-        if self.overrides:
-            return (figures / VARIANTS / self.notebook / self.variant, models_dir,
-                    f"other parameters than the defaults: {self.variant}; figures/ keeps the default outputs")
+        if self.overrides or inputs:
+            variant = variant_name({**self.overrides, **inputs})
+            return (figures / VARIANTS / self.notebook / variant, models_dir,
+                    f"other parameters than the defaults: {variant}; figures/ keeps the default outputs")
         return out_dir, models_dir, "the default parameters"
 
     def check_common(self, smoke: Any, out_dir: Any, models_dir: Any, data_root: Any, seed: Any, *,
@@ -281,7 +296,9 @@ class NotebookRun:
         folders the run uses (see the module's docstring); prints one line saying where outputs go and why."""
         common = check_common(smoke, out_dir, models_dir, data_root, seed, models=models)
         self.smoke, self.given_out_dir = common.smoke, common.out_dir
-        self.out_dir, self.models_dir, self.reason = self.locations(common.smoke, common.out_dir, common.models_dir)
+        self.out_dir, self.models_dir, self.reason = self.locations(common.smoke, common.out_dir, common.models_dir,
+                                                                    common.data_root)
+        self.overrides.update(self.input_overrides(common.models_dir, common.data_root))
         where = f"; models in {_shown(self.models_dir)}" if self.models_dir != common.models_dir else ""
         print(f"{self.notebook}: outputs in {_shown(self.out_dir)}{where} ({self.reason})")
         return common._replace(out_dir=self.out_dir, models_dir=self.models_dir)
@@ -301,14 +318,32 @@ class NotebookRun:
                 f"out_dir={self.out_dir})")
 
 
+NOPLANNER_SUFFIX = "_noplanner"
+"""The suffix of the speed-planner ablation's outputs: the name of a variant, not a name a user chooses."""
+NOPLANNER_SEEDS = (0, 1, 2)
+"""The seeds of the committed no-planner models (make's ``ABLATION_SEEDS``)."""
+
+
+def noplanner_defaults(defaults: Mapping[str, Any]) -> dict[str, Any]:
+    """The defaults of a notebook's no-planner run, the one whose outputs (``*_noplanner``) are committed:
+    ``speed_planner=False`` and, of its default seeds, those that have a no-planner model."""
+    out = {**defaults, "speed_planner": False}
+    if isinstance(defaults.get("seeds"), list):
+        out["seeds"] = [s for s in defaults["seeds"] if s in NOPLANNER_SEEDS]
+    return out
+
+
 def find_overrides(defaults: Mapping[str, Any], values: Mapping[str, Any]) -> tuple[dict[str, Any], bool]:
     """``(overrides, named)`` of a run whose declared parameters have ``values`` (raw, as injected): the
     parameters that differ from ``defaults`` after :func:`normalise` (location, neutral parameters and
-    ``suffix`` aside), and whether an explicit non-empty ``suffix`` names the outputs. ``speed_planner=False``
-    alone is an override like any other: the committed no-planner outputs are those of make's rules, which
-    name them with ``-p suffix _noplanner`` and the ablation seeds."""
+    ``suffix`` aside), and whether an explicit non-empty ``suffix`` names the outputs. A run without the speed
+    planner, with no suffix or the ablation's own, is compared with :func:`noplanner_defaults`: the committed
+    ``*_noplanner`` outputs are those of that run, and any other no-planner run is a variant."""
     suffix = values.get("suffix", defaults.get("suffix"))
-    named = isinstance(suffix, str) and suffix != ""
+    named = isinstance(suffix, str) and suffix not in ("", NOPLANNER_SUFFIX)
+    planner = normalise(values.get("speed_planner", defaults.get("speed_planner")), True)
+    if "speed_planner" in defaults and planner is False and suffix in (None, NOPLANNER_SUFFIX):
+        defaults = noplanner_defaults(defaults)
     overrides = {}
     for name, default in defaults.items():
         if name in LOCATION or name in NEUTRAL or name == "suffix" or name not in values:
@@ -317,15 +352,17 @@ def find_overrides(defaults: Mapping[str, Any], values: Mapping[str, Any]) -> tu
         if same_value(value, default):
             continue
         overrides[name] = value
+    if suffix == NOPLANNER_SUFFIX and planner is not False:
+        overrides["suffix"] = suffix  # the ablation's name on a run with the planner
     return overrides, named
 
 
 def unknown_parameters(namespace: Mapping[str, Any], declared: Mapping[str, Any],
                        also_known: Collection[str] = ()) -> list[str]:
     """The names in ``namespace`` that look like passed parameters (plain data, not private, not IPython's
-    In/Out) and that the parameters cell does not declare."""
+    In/Out, not the paths ``papermill --inject-paths`` adds) and that the parameters cell does not declare."""
     return sorted(k for k, v in namespace.items()
-                  if not k.startswith("_") and k not in IPYTHON_NAMES and k not in declared
+                  if not k.startswith(("_", "PAPERMILL_")) and k not in IPYTHON_NAMES and k not in declared
                   and k not in also_known and _is_data(v))
 
 

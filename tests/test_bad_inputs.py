@@ -339,3 +339,19 @@ def test_a_non_finite_av_command_in_the_simulator():
     with pytest.raises(ValueError, match="the AV command is not finite"):
         sim.step(np.array([0.0, np.nan, 0.0]))
     assert np.array_equal(sim.state.x, before.x) and np.array_equal(sim.state.v, before.v) and sim.k == 0
+
+
+def test_the_available_memory_counts_a_cgroups_inactive_page_cache_as_free(tmp_path):
+    """memory.current includes the page cache (the drives just read): its inactive part is reclaimable."""
+    from trafficsmooth import evaluate
+
+    (tmp_path / "meminfo").write_text("MemTotal: 100000000 kB\nMemAvailable: 90000000 kB\n")
+    cgroup = tmp_path / "cgroup"
+    cgroup.mkdir()
+    (cgroup / "memory.max").write_text(f"{8 * 2**30}\n")
+    (cgroup / "memory.current").write_text(f"{8 * 2**30 - 2**20}\n")  # at the limit, mostly page cache
+    (cgroup / "memory.stat").write_text(f"anon {2**30}\ninactive_file {6 * 2**30}\nactive_file 0\n")
+    have = evaluate.available_memory_bytes(tmp_path / "meminfo", cgroup)
+    assert have == 2**20 + 6 * 2**30
+    (cgroup / "memory.max").write_text("max\n")
+    assert evaluate.available_memory_bytes(tmp_path / "meminfo", cgroup) == 90000000 * 1024

@@ -134,12 +134,14 @@ def run_memory_bytes(n_vehicles: int, n_steps: int, lane_changes: str | None = N
     return (n_steps + 1) * slots * per_sample
 
 
-def available_memory_bytes() -> int | None:
+def available_memory_bytes(meminfo: Path = Path("/proc/meminfo"), cgroup: Path = Path("/sys/fs/cgroup")
+                           ) -> int | None:
     """Memory this process can have now (bytes): ``MemAvailable`` of /proc/meminfo (else the free physical pages
-    of ``os.sysconf``), lowered to what the cgroup (v2) limit leaves; None where none of them can be read."""
+    of ``os.sysconf``), lowered to what the cgroup (v2) limit leaves (its inactive page cache counted as free, as
+    the kernel reclaims it first); None where none of them can be read."""
     found = []
     try:
-        with open("/proc/meminfo") as f:
+        with open(meminfo) as f:
             found += [int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:")]
     except (OSError, ValueError, IndexError):
         pass
@@ -148,11 +150,13 @@ def available_memory_bytes() -> int | None:
             found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
         except (ValueError, OSError, AttributeError):
             pass
-    cgroup = Path("/sys/fs/cgroup")
     try:
         limit = (cgroup / "memory.max").read_text().strip()
         if limit != "max":
-            found.append(int(limit) - int((cgroup / "memory.current").read_text()))
+            # memory.current counts the page cache too; its inactive part is reclaimed before anything is refused
+            stat = dict(line.split() for line in (cgroup / "memory.stat").read_text().splitlines())
+            used = int((cgroup / "memory.current").read_text()) - int(stat.get("inactive_file", 0))
+            found.append(int(limit) - used)
     except (OSError, ValueError):
         pass
     return min(found) if found else None

@@ -61,7 +61,7 @@ PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 # Library code and data a figure depends on (models do not depend on it: retraining takes hours): for each
 # notebook, the modules it imports and what they import in turn (scripts/notebook_deps.py writes them into
 # output/notebook_deps.mk as LIB_<notebook>); the whole package if that file cannot be made.
-NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*.json)
+NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*/*/*.py lib/trafficsmooth/*/*.json)
 NB_DEPS := output/notebook_deps.mk
 DEPS_OF := $(wildcard $(NB)/*.py) scripts/validate_synthetic_inrix.py
 $(NB_DEPS): scripts/notebook_deps.py $(DEPS_OF) $(NB_LIB)
@@ -149,8 +149,8 @@ KEPT_STEMS := lane_change_detector_examples lane_change_fit lane_change_coeffici
 ifeq ($(MAKE_VARIANT),)
 CALIBRATION_RUN := output/lane_change_calibration.done
 $(CALIBRATED): $(CALIBRATION_RUN) ;
-$(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
-                    lib/trafficsmooth/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
+$(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/studies/lane_calibration/*.py) \
+                    lib/trafficsmooth/sim/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,) && touch $@
 endif
 FORCE:

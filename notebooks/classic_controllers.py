@@ -18,11 +18,11 @@
 #
 # The paper compares its policy only with all-human traffic. Here the two wave-dampening controllers of the
 # ring experiment (Stern et al. 2018, *Transportation Research Part C* 89: FollowerStopper and PI with
-# saturation, their published constants, `trafficsmooth.classic`) drive the same AVs on the same cells as
+# saturation, their published constants, `trafficsmooth.controllers.classic`) drive the same AVs on the same cells as
 # Table I without lane changes, under the same AV wrappers (gap closing, TTC failsafe). U of the
 # FollowerStopper is the speed planner's target at the AV.
 #
-# Each drive's **physical bound** (`trafficsmooth.bounds`) is the paper-definition MPG if every follower
+# Each drive's **physical bound** (`trafficsmooth.evaluation.bounds`) is the paper-definition MPG if every follower
 # drove at the leader's mean speed for the whole drive (same distance as the leader, no accelerations); the
 # **share of the bound** is (MPG − MPG all IDM) / (bound − MPG all IDM).
 #
@@ -52,7 +52,7 @@ av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
 classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI with saturation
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("classic_controllers", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -73,11 +73,12 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth import studies
-from trafficsmooth.data import eval_drive
+from trafficsmooth.studies import studies
+from trafficsmooth.data.drives import eval_drive
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
 MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)

@@ -36,7 +36,7 @@ data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
 seed = 0  # unused here (no random draws); kept for the common interface
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("data_overview", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -46,10 +46,11 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.data import catalogue, load_drive, load_splits
+from trafficsmooth.data.drives import catalogue, load_drive, load_splits
 
 SPLITS = load_splits()
 EVAL = [load_drive(n, DATA_ROOT) for n in SPLITS["eval"]]

@@ -51,13 +51,13 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("fidelity", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
-from trafficsmooth.grid import load_grid
+from trafficsmooth.studies.grid import load_grid
 
 grid = Path(ex.check_str("grid", grid))
 GRID = load_grid(grid)
@@ -83,11 +83,12 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth import fidelity
-from trafficsmooth.data import load_splits
+from trafficsmooth.studies import fidelity
+from trafficsmooth.data.drives import load_splits
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
 N_VEHICLES = RUN.n_vehicles

@@ -43,7 +43,7 @@ av_every = 25  # one AV every N vehicles: 25 for 4 %, 10 for 10 %
 n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (smoke: at most 1500)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("fig2_av_speeds", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -63,7 +63,8 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 TAG = ex.model_tag(model_seed, speed_planner)

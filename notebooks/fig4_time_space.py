@@ -47,7 +47,7 @@ lane_changes = "paper"  # lane-change coefficients of the bottom-right panel: "p
 n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (smoke: at most 1500)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("fig4_time_space", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -71,7 +71,8 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 TAG = ex.model_tag(model_seed, speed_planner)

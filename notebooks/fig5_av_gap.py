@@ -43,7 +43,7 @@ n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (
 lane_changes = None  # None as in the paper's figure; "paper" or "calibrated" to see cut-ins
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("fig5_av_gap", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -62,7 +62,8 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 import numpy as np
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 TAG = ex.model_tag(model_seed, speed_planner)
@@ -73,7 +74,7 @@ STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 # %%
-from trafficsmooth.safety import failsafe_threshold, gap_closing_threshold
+from trafficsmooth.sim.safety import failsafe_threshold, gap_closing_threshold
 
 run, series = ex.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, lane_changes=lane_changes,
                               n_steps=STEPS, seed=seed, data_root=DATA_ROOT)

@@ -50,7 +50,7 @@ thresholds = [[60, 3], [60, 6], [120, 3], [120, 6], [120, 9], [240, 6], [240, 12
 retrained = "../grids/gap_threshold.toml"  # grid of policies retrained for a threshold; None: skip them
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("gap_threshold_sweep", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -85,11 +85,12 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth import studies
-from trafficsmooth.data import eval_drive
+from trafficsmooth.studies import studies
+from trafficsmooth.data.drives import eval_drive
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
 MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)

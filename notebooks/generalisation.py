@@ -19,7 +19,7 @@
 # The policies were trained on four westbound drives. Here they drive at 4 % (no lane changes) behind every
 # other westbound drive (51, the six evaluation drives among them) and every eastbound one (60, the other
 # direction of the same road). Drives without real INRIX data get the synthetic INRIX of
-# `trafficsmooth.synthetic_inrix` for the speed planner (column `has_inrix`).
+# `trafficsmooth.data.synthetic_inrix` for the speed planner (column `has_inrix`).
 #
 # Outputs: `generalisation` (MPG gain against the drive's waviness, one dot per drive and seed),
 # `generalisation_runs` (every run) and `generalisation_weakest` (every drive whose mean gain over seeds is
@@ -45,7 +45,7 @@ directions = ["west", "east"]  # which drives
 av_every = 25  # one AV every N vehicles (25 = 4 %)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("generalisation", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -65,10 +65,11 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth import studies
+from trafficsmooth.studies import studies
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds)
 MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)

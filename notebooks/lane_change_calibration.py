@@ -21,8 +21,8 @@
 # piecewise second-order polynomials, and a clipped normal law for the gap ratio of an inserted vehicle. Its
 # coefficients were fitted on unpublished data. This notebook estimates ours from the radar of the published
 # drives (SpaceGap, RelativeVelocity, TrackID, LateralDistance, ValidPt) with
-# `trafficsmooth.lane_calibration`, compares them with the authors' (`lib/trafficsmooth/lane_change_paper.json`),
-# and writes `data/lane_change_calibrated.json`, which `trafficsmooth.lanes.load_lane_change_params("calibrated")`
+# `trafficsmooth.studies.lane_calibration`, compares them with the authors' (`lib/trafficsmooth/sim/lane_change_paper.json`),
+# and writes `data/lane_change_calibrated.json`, which `trafficsmooth.sim.lanes.load_lane_change_params("calibrated")`
 # reads.
 #
 # Relative paths (`out_dir`) are taken relative to the `notebooks/` folder, whatever the working directory.
@@ -36,7 +36,7 @@ data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
 out_dir = "../figures"  # where figures and tables go (relative to notebooks/)
 smoke = False  # True: a few drives, few bootstrap draws, JSON into output/smoke/ (seconds)
 direction = "east"  # drives to calibrate on: "east", "west" or "both"
-# detector thresholds (see trafficsmooth.lane_calibration.DetectorConfig)
+# detector thresholds (see trafficsmooth.studies.lane_calibration.DetectorConfig)
 res_tol = 0.5  # m per 0.1 s step of unexplained gap change that makes a step anomalous
 jump_min = 5.0  # m: smallest unexplained gap jump of a lane change
 merge_steps = 3  # ordinary steps allowed inside one transition
@@ -52,7 +52,7 @@ n_boot = 200  # bootstrap resamples of the drives for the coefficients' interval
 seed = 0
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("lane_change_calibration", globals())
 smoke, out_dir, _, data_root, seed = NB.check_common(smoke, out_dir, None, data_root, seed, models=False)
@@ -79,11 +79,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from trafficsmooth import lane_calibration as lc
-from trafficsmooth import lane_change_plots, outputs, plots
-from trafficsmooth.data import data_root as find_data_root
-from trafficsmooth.lane_calibration import report
-from trafficsmooth.lanes import PARAM_FILES, load_lane_change_params, params_from_dict
+from trafficsmooth.studies import lane_calibration as lc
+from trafficsmooth.viz import lane_change_plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
+from trafficsmooth.data.drives import data_root as find_data_root
+from trafficsmooth.studies.lane_calibration import report
+from trafficsmooth.sim.lanes import PARAM_FILES, load_lane_change_params, params_from_dict
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 OUT = out_dir

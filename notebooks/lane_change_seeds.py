@@ -47,7 +47,7 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("lane_change_seeds", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -67,8 +67,9 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
-from trafficsmooth.data import eval_drive
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
+from trafficsmooth.data.drives import eval_drive
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)

@@ -39,7 +39,7 @@ accel_range = [-3.5, 3.0]  # acceleration range of the fuel map (m/s^2)
 claimed_boundary = 18.0  # the paper's "unstable below 18 m/s" (m/s)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("models_overview", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -63,13 +63,14 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 import numpy as np
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 import json
 
-from trafficsmooth.fuel import MODEL_FILE, load_fuel_model
-from trafficsmooth.idm import IDM_SETS, instability_boundary, string_stability
+from trafficsmooth.sim.fuel import MODEL_FILE, load_fuel_model
+from trafficsmooth.sim.idm import IDM_SETS, instability_boundary, string_stability
 
 FUEL_FILE = Path(fuel_model_file) if fuel_model_file is not None else MODEL_FILE
 SPEC = json.loads(FUEL_FILE.read_text())

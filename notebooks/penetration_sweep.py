@@ -45,7 +45,7 @@ penetrations = [1, 2, 4, 7, 10, 15, 20, 100]  # AV penetration rates (%)
 classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("penetration_sweep", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -66,11 +66,12 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth import studies
-from trafficsmooth.data import eval_drive
+from trafficsmooth.studies import studies
+from trafficsmooth.data.drives import eval_drive
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
 MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)

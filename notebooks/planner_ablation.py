@@ -40,7 +40,7 @@ runs_with = "table1_runs.csv"  # Table I runs with the planner, in out_dir
 runs_without = "table1_runs_noplanner.csv"  # Table I runs without the planner, in out_dir
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("planner_ablation", globals())
 smoke, out_dir, _, data_root, seed = NB.check_common(smoke, out_dir, None, data_root, seed, models=False)
@@ -52,7 +52,7 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, data_root=data_root, seed=seed, runs
 # %%
 from IPython.display import display
 
-from trafficsmooth import outputs
+from trafficsmooth.common import outputs
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 RUNS_DIR = NB.outputs_of("table1_mpg")  # out_dir as given; a smoke run: where table1_mpg's smoke runs went

@@ -45,7 +45,7 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("smoothing", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -61,11 +61,12 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import matplotlib.pyplot as plt
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth import fidelity
-from trafficsmooth.data import eval_drive
+from trafficsmooth.studies import fidelity
+from trafficsmooth.data.drives import eval_drive
 
 RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps)
 SEEDS = RUN.seeds

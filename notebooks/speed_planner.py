@@ -21,9 +21,9 @@
 #
 # 1. the drive's speed;
 # 2. the INRIX segment speeds it was matched with (real INRIX where it exists, else synthetic INRIX from
-#    `trafficsmooth.synthetic_inrix`), as broadcast (already delayed): a time-position heat map, each update
+#    `trafficsmooth.data.synthetic_inrix`), as broadcast (already delayed): a time-position heat map, each update
 #    held until the next, with the drive's trajectory overlaid;
-# 3. the target speed of the speed planner (`trafficsmooth.planner`, Fu et al.'s uniform 5 km window with the
+# 3. the target speed of the speed planner (`trafficsmooth.controllers.planner`, Fu et al.'s uniform 5 km window with the
 #    15 m/s congestion cut-off) that a vehicle following the drive's trajectory would read at its own position
 #    and 1 km ahead. The trajectory leader's positions stand in for the first AV's (in the simulation the
 #    first AV drives some vehicles behind the leader, so it reaches each position a little later).
@@ -47,7 +47,7 @@ field_shift = False  # planner option: read old plans 4.2 m/s x age further down
 models_dir = "../models"  # unused here (no models); kept for the common interface
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("speed_planner", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -66,12 +66,13 @@ import dataclasses
 import matplotlib.pyplot as plt
 import numpy as np
 
-from trafficsmooth import outputs, planner_plots
-from trafficsmooth.data import eval_drive, load_drive
-from trafficsmooth.inrix import load_inrix
-from trafficsmooth.planner import PlannerParams
-from trafficsmooth.synthetic_inrix import SyntheticParams, covered_cells, speeds_at_real_cells, synthetic_inrix
-from trafficsmooth.synthetic_inrix import rmse as rmse_of
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import planner_plots
+from trafficsmooth.data.drives import eval_drive, load_drive
+from trafficsmooth.data.inrix import load_inrix
+from trafficsmooth.controllers.planner import PlannerParams
+from trafficsmooth.data.synthetic_inrix import SyntheticParams, covered_cells, speeds_at_real_cells, synthetic_inrix
+from trafficsmooth.data.synthetic_inrix import rmse as rmse_of
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 SELECTED = ex.effective(smoke, drives=drives).drives

@@ -23,7 +23,7 @@
 # consumptions" (every vehicle, the trajectory leader included, every sample from the first step). The
 # variant `x_ge_0` (followers only, samples at position ≥ 0, after the warm-up) is reported beside it, never
 # instead of it. Each of our numbers is the mean over the model seeds; the paper's are in
-# `trafficsmooth.experiments.PAPER_TABLE1`.
+# `trafficsmooth.notebook.experiments.PAPER_TABLE1`.
 #
 # Besides the paper's configurations there is a robustness configuration with our calibrated lane-change
 # coefficients (`robustness_lane_changes = "calibrated"`, from `notebooks/lane_change_calibration.ipynb`);
@@ -63,7 +63,7 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("table1_mpg", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -84,10 +84,10 @@ PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=dat
 import numpy as np
 from IPython.display import display
 
-from trafficsmooth import outputs
+from trafficsmooth.common import outputs
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.data import eval_drive
+from trafficsmooth.data.drives import eval_drive
 
 RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
 SEEDS = RUN.seeds
@@ -122,7 +122,7 @@ print(f"{len(runs)} runs; collisions in total: {int(np.nansum(runs['collisions']
 # ## Table I, ours next to the paper's
 
 # %%
-from trafficsmooth import fidelity
+from trafficsmooth.studies import fidelity
 
 cells = fidelity.table1_cells(runs)
 summary = ex.summarize_table1(runs)
@@ -155,7 +155,7 @@ if len(d6):
 # %%
 import matplotlib.pyplot as plt
 
-from trafficsmooth import plots
+from trafficsmooth.viz import plots
 
 labels, values, paper = fidelity.dot_plot_data(runs)
 scored = summary[summary["paper_mpg_gain_pct"].notna()]

@@ -16,7 +16,7 @@
 # %% [markdown]
 # # Training the traffic-smoothing policy (§III-C), one model per seed
 #
-# PPO with the paper's settings (`trafficsmooth.train.TrainSettings` defaults: 2,500 iterations of 9,000
+# PPO with the paper's settings (`trafficsmooth.rl.train.TrainSettings` defaults: 2,500 iterations of 9,000
 # steps, minibatch 3,000, 5 epochs, lr 3e-4, γ = 0.999, λ = 0.99, 4 × 64 tanh networks, augmented value
 # function). Each seed's model goes to `<models_dir>/planner_seed<N>/` (or `noplanner_seed<N>/` without the
 # speed planner): `model.zip`, its sidecar `model.json` (settings, data checksums), `progress.csv`. A model
@@ -49,7 +49,7 @@ suffix = None  # appended to output names; None: "" with the planner, "_noplanne
 curves = True  # draw training_curves{suffix} and training_summary{suffix} for all `seeds`
 
 # %%
-from trafficsmooth import experiments as ex
+from trafficsmooth.notebook import experiments as ex
 
 NB = ex.begin("train", globals())
 smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
@@ -60,7 +60,7 @@ lane_changes_in_training = ex.check_bool("lane_changes_in_training", lane_change
 if lane_changes_in_training:
     raise ex.ParameterError(
         "parameter 'lane_changes_in_training' = True is not supported: the training environment "
-        "(trafficsmooth.env) has no lane changes, as in the paper, which uses its lane-change model for "
+        "(trafficsmooth.rl.env) has no lane changes, as in the paper, which uses its lane-change model for "
         "evaluation only (§II-E). Keep it False and evaluate with lane changes in table1_mpg.ipynb."
     )
 suffix = ex.check_suffix("suffix", suffix, speed_planner)
@@ -74,14 +74,15 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import display
 
-from trafficsmooth import outputs, plots
+from trafficsmooth.common import outputs
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 import time
 from dataclasses import asdict
 
-from trafficsmooth.data import load_splits
-from trafficsmooth.train import cached_model, train_or_load
+from trafficsmooth.data.drives import load_splits
+from trafficsmooth.rl.train import cached_model, train_or_load
 
 SEEDS = ex.effective(smoke, seeds=seeds).seeds
 

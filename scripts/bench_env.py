@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from trafficsmooth.env import PlatoonBatch
-from trafficsmooth.train import TrainSettings
+from trafficsmooth.rl.env import PlatoonBatch
+from trafficsmooth.rl.train import TrainSettings
 
 
 def time_steps(batch: PlatoonBatch, actions: np.ndarray) -> float:

@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from trafficsmooth.data import load_drive, load_splits
-from trafficsmooth.metrics import Recorder
-from trafficsmooth.sim import LeaderSchedule, Platoon, Simulator
+from trafficsmooth.data.drives import load_drive, load_splits
+from trafficsmooth.evaluation.metrics import Recorder
+from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
 
 
 def best_of(fn, repeats: int = 5) -> float:

@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from trafficsmooth.env import TrafficSmoothingVecEnv
-from trafficsmooth.train import TrainSettings, train
+from trafficsmooth.rl.env import TrafficSmoothingVecEnv
+from trafficsmooth.rl.train import TrainSettings, train
 
 
 def main():

@@ -1,4 +1,4 @@
-"""Compare synthetic INRIX (trafficsmooth.synthetic_inrix) with the real INRIX of the 11 drives that have it.
+"""Compare synthetic INRIX (trafficsmooth.data.synthetic_inrix) with the real INRIX of the 11 drives that have it.
 
 For each drive with real INRIX, the synthetic segment speeds are evaluated at the real (update time,
 segment centre) cells, i.e. what the planner would read there, and compared with the real broadcast:
@@ -34,10 +34,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from trafficsmooth.data import REPO_ROOT, data_root, load_drive
-from trafficsmooth.inrix import INRIX_DIR, has_inrix, load_inrix
-from trafficsmooth.outputs import provenance, save_table
-from trafficsmooth.synthetic_inrix import (
+from trafficsmooth.data.drives import REPO_ROOT, data_root, load_drive
+from trafficsmooth.data.inrix import INRIX_DIR, has_inrix, load_inrix
+from trafficsmooth.common.outputs import provenance, save_table
+from trafficsmooth.data.synthetic_inrix import (
     KMH,
     TEXTBOOK_PARAMS,
     SyntheticParams,

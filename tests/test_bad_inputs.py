@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
-from trafficsmooth import cli, evaluate
-from trafficsmooth.data import REPO_ROOT, DataNotFoundError, DriveFormatError, load_drive
-from trafficsmooth.policy import PolicyController
+from trafficsmooth.common import cli
+from trafficsmooth.evaluation import evaluate
+from trafficsmooth.data.drives import REPO_ROOT, DataNotFoundError, DriveFormatError, load_drive
+from trafficsmooth.rl.policy import PolicyController
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
 
@@ -243,8 +244,8 @@ def test_a_model_file_that_is_not_a_model(tmp_path, capsys):
 
 @pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")
 def test_an_output_under_a_regular_file(tmp_path, capsys):
-    from trafficsmooth import export
-    from trafficsmooth.outputs import atomic_path
+    from trafficsmooth.rl import export
+    from trafficsmooth.common.outputs import atomic_path
 
     blocker = tmp_path / "somefile"
     blocker.write_text("a file, not a folder")
@@ -266,7 +267,7 @@ def _fast_drive(tmp_path, speed_kmh: float = 130.0):
 def test_evaluate_has_the_spawn_rule_its_advice_names(tmp_path, capsys):
     import inspect
 
-    from trafficsmooth.sim import SPAWN_RULES
+    from trafficsmooth.sim.simulator import SPAWN_RULES
 
     drive = _fast_drive(tmp_path)  # 36.1 m/s: above the itsc set's v0, so no IDM equilibrium gap
     argv = ["--drive", str(drive), "--idm", "itsc", "--vehicles", "5", "--json"]
@@ -316,8 +317,8 @@ def test_a_non_finite_action_is_a_value_error_in_the_gymnasium_env(planner, bad)
 @pytest.mark.parametrize("fast", [False, True], ids=["numpy", "numba"])
 @pytest.mark.parametrize("planner", [True, False], ids=["planner", "no_planner"])
 def test_a_non_finite_action_is_a_value_error_in_the_vecenv(planner, fast):
-    from trafficsmooth import fast as fast_kernel
-    from trafficsmooth.env import EnvConfig, TrafficSmoothingVecEnv
+    from trafficsmooth.rl import fast as fast_kernel
+    from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
 
     if fast and not fast_kernel.available():
         pytest.skip("numba is not installed")
@@ -330,7 +331,7 @@ def test_a_non_finite_action_is_a_value_error_in_the_vecenv(planner, fast):
 
 
 def test_a_non_finite_av_command_in_the_simulator():
-    from trafficsmooth.sim import Simulator
+    from trafficsmooth.sim.simulator import Simulator
 
     from .test_sim import constant_leader
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.bounds import captured_share, physical_bound
-from trafficsmooth.data import Drive
-from trafficsmooth.evaluate import baseline_metrics
-from trafficsmooth.fuel import METERS_PER_MILE, load_fuel_model
+from trafficsmooth.evaluation.bounds import captured_share, physical_bound
+from trafficsmooth.data.drives import Drive
+from trafficsmooth.evaluation.evaluate import baseline_metrics
+from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
 
 
 def make_drive(v: np.ndarray) -> Drive:

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.classic import FollowerStopperController, PISaturationController, follower_stopper_command
-from trafficsmooth.data import Drive
-from trafficsmooth.evaluate import simulate
-from trafficsmooth.sim import LeaderSchedule, Platoon, Simulator
+from trafficsmooth.controllers.classic import FollowerStopperController, PISaturationController, follower_stopper_command
+from trafficsmooth.data.drives import Drive
+from trafficsmooth.evaluation.evaluate import simulate
+from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
 
 
 def constant_drive(speed: float, seconds: float) -> Drive:

@@ -6,7 +6,11 @@ import sys
 
 import pytest
 
-from trafficsmooth import cli, data, evaluate, grid, train
+from trafficsmooth.common import cli
+from trafficsmooth.data import drives as data
+from trafficsmooth.evaluation import evaluate
+from trafficsmooth.studies import grid
+from trafficsmooth.rl import train
 
 BAD_CALLS = [
     (evaluate.main, ["--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),
@@ -55,7 +59,7 @@ def test_usage_error_from_the_shell():
 
 def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
     """The planner of an RL controller reads INRIX from --data-root, not from the default folder."""
-    from trafficsmooth.data import data_root
+    from trafficsmooth.data.drives import data_root
 
     seen = {}
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.data import (
+from trafficsmooth.data.drives import (
     DataNotFoundError,
     DriveFormatError,
     data_root,

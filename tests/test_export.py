@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 import torch as th
 
-from trafficsmooth import cli, export
-from trafficsmooth.data import REPO_ROOT, eval_drive, load_drive
-from trafficsmooth.env import N_POLICY_OBS
-from trafficsmooth.evaluate import compare, make_controller
-from trafficsmooth.policy import PolicyController
+from trafficsmooth.common import cli
+from trafficsmooth.rl import export
+from trafficsmooth.data.drives import REPO_ROOT, eval_drive, load_drive
+from trafficsmooth.rl.env import N_POLICY_OBS
+from trafficsmooth.evaluation.evaluate import compare, make_controller
+from trafficsmooth.rl.policy import PolicyController
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
 pytestmark = pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")

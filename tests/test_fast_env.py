@@ -1,4 +1,4 @@
-"""The fused numba kernel (trafficsmooth.fast) against the numpy reference path of PlatoonBatch.
+"""The fused numba kernel (trafficsmooth.rl.fast) against the numpy reference path of PlatoonBatch.
 
 Whole episodes, several resets, random actions and actions that drive the AV into its failsafe (full
 throttle into the leader) and its gap-closing wrapper (full braking until the gap opens past h_max), for
@@ -10,10 +10,10 @@ bit, which the last tests check.
 import numpy as np
 import pytest
 
-from trafficsmooth import fast
-from trafficsmooth.env import REWARD_TERMS, EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv, per_env_infos
-from trafficsmooth.idm import IDM_SETS, IDMParams
-from trafficsmooth.safety import AV_MAX_ACCEL, AV_MAX_DECEL, failsafe_threshold, gap_closing_threshold
+from trafficsmooth.rl import fast
+from trafficsmooth.rl.env import REWARD_TERMS, EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv, per_env_infos
+from trafficsmooth.sim.idm import IDM_SETS, IDMParams
+from trafficsmooth.sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, failsafe_threshold, gap_closing_threshold
 
 pytestmark = pytest.mark.skipif(not fast.available(), reason="numba is not installed")
 

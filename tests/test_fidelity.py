@@ -9,15 +9,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from trafficsmooth import fidelity
-from trafficsmooth.env import REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.experiments import PAPER_TABLE1, paper_value
-from trafficsmooth.grid import load_grid
-from trafficsmooth.idm import idm_params, instability_boundary
-from trafficsmooth.metrics import Recorder
-from trafficsmooth.safety import av_wrapped_accel
-from trafficsmooth.sim import AV, HUMAN, Platoon, Simulator, initial_state, spawn_gaps
-from trafficsmooth.train import TrainSettings, cached_model, upgrade_parameters
+from trafficsmooth.studies import fidelity
+from trafficsmooth.rl.env import REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.notebook.experiments import PAPER_TABLE1, paper_value
+from trafficsmooth.studies.grid import load_grid
+from trafficsmooth.sim.idm import idm_params, instability_boundary
+from trafficsmooth.evaluation.metrics import Recorder
+from trafficsmooth.sim.safety import av_wrapped_accel
+from trafficsmooth.sim.simulator import AV, HUMAN, Platoon, Simulator, initial_state, spawn_gaps
+from trafficsmooth.rl.train import TrainSettings, cached_model, upgrade_parameters
 
 from .test_sim import constant_leader
 
@@ -97,7 +97,7 @@ def test_old_sidecars_still_match_their_settings(tmp_path):
     params = {k: v for k, v in asdict(settings).items() if k not in ("episode_end", "spawn", "reward",
                                                                       "gap_closing_accel")}
     params["horizon_is_terminal"] = True
-    from trafficsmooth.train import data_checksums
+    from trafficsmooth.rl.train import data_checksums
 
     (tmp_path / "model.zip").write_bytes(b"zip")
     (tmp_path / "model.json").write_text(json.dumps({"parameters": params, "data_sha256": data_checksums()}))
@@ -148,7 +148,7 @@ def test_bad_grid_files_name_the_problem(tmp_path, body, message):
 
 
 def test_the_committed_fidelity_grid_loads():
-    from trafficsmooth.data import REPO_ROOT
+    from trafficsmooth.data.drives import REPO_ROOT
 
     g = load_grid(REPO_ROOT / "grids" / "fidelity.toml")
     assert {"control", "spawn_authors"} <= {c.name for c in g.configs}

@@ -1,6 +1,6 @@
 import pytest
 
-from trafficsmooth.fuel import load_fuel_model, mpg
+from trafficsmooth.sim.fuel import load_fuel_model, mpg
 
 # Coefficients copied by hand from ../shared/reference/rav4_2019_fuel_model.json
 C0, C1, C3 = 0.14631964767035743, 0.012179045946260292, 2.7432588728174234e-05
@@ -18,8 +18,8 @@ def test_packaged_coefficients_are_the_shared_reference():
     """The copy shipped in the package against ../shared/reference (skipped where that folder is absent)."""
     import json
 
-    from trafficsmooth.data import REPO_ROOT
-    from trafficsmooth.fuel import MODEL_FILE
+    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.sim.fuel import MODEL_FILE
 
     ref = REPO_ROOT.parent / "shared" / "reference" / "rav4_2019_fuel_model.json"
     if not ref.is_file():

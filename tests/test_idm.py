@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from trafficsmooth.idm import (
+from trafficsmooth.sim.idm import (
     IDM_SETS,
     equilibrium_gap,
     idm_accel,

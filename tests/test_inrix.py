@@ -1,4 +1,4 @@
-"""Reading and validating INRIX folders (trafficsmooth.inrix)."""
+"""Reading and validating INRIX folders (trafficsmooth.data.inrix)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trafficsmooth.data import DataNotFoundError, load_splits
-from trafficsmooth.inrix import (
+from trafficsmooth.data.drives import DataNotFoundError, load_splits
+from trafficsmooth.data.inrix import (
     InrixFormatError,
     InrixNotFoundError,
     SegmentSpeeds,

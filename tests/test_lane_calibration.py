@@ -1,4 +1,4 @@
-"""Tests of the lane-change detector and fits (trafficsmooth.lane_calibration) on synthetic data."""
+"""Tests of the lane-change detector and fits (trafficsmooth.studies.lane_calibration) on synthetic data."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from trafficsmooth import outputs
-from trafficsmooth.data import DT, DriveFormatError
-from trafficsmooth.lane_calibration import (
+from trafficsmooth.common import outputs
+from trafficsmooth.data.drives import DT, DriveFormatError
+from trafficsmooth.studies.lane_calibration import (
     EVENT_COLUMNS,
     NO_TARGET_GAP,
     Detection,
@@ -24,7 +24,7 @@ from trafficsmooth.lane_calibration import (
     read_radar,
     wilson_interval,
 )
-from trafficsmooth.lanes import PARAM_FILES, load_lane_change_params, p_cut_in, p_cut_out
+from trafficsmooth.sim.lanes import PARAM_FILES, load_lane_change_params, p_cut_in, p_cut_out
 
 N_ROWS = 3000
 FIT_RTOL = 0.15
@@ -262,7 +262,7 @@ def _fake_calibration(breakpoint=20.0):
 
 
 def test_coefficient_table_and_operating_points_by_hand():
-    from trafficsmooth.lane_calibration import report
+    from trafficsmooth.studies.lane_calibration import report
 
     paper = load_lane_change_params("paper")
     cal = _fake_calibration()
@@ -291,7 +291,7 @@ def test_coefficient_table_and_operating_points_by_hand():
 
 
 def test_check_positive_names_the_parameter():
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     assert ex.check_positive("jump_min", 5) == 5.0
     for bad in (0, -1.0, "5", True, float("inf")):

@@ -1,4 +1,4 @@
-"""Tests of the lane-change model in the simulator (trafficsmooth.lanes)."""
+"""Tests of the lane-change model in the simulator (trafficsmooth.sim.lanes)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from trafficsmooth.data import DataNotFoundError, data_root, eval_drive, load_drive
-from trafficsmooth.lanes import (
+from trafficsmooth.data.drives import DataNotFoundError, data_root, eval_drive, load_drive
+from trafficsmooth.sim.lanes import (
     PARAM_FILES,
     LaneChangeParamsError,
     LaneChanger,
@@ -17,7 +17,7 @@ from trafficsmooth.lanes import (
     p_cut_in,
     p_cut_out,
 )
-from trafficsmooth.sim import AV, EMPTY, HUMAN, LEADER, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
+from trafficsmooth.sim.simulator import AV, EMPTY, HUMAN, LEADER, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 
 PAPER = load_lane_change_params("paper")
 RATE_SIGMAS = 4.0

@@ -3,10 +3,10 @@ import json
 import numpy as np
 import pytest
 
-from trafficsmooth.evaluate import IDMController, main, simulate
-from trafficsmooth.fuel import METERS_PER_MILE, load_fuel_model
-from trafficsmooth.metrics import Recorder, by_vehicle, emissions_table, score, throughput
-from trafficsmooth.sim import Platoon, Simulator
+from trafficsmooth.evaluation.evaluate import IDMController, main, simulate
+from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
+from trafficsmooth.evaluation.metrics import Recorder, by_vehicle, emissions_table, score, throughput
+from trafficsmooth.sim.simulator import Platoon, Simulator
 
 from .test_sim import constant_leader
 
@@ -47,7 +47,7 @@ def test_throughput_of_equally_spaced_vehicles():
 
 
 def test_a_vehicle_inserted_downstream_does_not_count_as_crossing():
-    from trafficsmooth.sim import insert_vehicle
+    from trafficsmooth.sim.simulator import insert_vehicle
 
     sim = Simulator(Platoon.build(4), constant_leader(20.0, n_steps=600), capacity=6)
     rec = Recorder(sim, 600)
@@ -106,7 +106,7 @@ def test_emissions_table_columns_and_rows():
 
 
 def test_simulate_a_real_drive_chunk():
-    from trafficsmooth.data import eval_drive, load_drive
+    from trafficsmooth.data.drives import eval_drive, load_drive
 
     r = simulate(load_drive(eval_drive(6)), Platoon.build(50, av_every=25), IDMController(), n_steps=2000)
     assert r.metrics["collisions"] == 0 and 15 < r.metrics["system_mpg"] < 80
@@ -125,7 +125,7 @@ def test_cli_json_last_line(capsys, tmp_path):
 def test_generated_outputs_do_not_mark_the_commit_dirty(tmp_path, monkeypatch):
     import subprocess
 
-    from trafficsmooth import outputs
+    from trafficsmooth.common import outputs
 
     repo = tmp_path / "repo"
     (repo / "lib").mkdir(parents=True)
@@ -154,9 +154,9 @@ def test_generated_outputs_do_not_mark_the_commit_dirty(tmp_path, monkeypatch):
 def test_the_failsafe_share_is_a_measure_of_controlled_avs():
     """The all-IDM controller never commands its AVs (they drive as humans, without failsafe): no share, and the
     record says why; a commanded run's share is that of its record, unchanged."""
-    from trafficsmooth.data import eval_drive, load_drive
-    from trafficsmooth.evaluate import make_controller, missing_reasons
-    from trafficsmooth.metrics import av_failsafe_share
+    from trafficsmooth.data.drives import eval_drive, load_drive
+    from trafficsmooth.evaluation.evaluate import make_controller, missing_reasons
+    from trafficsmooth.evaluation.metrics import av_failsafe_share
 
     drive = load_drive(eval_drive(6))
     idm = simulate(drive, Platoon.build(30, av_every=10), IDMController(), n_steps=600)

@@ -1,4 +1,4 @@
-"""Where a notebook run writes (trafficsmooth.notebook_run, ``NB = ex.begin(...)`` in every validation cell):
+"""Where a notebook run writes (trafficsmooth.notebook.notebook_run, ``NB = ex.begin(...)`` in every validation cell):
 
 1. an injected name the parameters cell does not declare stops the run, naming it and the closest declared name;
 2. a smoke run never writes into figures/ (output/smoke/<notebook>/ instead), a run with other parameters than
@@ -21,10 +21,10 @@ from pathlib import Path
 
 import pytest
 
-from trafficsmooth import experiments as ex
-from trafficsmooth import paths
-from trafficsmooth.notebook_run import declared_parameters, normalise, same_value, variant_name
-from trafficsmooth.registry import models_root
+from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.common import paths
+from trafficsmooth.notebook.notebook_run import declared_parameters, normalise, same_value, variant_name
+from trafficsmooth.notebook.registry import models_root
 
 REPO = paths.REPO_ROOT
 NB_DIR = paths.NOTEBOOKS_DIR

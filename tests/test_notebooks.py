@@ -221,7 +221,7 @@ def explicit_data_root():
     """The data folder, given to every smoke run as ``data_root`` while ``$I24_DATA`` points nowhere: a
     notebook, or a library call in it, that looked the data up by itself instead of from its parameter
     fails (the kernels inherit this environment)."""
-    from trafficsmooth.data import DataNotFoundError, data_root
+    from trafficsmooth.data.drives import DataNotFoundError, data_root
 
     try:
         root = str(data_root(None).resolve())
@@ -343,7 +343,7 @@ def test_bad_smoke_value_is_named(tmp_path, name):
 
 
 def test_parameter_checks_name_the_parameter():
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     assert ex.check_int_list("seeds", "0 1, 2") == [0, 1, 2]
     assert ex.check_int_list("seeds", 3) == [3]
@@ -362,7 +362,7 @@ def test_parameter_checks_name_the_parameter():
 
 
 def test_common_checks_normalise_and_name_the_parameter(tmp_path):
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     common = ex.check_common(False, str(tmp_path / "out"), "../models", str(tmp_path), 3)
     assert common == (False, tmp_path / "out", (ex.notebook_dir() / "../models").resolve(), tmp_path, 3)
@@ -382,7 +382,7 @@ def test_common_checks_normalise_and_name_the_parameter(tmp_path):
 
 
 def test_get_models_gives_paths_by_seed_and_by_tag(tmp_path):
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     for s in (0, 2):
         (tmp_path / f"noplanner_seed{s}").mkdir()
@@ -395,7 +395,7 @@ def test_get_models_gives_paths_by_seed_and_by_tag(tmp_path):
 
 
 def test_smoke_limits_are_one_table():
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     full = ex.effective(False, n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
     assert vars(full) == dict(n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
@@ -415,8 +415,8 @@ def test_smoke_limits_are_one_table():
 
 
 def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):
-    from trafficsmooth import experiments as ex
-    from trafficsmooth.data import REPO_ROOT
+    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.data.drives import REPO_ROOT
 
     assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=True) == tmp_path.resolve() / "smoke_models"
     assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=False) == (REPO_ROOT / "models").resolve()
@@ -428,8 +428,8 @@ def test_paper_table1_constant_matches_the_paper_source():
     """PAPER_TABLE1 against Table I of ../shared/paper/paper.tex (skipped where the paper is absent)."""
     import re
 
-    from trafficsmooth import experiments as ex
-    from trafficsmooth.data import REPO_ROOT
+    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.data.drives import REPO_ROOT
 
     tex = REPO_ROOT.parent / "shared" / "paper" / "paper.tex"
     if not tex.is_file():
@@ -445,7 +445,7 @@ def test_paper_table1_constant_matches_the_paper_source():
 
 
 def _fake_runs(seeds=(0, 1), offset=0.0) -> pd.DataFrame:
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     rows = []
     for s in seeds:
@@ -461,7 +461,7 @@ def _fake_runs(seeds=(0, 1), offset=0.0) -> pd.DataFrame:
 
 
 def test_table1_shaping():
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     runs = _fake_runs()
     summary = ex.summarize_table1(runs)
@@ -491,7 +491,7 @@ def test_table1_shaping():
 
 
 def test_lane_change_seed_spread_by_hand():
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     # one cell; gains[model seed][lc seed]: model 0 -> 10, 12, 14; model 1 -> 11, 13, 15
     rows = [dict(drive_index=6, av_every=25, penetration="4%", lane_changes="paper", config="4% w/ LC",
@@ -508,7 +508,7 @@ def test_lane_change_seed_spread_by_hand():
 
 
 def test_planner_ablation_inputs_are_checked(tmp_path):
-    from trafficsmooth import experiments as ex
+    from trafficsmooth.notebook import experiments as ex
 
     with pytest.raises(FileNotFoundError, match="runs_with: no runs table .*table1_mpg.ipynb"):
         ex.read_runs(tmp_path / "table1_runs.csv", "runs_with")
@@ -530,7 +530,7 @@ def test_plot_helpers_label_every_axis():
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    from trafficsmooth import plots
+    from trafficsmooth.viz import plots
 
     t = np.arange(0, 50, 0.1)
     x = np.stack([20 * t - 30 * j for j in range(5)], axis=1)
@@ -554,7 +554,7 @@ def test_plot_helpers_label_every_axis():
 
 def test_committed_outputs_hold_no_absolute_paths_of_this_machine():
     """Sidecars and tables in figures/ and models/ name paths relative to the repository or the data."""
-    from trafficsmooth.data import REPO_ROOT
+    from trafficsmooth.data.drives import REPO_ROOT
 
     if not (REPO_ROOT / "figures").is_dir():
         pytest.skip("no figures folder")

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 
-from trafficsmooth.outputs import save_figure, save_table  # noqa: E402
+from trafficsmooth.common.outputs import save_figure, save_table  # noqa: E402
 
 
 def _digest(path) -> str:
@@ -56,7 +56,7 @@ def test_a_failed_write_leaves_nothing(tmp_path):
 
 
 def test_a_stale_temporary_file_of_a_killed_writer_is_removed(tmp_path):
-    from trafficsmooth.outputs import write_text
+    from trafficsmooth.common.outputs import write_text
 
     stale = tmp_path / ".t.csv.abc123.tmp.csv"
     stale.write_text("half")
@@ -94,7 +94,7 @@ def test_a_notebook_run_killed_anywhere_leaves_whole_files_and_a_rerun_completes
     import subprocess
     import sys
 
-    from trafficsmooth.data import REPO_ROOT
+    from trafficsmooth.data.drives import REPO_ROOT
 
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "papermill", "--cwd", str(REPO_ROOT / "notebooks"), "--no-progress-bar", "-k",
@@ -118,7 +118,7 @@ def test_a_notebook_run_killed_anywhere_leaves_whole_files_and_a_rerun_completes
 def test_records_name_the_platform_the_float_results_depend_on():
     import platform
 
-    from trafficsmooth.outputs import provenance
+    from trafficsmooth.common.outputs import provenance
 
     info = provenance({"a": 1})["platform"]
     assert info["python"] == platform.python_version() and info["machine"] == platform.machine()
@@ -131,7 +131,7 @@ def test_records_name_the_platform_the_float_results_depend_on():
 def test_write_json_if_changed_leaves_a_file_with_the_same_content_alone(tmp_path):
     import os
 
-    from trafficsmooth.outputs import write_json_if_changed
+    from trafficsmooth.common.outputs import write_json_if_changed
 
     path = tmp_path / "coefficients.json"
     assert write_json_if_changed(path, {"c": [1.0, 2.0], "provenance": {"git_commit": "a"}})  # missing: written

@@ -1,4 +1,4 @@
-"""The speed planner (trafficsmooth.planner): profile, window mean, cut-off, timing, vectorisation."""
+"""The speed planner (trafficsmooth.controllers.planner): profile, window mean, cut-off, timing, vectorisation."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 
-from trafficsmooth.data import DataNotFoundError, list_drives, load_splits
-from trafficsmooth.inrix import SegmentSpeeds, has_inrix, load_inrix
-from trafficsmooth.planner import (
+from trafficsmooth.data.drives import DataNotFoundError, list_drives, load_splits
+from trafficsmooth.data.inrix import SegmentSpeeds, has_inrix, load_inrix
+from trafficsmooth.controllers.planner import (
     OBSERVATION_OFFSETS,
     PlannerParams,
     SpeedPlanner,

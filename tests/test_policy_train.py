@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch as th
 
-from trafficsmooth.env import N_POLICY_OBS, EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.train import TrainSettings, build_model, cached_model, latest_checkpoint, train
+from trafficsmooth.rl.env import N_POLICY_OBS, EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.rl.train import TrainSettings, build_model, cached_model, latest_checkpoint, train
 
 CFG = EnvConfig(speed_planner=False)
 TINY = dict(n_envs=4, n_steps=50, batch_size=100, n_epochs=1, speed_planner=False, checkpoint_every=1)
@@ -40,7 +40,7 @@ def test_network_shapes_are_the_papers():
 
 
 def test_distribution_checks_are_off_only_inside_training():
-    from trafficsmooth.train import _fast_torch
+    from trafficsmooth.rl.train import _fast_torch
 
     before = th.distributions.Distribution._validate_args
     with _fast_torch():
@@ -55,8 +55,8 @@ def test_distribution_checks_are_off_only_inside_training():
 def test_every_setting_is_documented_once_and_the_environment_gets_it():
     from dataclasses import fields
 
-    from trafficsmooth.cli import field_docs
-    from trafficsmooth.env import N_POLICY_OBS, REWARD_SETS, EnvConfig, EpisodeSettings
+    from trafficsmooth.common.cli import field_docs
+    from trafficsmooth.rl.env import N_POLICY_OBS, REWARD_SETS, EnvConfig, EpisodeSettings
 
     for cls in (TrainSettings, EnvConfig):
         docs = field_docs(cls)
@@ -118,7 +118,7 @@ def test_smoke_training_checkpoints_and_resumes(tmp_path):
     import contextlib
     import io
 
-    from trafficsmooth.evaluate import main
+    from trafficsmooth.evaluation.evaluate import main
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
@@ -191,8 +191,8 @@ def _snapshot(folder):
 
 
 def _cli(args, capsys):
-    from trafficsmooth import cli
-    from trafficsmooth.train import main
+    from trafficsmooth.common import cli
+    from trafficsmooth.rl.train import main
 
     code = cli.run(main, args)
     out = capsys.readouterr()
@@ -243,7 +243,7 @@ def test_a_folder_holding_a_model_of_other_settings_is_refused_naming_the_keys(f
 def test_an_overwrite_replaces_the_old_model_only_when_it_has_finished(finished, tmp_path):
     from stable_baselines3 import PPO
 
-    from trafficsmooth.train import PROGRESS_PARTIAL, read_sidecar
+    from trafficsmooth.rl.train import PROGRESS_PARTIAL, read_sidecar
 
     _, folder = finished
     run = _copy(folder, tmp_path)

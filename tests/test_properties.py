@@ -12,9 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from trafficsmooth import stress
-from trafficsmooth.data import Drive
-from trafficsmooth.idm import IDM_SETS
+from trafficsmooth.sim import stress
+from trafficsmooth.data.drives import Drive
+from trafficsmooth.sim.idm import IDM_SETS
 
 FAST = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -74,9 +74,9 @@ def _drive_from(v: np.ndarray, x: np.ndarray) -> Drive:
 @given(seed=st.integers(0, 2**32 - 1), lane_changes=st.sampled_from([None, "paper"]))
 def test_a_committed_policy_behind_fuzzed_leaders(seed, lane_changes):
     """AVs driven by a trained policy (planner on synthetic INRIX) through a whole fuzzed drive."""
-    from trafficsmooth.data import REPO_ROOT
-    from trafficsmooth.evaluate import make_controller, simulate
-    from trafficsmooth.sim import Platoon
+    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.evaluation.evaluate import make_controller, simulate
+    from trafficsmooth.sim.simulator import Platoon
 
     model = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
     if not model.is_file():

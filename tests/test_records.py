@@ -1,4 +1,4 @@
-"""The provenance next to every output (trafficsmooth.records): every input named by its checksum, each
+"""The provenance next to every output (trafficsmooth.notebook.records): every input named by its checksum, each
 model's training settings, and no absolute path of this machine."""
 
 from __future__ import annotations
@@ -7,13 +7,13 @@ import json
 
 import pytest
 
-from trafficsmooth.data import DataNotFoundError, file_sha256, load_drive, load_splits
-from trafficsmooth.env import EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.fuel import MODEL_FILE
-from trafficsmooth.inrix import has_inrix, inrix_checksums, load_inrix
-from trafficsmooth.lanes import PARAM_FILES
-from trafficsmooth.records import record
-from trafficsmooth.train import TrainSettings, build_model
+from trafficsmooth.data.drives import DataNotFoundError, file_sha256, load_drive, load_splits
+from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.sim.fuel import MODEL_FILE
+from trafficsmooth.data.inrix import has_inrix, inrix_checksums, load_inrix
+from trafficsmooth.sim.lanes import PARAM_FILES
+from trafficsmooth.notebook.records import record
+from trafficsmooth.rl.train import TrainSettings, build_model
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.safety import (
+from trafficsmooth.sim.safety import (
     av_wrapped_accel,
     failsafe_threshold,
     gap_closing_threshold,

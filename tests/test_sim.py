@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.data import DT, list_drives, load_drive
-from trafficsmooth.idm import equilibrium_gap, idm_params
-from trafficsmooth.sim import (
+from trafficsmooth.data.drives import DT, list_drives, load_drive
+from trafficsmooth.sim.idm import equilibrium_gap, idm_params
+from trafficsmooth.sim.simulator import (
     AV,
     EMPTY,
     HUMAN,

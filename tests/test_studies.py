@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 
 from tests.test_classic import constant_drive
-from trafficsmooth import cli, evaluate, studies
-from trafficsmooth.data import REPO_ROOT
-from trafficsmooth.env import GAP_SCALE, observe_av
-from trafficsmooth.metrics import Recorder, av_failsafe_share
-from trafficsmooth.safety import av_wrapped_accel, gap_closing_threshold
-from trafficsmooth.sim import LeaderSchedule, Platoon, Simulator
+from trafficsmooth.common import cli
+from trafficsmooth.evaluation import evaluate
+from trafficsmooth.studies import studies
+from trafficsmooth.data.drives import REPO_ROOT
+from trafficsmooth.rl.env import GAP_SCALE, observe_av
+from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share
+from trafficsmooth.sim.safety import av_wrapped_accel, gap_closing_threshold
+from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
 
@@ -102,8 +104,8 @@ TINY_TOML = ("gap_closing_min = 60.0, gap_closing_time = 3.0, iterations = 1, n_
 
 
 def test_retrained_policies_are_evaluated_under_their_own_threshold(tmp_path):
-    from trafficsmooth.grid import load_grid
-    from trafficsmooth.train import train
+    from trafficsmooth.studies.grid import load_grid
+    from trafficsmooth.rl.train import train
 
     grid_file = tmp_path / "g.toml"
     grid_file.write_text(f'''name = "t"

@@ -3,7 +3,8 @@
 
 import pytest
 
-from trafficsmooth import cli, sweep
+from trafficsmooth.common import cli
+from trafficsmooth.studies import sweep
 
 TINY = ("{iterations: 2, n_envs: 4, n_steps: 50, batch_size: 100, n_epochs: 1, speed_planner: false, "
         "checkpoint_every: 1}")

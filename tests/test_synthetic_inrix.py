@@ -1,4 +1,4 @@
-"""Synthetic INRIX (trafficsmooth.synthetic_inrix): smoothing, segments, sampling, delay, realism."""
+"""Synthetic INRIX (trafficsmooth.data.synthetic_inrix): smoothing, segments, sampling, delay, realism."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trafficsmooth.data import DT, DataNotFoundError, Drive, load_drive
-from trafficsmooth.inrix import SegmentSpeeds, has_inrix, load_inrix
-from trafficsmooth.synthetic_inrix import (
+from trafficsmooth.data.drives import DT, DataNotFoundError, Drive, load_drive
+from trafficsmooth.data.inrix import SegmentSpeeds, has_inrix, load_inrix
+from trafficsmooth.data.synthetic_inrix import (
     MPH,
     SyntheticParams,
     adaptive_smoothing,

@@ -1,0 +1,1 @@
+"""Evaluation layer: whole-drive runs of any controller, their metrics, the physical bound, single scenarios."""

@@ -1,0 +1,453 @@
+"""Whole-drive evaluation of a controller, and the evaluation command line.
+
+A run places ``n_vehicles`` followers behind the trajectory leader of one drive (an AV every
+``av_every``), simulates the whole drive, and scores it with :func:`trafficsmooth.evaluation.metrics.score`.
+Every AV drives as a human (IDM) while its position is negative (the warm-up of the paper's Fig. 4);
+nothing is scored there either. ``compare`` runs the same platoon with every vehicle an IDM human
+(same lane-change seed) and reports the MPG and throughput changes.
+
+Example::
+
+    python -m trafficsmooth.evaluate --drive 2021-04-22-12-47-13_2T3MWRFVXLW056972_masterArray_0_7050 \\
+        --vehicles 200 --av-every 25 --controller idm --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..common import cli
+from ..data.drives import Drive, eval_drive, load_drive, load_splits
+from ..sim.idm import DEFAULT_IDM, IDM_SETS
+from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
+from ..common.outputs import atomic_path
+from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
+
+
+class Controller(Protocol):
+    """What drives the AVs: ``act`` returns commanded accelerations (m/s^2), (n_avs,), or None for IDM."""
+
+    name: str
+
+    def reset(self, sim: Simulator, drive: Drive | None = None) -> None: ...
+
+    def act(self, sim: Simulator) -> np.ndarray | None: ...
+
+
+class IDMController:
+    """AVs drive exactly as the human IDM vehicles (the all-human baseline)."""
+
+    name = "idm"
+
+    def reset(self, sim: Simulator, drive: Drive | None = None) -> None:
+        pass
+
+    def act(self, sim: Simulator) -> None:
+        return None
+
+
+@dataclass
+class RunResult:
+    drive: str
+    metrics: dict
+    recorder: Recorder | None
+    lane_change_counts: tuple[int, int] = (0, 0)
+
+
+CONTROLLERS = ("idm", "rl", "onnx", "fs", "pi")
+"""Controller names: all-human IDM, a trained policy (SB3 ``.zip``, or its ONNX export), the FollowerStopper
+and the PI controller with saturation (:mod:`trafficsmooth.controllers.classic`)."""
+
+
+def make_controller(name: str, model: str | None = None, **kwargs) -> Controller:
+    """Controller by name (:data:`CONTROLLERS`); "rl" and "onnx" need ``model``, the policy file.
+
+    ``kwargs`` go to the controller: ``data_root`` (where the speed planner reads INRIX) for rl, onnx and fs.
+    """
+    if name == "idm":
+        return IDMController()
+    if name in ("rl", "onnx"):
+        if model is None:
+            kind = "a policy saved by trafficsmooth.train" if name == "rl" else "an ONNX export (trafficsmooth.export)"
+            raise ValueError(f"--controller {name} needs --model PATH ({kind})")
+        if name == "rl":
+            from ..rl.policy import PolicyController
+
+            return PolicyController.load(model, **kwargs)
+        from ..rl.export import OnnxController
+
+        return OnnxController(model, **kwargs)
+    if name == "fs":
+        from ..controllers.classic import FollowerStopperController
+
+        return FollowerStopperController(**kwargs)
+    if name == "pi":
+        from ..controllers.classic import PISaturationController
+
+        kwargs.pop("data_root", None)
+        return PISaturationController(**kwargs)
+    raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
+
+
+MAX_VEHICLES = 2000
+"""Largest platoon of the evaluation command (``--vehicles``), as the notebooks' ``n_vehicles``."""
+MIN_STEPS = 1
+"""Fewest steps a run may simulate (``--steps``): one step of 0.1 s; a run that short has a system MPG but no
+throughput (its JSON record says why a value is missing)."""
+RUN_BYTES_PER_SAMPLE = 128
+"""Peak memory of one run per recorded sample (one step x one vehicle slot), bytes: the :class:`Recorder`'s x, v,
+a (float64), kind (int8) and vehicle id (int32), 29 B, and what :func:`~trafficsmooth.evaluation.metrics.score` allocates
+beside it (the by-vehicle copies and the fuel temporaries); 111-114 B measured with tracemalloc on 200-400
+vehicles, with and without lane changes, rounded up. The simulator's own state is one row per vehicle."""
+EMISSIONS_BYTES_PER_SAMPLE = 300
+"""Memory of the emissions table (``--emissions``) per sample, bytes, on top of the run: 155 B measured
+with tracemalloc, which does not see the Parquet writer's buffers."""
+
+
+class RunTooLargeError(ValueError):
+    """A run whose estimated memory (:func:`run_memory_bytes`) exceeds the memory available now."""
+
+
+def lane_change_capacity(n_slots: int) -> int:
+    """Slots per row of a run with lane changes, for a platoon of ``n_slots`` (leader included): room for cut-ins."""
+    return int(n_slots * 1.6) + 10
+
+
+def run_memory_bytes(n_vehicles: int, n_steps: int, lane_changes: str | None = None, emissions: bool = False) -> int:
+    """Estimated peak memory (bytes) of :func:`simulate` for ``n_vehicles`` followers over ``n_steps`` steps: the
+    record (n_steps + 1) x slots and its scoring (:data:`RUN_BYTES_PER_SAMPLE`), plus the emissions table."""
+    slots = n_vehicles + 1
+    if lane_changes is not None:
+        slots = lane_change_capacity(slots)
+    per_sample = RUN_BYTES_PER_SAMPLE + (EMISSIONS_BYTES_PER_SAMPLE if emissions else 0)
+    return (n_steps + 1) * slots * per_sample
+
+
+def available_memory_bytes() -> int | None:
+    """Memory this process can have now (bytes): ``MemAvailable`` of /proc/meminfo (else the free physical pages
+    of ``os.sysconf``), lowered to what the cgroup (v2) limit leaves; None where none of them can be read."""
+    found = []
+    try:
+        with open("/proc/meminfo") as f:
+            found += [int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:")]
+    except (OSError, ValueError, IndexError):
+        pass
+    if not found:
+        try:
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            pass
+    cgroup = Path("/sys/fs/cgroup")
+    try:
+        limit = (cgroup / "memory.max").read_text().strip()
+        if limit != "max":
+            found.append(int(limit) - int((cgroup / "memory.current").read_text()))
+    except (OSError, ValueError):
+        pass
+    return min(found) if found else None
+
+
+def check_memory(n_vehicles: int, n_steps: int, lane_changes: str | None = None, emissions: bool = False) -> None:
+    """Raise :class:`RunTooLargeError`, giving the estimate, when a run would not fit in the available memory."""
+    need = run_memory_bytes(n_vehicles, n_steps, lane_changes, emissions)
+    have = available_memory_bytes()
+    if have is not None and need > have:
+        what = " with lane changes" if lane_changes is not None else ""
+        what += " and its emissions table" if emissions else ""
+        raise RunTooLargeError(
+            f"a run of {n_vehicles} vehicles over {n_steps} steps{what} needs about {need / 1e9:.2f} GB of memory "
+            f"(record and scoring, {RUN_BYTES_PER_SAMPLE} B per vehicle and step), but {have / 1e9:.2f} GB is "
+            "available: use fewer vehicles (--vehicles) or steps (--steps)")
+
+
+def gap_closing_of(controller: Controller, gap_closing_min: float | None = None,
+                   gap_closing_time: float | None = None) -> tuple[float, float]:
+    """(g m, τ s) of the h_max = max(g, τ v) a run uses: the given values, else the controller's own (a
+    policy's training values), else the paper's 120 m and 6 s."""
+    g = gap_closing_min if gap_closing_min is not None else getattr(controller, "gap_closing_min", GAP_CLOSING_MIN)
+    tau = (gap_closing_time if gap_closing_time is not None
+           else getattr(controller, "gap_closing_time", GAP_CLOSING_TIME))
+    return float(g), float(tau)
+
+
+def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = DEFAULT_IDM,
+             lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
+             warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
+             gap_closing_min: float | None = None, gap_closing_time: float | None = None) -> RunResult:
+    """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
+
+    ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`): the IDM equilibrium by default;
+    "authors" for an IDM set that has no equilibrium at the drive's first speed. ``gap_closing_min`` and
+    ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v); None takes the controller's (a policy's
+    training values), else the paper's 120 m and 6 s. A run that would not fit in the available memory is
+    refused before anything is allocated (:func:`check_memory`). ``av_failsafe_share`` is NaN when the
+    controller never commands the AVs (all-IDM: they have no failsafe).
+    """
+    gap_closing_min, gap_closing_time = gap_closing_of(controller, gap_closing_min, gap_closing_time)
+    leader = LeaderSchedule.from_drive(drive, 0, n_steps)
+    check_memory(platoon.n_followers, leader.n_steps, lane_changes)
+    changer = None
+    capacity = None
+    if lane_changes is not None:
+        from ..sim.lanes import LaneChanger, load_lane_change_params
+
+        capacity = lane_change_capacity(len(platoon.kinds))
+    sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
+                    gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL),
+                    gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time)
+    if lane_changes is not None:
+        changer = LaneChanger(load_lane_change_params(lane_changes), np.random.default_rng(seed),
+                              np.array([platoon.n_followers]))
+    controller.reset(sim, drive)
+    rec = Recorder(sim, leader.n_steps)
+    cuts = np.zeros(2, dtype=np.int64)
+    commanded = False
+    for _ in tqdm(range(leader.n_steps), disable=not progress, desc=f"{controller.name} {drive.name[:19]}",
+                  unit="step", mininterval=1.0):
+        cmd = controller.act(sim)
+        as_human = None
+        if cmd is not None:
+            commanded = True
+            as_human = sim.state.x[sim.av_rows, sim.av_cols] < warmup_end
+        sim.step(cmd, as_human)
+        if changer is not None:
+            cuts += np.asarray(changer.apply(sim))
+        rec.record(sim)
+    metrics = score(rec, warmup_end=warmup_end, av_controlled=commanded)
+    metrics.update(cut_ins=int(cuts[0]), cut_outs=int(cuts[1]))
+    return RunResult(drive.name, metrics, rec, (int(cuts[0]), int(cuts[1])))
+
+
+_BASELINES: dict[tuple, RunResult] = {}
+
+
+def baseline_metrics(drive: Drive, n_vehicles: int, **kwargs) -> RunResult:
+    """The all-IDM run of ``n_vehicles`` behind ``drive`` (metrics only; memoised, it is deterministic)."""
+    key = (drive.sha256, n_vehicles, tuple(sorted((k, v) for k, v in kwargs.items() if k != "progress")))
+    if key not in _BASELINES:
+        run = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kwargs)
+        _BASELINES[key] = RunResult(run.drive, run.metrics, None, run.lane_change_counts)
+    return _BASELINES[key]
+
+
+def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller, **kwargs) -> dict:
+    """Metrics of ``controller`` and of the all-IDM platoon on ``drive``, with the changes in percent.
+
+    Throughput is compared at the positions of the baseline run (where every follower passed in both).
+    ``mpg_gain_pct`` is by the run's MPG definition (the paper's by default); ``mpg_gain_pct_<definition>``
+    is given for every definition of :data:`~trafficsmooth.evaluation.metrics.MPG_DEFINITIONS`. ``distance_change_pct``
+    is the change of the total distance the scored vehicles cover in the same time (a platoon that opens
+    gaps drives less far, and slower driving is cheaper per mile in this fuel model).
+    """
+    base = baseline_metrics(drive, n_vehicles, **kwargs)
+    run = simulate(drive, Platoon.build(n_vehicles, av_every=av_every), controller, **kwargs)
+    return compare_runs(base.metrics, run)
+
+
+def compare_runs(base: dict, run: RunResult) -> dict:
+    """The metrics of ``run`` with the MPG and throughput changes against the all-IDM metrics ``base``."""
+    positions = list(base["throughput_by_position"])
+    tp_run = score(run.recorder, throughput_positions=positions)["throughput_by_position"]
+    common = [p for p in positions if np.isfinite(tp_run[p]) and np.isfinite(base["throughput_by_position"][p])]
+    tp_b = np.mean([base["throughput_by_position"][p] for p in common]) if common else np.nan
+    tp_r = np.mean([tp_run[p] for p in common]) if common else np.nan
+    out = dict(run.metrics)
+    for d in MPG_DEFINITIONS:
+        out[f"baseline_system_mpg_{d}"] = base[f"system_mpg_{d}"]
+        out[f"mpg_gain_pct_{d}"] = 100.0 * (run.metrics[f"system_mpg_{d}"] / base[f"system_mpg_{d}"] - 1.0)
+    out.update(
+        baseline_system_mpg=base["system_mpg"],
+        mpg_gain_pct=100.0 * (run.metrics["system_mpg"] / base["system_mpg"] - 1.0),
+        throughput_change_pct=float(100.0 * (tp_r / tp_b - 1.0)),
+        distance_change_pct=float(100.0 * (run.metrics["total_miles"] / base["total_miles"] - 1.0)),
+        baseline_collisions=base["collisions"],
+    )
+    return out
+
+
+def _public(metrics: dict) -> dict:
+    return {k: v for k, v in metrics.items() if not isinstance(v, np.ndarray)}
+
+
+TOO_SHORT = "the run is too short (--steps) or the platoon too small (--vehicles)"
+MISSING_REASONS = {
+    "throughput": "fewer than 2 followers crossed a measuring position, or a follower had not reached it at the "
+                  f"end (metrics.throughput): {TOO_SHORT} to measure a flow",
+    "throughput_change_pct": "no measuring position of the all-IDM run that every follower crossed in both runs: "
+                             + TOO_SHORT,
+    "x_ge_0": "no follower sample at a position >= 0 m (after the warm-up), which this MPG definition scores: "
+              "the run is too short (--steps)",
+    "av_failsafe_share_idm": "the AVs drove as IDM humans throughout (--controller idm): they have no failsafe",
+    "av_failsafe_share": "no AV sample at a position >= 0 m, where AVs are controlled: the run is too short (--steps)",
+}
+"""Why a metric can be missing (NaN), by metric or family (see :func:`missing_reasons`)."""
+
+
+def _is_missing(value) -> bool:
+    return isinstance(value, float | np.floating) and not math.isfinite(value)
+
+
+def missing_reasons(metrics: dict) -> dict[str, str]:
+    """Why each missing (non-finite) value of ``metrics`` is missing, by key; a dict value (throughput by
+    position) counts as missing where any of its entries is."""
+    out = {}
+    for key, value in metrics.items():
+        if not (_is_missing(value) or (isinstance(value, dict) and any(map(_is_missing, value.values())))):
+            continue
+        if key == "av_failsafe_share":
+            reason = MISSING_REASONS["av_failsafe_share_idm" if metrics.get("controller") == "idm" else key]
+        elif key in MISSING_REASONS:
+            reason = MISSING_REASONS[key]
+        elif key.startswith("throughput"):
+            reason = MISSING_REASONS["throughput"]
+        elif key.endswith("x_ge_0"):
+            reason = MISSING_REASONS["x_ge_0"]
+        else:
+            reason = "not defined for this run"
+        out[key] = reason
+    return out
+
+
+def _finite_or_none(value):
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite_or_none(v) for v in value]
+    return None if _is_missing(value) else value
+
+
+def json_record(metrics: dict) -> str:
+    """``metrics`` as one line of strict JSON: a missing (NaN or infinite) value is ``null`` and the record's
+    ``missing`` maps its key to the reason (:func:`missing_reasons`); ``allow_nan=False`` keeps it so."""
+    record = _finite_or_none(metrics)
+    reasons = missing_reasons(metrics)
+    if reasons:
+        record["missing"] = reasons
+    return json.dumps(record, allow_nan=False)
+
+
+def _eval_index(text: str) -> int | str:
+    """argparse type of ``--eval-index``: 'all' or an integer (the range is checked against data/splits.json)."""
+    if text.strip().lower() == "all":
+        return "all"
+    try:
+        return int(text)
+    except ValueError:
+        n = len(load_splits()["eval"])
+        raise argparse.ArgumentTypeError(f"expected an evaluation drive 1..{n} or 'all', got {text!r}") from None
+
+
+def _drives_from_args(args) -> list[str]:
+    if args.drive:
+        return [args.drive]
+    if args.eval_index == "all":
+        return list(load_splits()["eval"])
+    try:
+        return [eval_drive(args.eval_index)]
+    except ValueError as e:
+        raise ValueError(f"--eval-index: {e}") from None
+
+
+def _check_run(drive: Drive, args) -> None:
+    """Refuse, before anything runs, ``--steps`` beyond ``drive`` and a run too large for the memory."""
+    if args.steps is not None and args.steps > drive.n_steps - 1:
+        raise ValueError(f"--steps {args.steps}: drive {drive.name} has {drive.n_steps - 1} steps of 0.1 s; give "
+                         f"--steps {MIN_STEPS}..{drive.n_steps - 1}, or leave it out for the whole drive")
+    n_steps = drive.n_steps - 1 if args.steps is None else args.steps
+    lane = None if args.lane_changes == "none" else args.lane_changes
+    check_memory(args.vehicles, n_steps, lane, emissions=bool(args.emissions))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.evaluate", description=__doc__.splitlines()[0])
+    cli.add_debug_flag(ap)
+    src = ap.add_mutually_exclusive_group()
+    src.add_argument("--drive", help="drive name in the data folder, or path of a trajectory.csv")
+    src.add_argument("--eval-index", default=None, type=_eval_index,
+                     help="evaluation drive 1..6 (data/splits.json), or 'all'")
+    ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
+    ap.add_argument("--vehicles", type=cli.int_arg(1, MAX_VEHICLES), default=200,
+                    help=f"followers behind the trajectory leader (1..{MAX_VEHICLES})")
+    ap.add_argument("--av-every", type=cli.int_arg(1), default=25,
+                    help="one AV every N vehicles (25 = 4%%, 10 = 10%%)")
+    ap.add_argument("--controller", default="idm", choices=CONTROLLERS,
+                    help="idm (all humans), rl (trained policy), onnx (exported policy), fs (FollowerStopper), "
+                         "pi (PI with saturation)")
+    ap.add_argument("--model", default=None, help="policy file: .zip for --controller rl, .onnx for onnx")
+    ap.add_argument("--idm", default=DEFAULT_IDM, choices=sorted(IDM_SETS), help="IDM parameter set of the humans")
+    ap.add_argument("--spawn", default="equilibrium", choices=SPAWN_RULES,
+                    help="start gaps: equilibrium (the IDM equilibrium gap at the drive's first speed, the default) "
+                         "or authors (3 s / 1.1 s headways; for an IDM set without equilibrium at that speed)")
+    ap.add_argument("--lane-changes", default="none", choices=["none", "paper", "calibrated"],
+                    help="cut-in / cut-out model: none, the authors' coefficients (paper) or ours (calibrated)")
+    ap.add_argument("--seed", type=cli.int_arg(0), default=0, help="seed of the lane-change model (>= 0)")
+    steps = cli.int_arg(MIN_STEPS, hint="steps of 0.1 s; leave --steps out for the whole drive")
+    ap.add_argument("--steps", type=steps, default=None,
+                    help=f"simulate only the first N steps (N >= {MIN_STEPS}; default: the whole drive)")
+    ap.add_argument("--emissions", default=None, help="write the emissions table (.parquet or .csv)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object per drive as the last line(s)")
+    args = ap.parse_args(argv)
+    if args.drive is None and args.eval_index is None:
+        ap.error("give --drive NAME_OR_PATH or --eval-index 1..6|all")
+    if args.emissions and Path(args.emissions).suffix not in (".parquet", ".csv"):
+        raise ValueError(f"--emissions must end in .parquet or .csv, got {args.emissions}")
+    lane = None if args.lane_changes == "none" else args.lane_changes
+    extra = {"data_root": args.data_root} if args.controller != "idm" else {}  # the planner reads INRIX there
+    controller = make_controller(args.controller, args.model, **extra)
+    drives = [load_drive(name, args.data_root) for name in _drives_from_args(args)]
+    for drive in drives:
+        _check_run(drive, args)
+    for drive in drives:
+        for note in drive.repairs:
+            print(f"warning: {drive.path}: {note}", file=sys.stderr)
+        kwargs = dict(idm=args.idm, lane_changes=lane, seed=args.seed, n_steps=args.steps, progress=not args.json,
+                      spawn=args.spawn)
+        if args.controller == "idm":
+            run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
+            metrics = run.metrics
+            rec = run.recorder
+        else:
+            metrics = compare(drive, args.vehicles, args.av_every, controller, **kwargs)
+            rec = None
+        metrics = dict(_public(metrics), drive=drive.name, controller=controller.name, vehicles=args.vehicles,
+                       av_every=args.av_every, idm=args.idm, spawn=args.spawn, lane_changes=args.lane_changes,
+                       seed=args.seed, drive_sha256=drive.sha256, repairs=list(drive.repairs))
+        if args.emissions:
+            if rec is None:
+                rec = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller,
+                               **kwargs).recorder
+            _write_emissions(rec, Path(args.emissions))
+        if args.json:
+            print(json_record(metrics))
+        else:
+            print(f"{drive.name}: system MPG {metrics['system_mpg']:.2f}, throughput "
+                  f"{metrics['throughput_veh_per_h']:.0f} veh/h, collisions {metrics['collisions']}, "
+                  f"min gap {metrics['min_gap_m']:.2f} m"
+                  + (f", MPG gain {metrics['mpg_gain_pct']:+.2f} %" if "mpg_gain_pct" in metrics else ""))
+    return 0
+
+
+def _write_emissions(rec: Recorder, path: Path) -> None:
+    table = emissions_table(rec)
+    with atomic_path(path) as tmp:
+        if path.suffix == ".parquet":
+            table.to_parquet(tmp, index=False)
+        elif path.suffix == ".csv":
+            table.to_csv(tmp, index=False)
+        else:
+            raise ValueError(f"--emissions must end in .parquet or .csv, got {path}")
+
+
+if __name__ == "__main__":
+    sys.exit(cli.run(main))

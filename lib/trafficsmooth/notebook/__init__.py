@@ -1,0 +1,1 @@
+"""Notebook layer: parameters, the model registry, smoke settings, run records, the notebooks' ex.* namespace."""

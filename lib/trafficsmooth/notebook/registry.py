@@ -1,0 +1,119 @@
+"""The trained models: where they live (``models/<tag>/model.zip``, tag ``planner_seed{N}`` /
+``noplanner_seed{N}``), the paper's and the smoke-test training settings, :func:`get_model` and the checks of a
+model's sidecar against the paper's settings."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from .smoke import SMOKE
+
+SMOKE_STEPS = SMOKE.n_steps
+"""Drive steps simulated in smoke mode (150 s; :data:`trafficsmooth.notebook.smoke.SMOKE`)."""
+
+
+def model_tag(seed: int, speed_planner: bool = True) -> str:
+    return f"{'planner' if speed_planner else 'noplanner'}_seed{seed}"
+
+
+def model_dir(models_dir: str | os.PathLike, seed: int, speed_planner: bool = True) -> Path:
+    return Path(models_dir) / model_tag(seed, speed_planner)
+
+
+def models_root(models_dir: str | os.PathLike, out_dir: str | os.PathLike, smoke: bool) -> Path:
+    """Where a notebook reads and writes models: ``models_dir``; but in smoke mode, when ``models_dir`` is the
+    repository's models/ folder, the tiny smoke models go to ``out_dir/smoke_models`` instead, so that they
+    never sit next to (or replace) real ones."""
+    from ..common.paths import MODELS_DIR
+
+    models_dir = Path(models_dir).resolve()
+    if smoke and models_dir == MODELS_DIR.resolve():
+        return Path(out_dir).resolve() / "smoke_models"
+    return models_dir
+
+
+def prepare_run(out_dir: Path, models_dir: Path | None, data_root: Path | None, smoke: bool
+                ) -> tuple[str | None, Path | None]:
+    """The common start of a notebook run, after its validation cell: creates ``out_dir`` and returns
+    ``(DATA_ROOT, MODELS)``: the data folder every library call of the notebook is given (None: the default
+    lookup, ``$I24_DATA`` then ../shared/data/i24) and the models folder (:func:`models_root`; None without
+    ``models_dir``). Nothing is passed through the environment."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = None if data_root is None else str(data_root)
+    models = None if models_dir is None else models_root(models_dir, out_dir, smoke)
+    where = f"; models in {models}" if models is not None else ""
+    print(f"outputs in {out_dir}{where}; data in {data or 'the default folder'}; smoke={smoke}")
+    return data, models
+
+
+def paper_train_settings(seed: int, speed_planner: bool = True, iterations: int = 2500, **overrides):
+    """The paper's PPO settings (§III-C), i.e. :class:`~trafficsmooth.rl.train.TrainSettings` defaults."""
+    from ..rl.train import TrainSettings
+
+    return TrainSettings(seed=seed, iterations=iterations, speed_planner=speed_planner, **overrides)
+
+
+def smoke_train_settings(seed: int, speed_planner: bool = True):
+    """A tiny training run for smoke tests: 2 iterations of 4 platoons x 50 steps, batch 100, 1 epoch."""
+    from ..rl.train import TrainSettings
+
+    return TrainSettings(seed=seed, iterations=2, n_envs=4, n_steps=50, batch_size=100, n_epochs=1,
+                         speed_planner=speed_planner, checkpoint_every=1)
+
+
+def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = True, smoke: bool = False,
+              data_root: str | None = None) -> Path:
+    """The trained ``model.zip`` of (seed, planner switch).
+
+    In smoke mode a tiny model is trained there if missing (seconds). Otherwise the model must exist:
+    train it with ``notebooks/train.ipynb`` (``make models/<tag>/model.zip``).
+    """
+    folder = model_dir(models_dir, seed, speed_planner)
+    if smoke:
+        from ..rl.train import train_or_load
+
+        return train_or_load(smoke_train_settings(seed, speed_planner), folder, data_root)
+    path = folder / "model.zip"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"no trained model at {path}. Train it with notebooks/train.ipynb (e.g. `make {path}` or "
+            f"papermill notebooks/train.ipynb out.ipynb -p seeds {seed} -p speed_planner {speed_planner}), "
+            "or run this notebook with -p smoke True"
+        )
+    return path
+
+
+def get_models(models_dir: str | os.PathLike, seeds: Sequence[int], speed_planner: bool = True, smoke: bool = False,
+               data_root: str | None = None) -> tuple[dict[int, Path], dict[str, Path]]:
+    """:func:`get_model` for each seed: ``(paths by seed, paths by tag)``, the second for the records."""
+    paths = {s: get_model(models_dir, s, speed_planner, smoke=smoke, data_root=data_root) for s in seeds}
+    return paths, {model_tag(s, speed_planner): p for s, p in paths.items()}
+
+
+def model_settings(path: str | os.PathLike) -> dict:
+    """The training parameters recorded in a model's sidecar, upgraded to today's settings (empty if none)."""
+    from ..rl.train import read_sidecar
+
+    return read_sidecar(path).get("parameters", {})
+
+
+def warn_if_not_paper_settings(path: str | os.PathLike) -> list[str]:
+    """Warn (and return the differences) when a model was not trained with the paper's settings."""
+    params = model_settings(path)
+    if not params:
+        warnings.warn(f"{path}: no sidecar model.json, training settings unknown", stacklevel=2)
+        return ["unknown"]
+    ref = paper_train_settings(params.get("seed", 0), params.get("speed_planner", True))
+    from dataclasses import asdict
+
+    ignore = {"seed", "speed_planner", "checkpoint_every", "torch_threads"}
+    diffs = [f"{k}={params.get(k)!r} (paper {v!r})" for k, v in asdict(ref).items()
+             if k not in ignore and params.get(k) != v]
+    if diffs:
+        warnings.warn(f"{path} was not trained with the paper's settings: " + ", ".join(diffs), stacklevel=2)
+    return diffs
+
+

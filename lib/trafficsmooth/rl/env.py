@@ -1,0 +1,543 @@
+"""The RL environment (paper §III-A): one AV behind the trajectory leader, 24 IDM humans behind it.
+
+Each episode replays a random 500-step (50 s) chunk of one of the training drives. One action is held
+for ``ACTION_REPEAT`` = 10 simulation steps, so an episode has ``HORIZON`` = 50 actions. The batched
+core :class:`PlatoonBatch` steps many platoons in one array call; :class:`TrafficSmoothingVecEnv`
+exposes it as a Stable-Baselines3 ``VecEnv`` and :class:`TrafficSmoothingEnv` as one gymnasium ``Env``.
+
+Observation (all entries divided by their scale and clipped to [-1, 1]):
+
+====  ==========================================  ======  =======
+idx   entry                                       unit    scale
+====  ==========================================  ======  =======
+0     AV speed v_av                               m/s     40
+1     leader speed v_lead                         m/s     40
+2     space gap h                                 m       200
+3     failsafe threshold h_min = 6 v_diff         m       200
+4     gap-closing threshold h_max = max(120,6v)   m       200
+5-9   AV speed 0.1, 0.2, ... 0.5 s ago            m/s     40
+10    planner target at the AV                    m/s     40
+11    planner target 200 m downstream             m/s     40
+12    planner target 500 m downstream             m/s     40
+13    planner target 1 km downstream              m/s     40
+====  ==========================================  ======  =======
+
+With ``augmented_value=True`` (training), value-function-only entries follow (hidden from the policy, §III-B):
+
+====  ==========================================  ========
+idx   entry                                       scale
+====  ==========================================  ========
+14    time in the chunk / horizon                 1
+15    horizon (actions)                           100
+16    chunk identifier: drive index               n_drives
+17    chunk identifier: chunk start / drive rows  1
+18    AV progress in space in the chunk           chunk length driven by the leader
+19    cumulative miles, mean over the platoon     1 mile
+20    cumulative gallons, mean over the platoon   0.02 gal
+21    leader speed minus AV speed                 40 m/s
+====  ==========================================  ========
+
+Action: commanded acceleration in [-3, 1.5] m/s^2, then the gap-closing and failsafe wrappers.
+
+Reward (§III-A.3), per action, averaged over its 10 simulation steps::
+
+    r = - c1 mean_i E_i - c2 a_out^2 - c3 1[h not in [h_min, h_max]] - c4 (h / v_av) 1[h > 10 and v_av > 1]
+
+with E_i the fuel rate of the AV and its 24 followers in gallons per hour (the unit of the authors' code),
+a_out the AV's applied acceleration (m/s^2) and c = (0.06, 0.02, 0.6, 0.005) (the set "paper" of
+:data:`REWARD_SETS`; "authors_itsc" is the scale of the authors' code at their ITSC commit).
+
+Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see the fidelity grid):
+``spawn`` (start gaps, :func:`trafficsmooth.sim.simulator.spawn_gaps`), ``idm`` (the humans' parameter set),
+``reward`` (the weight set), ``episode_end`` (what the horizon means to the learner) and
+``gap_closing_accel`` (the AV wrapper's forced acceleration at h_max).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from . import fast as fast_kernel
+from ..data.drives import Drive, load_drive, load_splits
+from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
+from ..sim.idm import DEFAULT_IDM, free_road_term
+from ..controllers.planner import DEFAULT_TARGET_SPEED, SpeedPlanner, planner_for_drive
+from ..sim.safety import (
+    AV_MAX_ACCEL,
+    AV_MAX_DECEL,
+    GAP_CLOSING_ACCEL,
+    GAP_CLOSING_MIN,
+    GAP_CLOSING_TIME,
+    failsafe_threshold,
+    gap_closing_threshold,
+)
+from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
+
+ACTION_REPEAT = 10
+HORIZON = 50
+CHUNK_STEPS = ACTION_REPEAT * HORIZON
+HISTORY = 5
+"""Past AV speeds observed: the last 0.5 s at 0.1 s."""
+PLANNER_OFFSETS = (0.0, 200.0, 500.0, 1000.0)
+SPEED_SCALE = 40.0
+GAP_SCALE = 200.0
+N_POLICY_OBS = 5 + HISTORY + len(PLANNER_OFFSETS)
+N_VALUE_ONLY_OBS = 8
+REWARD_TERMS = fast_kernel.TERM_NAMES
+"""Names of the four reward terms (the keys of :func:`reward_terms`), in the kernel's order."""
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """c1..c4 of §III-A.3 (c1 multiplies fuel in gal/h)."""
+
+    c1: float = 0.06
+    c2: float = 0.02
+    c3: float = 0.6
+    c4: float = 0.005
+
+
+REWARD_SETS: dict[str, RewardWeights] = {
+    "paper": RewardWeights(),
+    # The authors' code at the ITSC commit: energy / 10 and the whole reward / 10 (0.01 per gal/h),
+    # acceleration 0.2 a^2 / 10, no time-gap term; the paper's c3 is kept (their code gives no value here).
+    "authors_itsc": RewardWeights(c1=0.01, c2=0.02, c3=0.6, c4=0.0),
+}
+EPISODE_ENDS = ("terminal", "time_limit", "continuing")
+"""What the horizon is to the learner. ``terminal``: a true end, no value bootstrap (the paper's
+finite-horizon POMDP). ``time_limit``: a truncation (SB3 bootstraps V(s_T)). ``continuing``: not signalled
+at all, as in the authors' code; the platoon jumps to a new chunk and the value targets run across it."""
+
+
+@dataclass(frozen=True)
+class EpisodeSettings:
+    """The settings of a training episode that a run chooses: platoon, horizon, observation switches, IDM
+    set, spawn rule and the AV wrapper's gap closing. Declared once, here: :class:`EnvConfig` and
+    :class:`~trafficsmooth.rl.train.TrainSettings` both derive from it. Each field's docstring is its
+    ``--help`` text."""
+
+    n_humans: int = 24
+    """IDM humans behind the AV in each training platoon."""
+    horizon: int = HORIZON
+    """Policy steps per episode (the paper's 50, i.e. 50 s at action_repeat 10)."""
+    action_repeat: int = ACTION_REPEAT
+    """Simulation steps of 0.1 s per policy action."""
+    speed_planner: bool = True
+    """Feed the speed planner's targets; false: the constant DEFAULT_TARGET_SPEED (the paper's ablation)."""
+    augmented_value: bool = True
+    """The value function also sees the value-only observations (§III-B, the augmented value function)."""
+    episode_end: str = "terminal"
+    """What the horizon is to the learner: terminal, time_limit or continuing (env.EPISODE_ENDS)."""
+    idm: str = DEFAULT_IDM
+    """IDM set of the humans (idm.IDM_SETS)."""
+    spawn: str = "authors"
+    """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
+    or equilibrium (the IDM equilibrium gap, the first models' setting) (sim.SPAWN_RULES)."""
+    gap_closing_accel: float = GAP_CLOSING_ACCEL
+    """Acceleration the AV wrapper forces at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors'
+    code."""
+    gap_closing_min: float = GAP_CLOSING_MIN
+    """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
+    gap_closing_time: float = GAP_CLOSING_TIME
+    """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
+
+
+@dataclass(frozen=True)
+class EnvConfig(EpisodeSettings):
+    """What an episode is: the :class:`EpisodeSettings`, plus the drives, the reward weights and the data
+    folder."""
+
+    drives: tuple[str, ...] = ()
+    """Training drives by name; empty = the four of data/splits.json."""
+    reward: RewardWeights = RewardWeights()
+    """Weights c1..c4 of the reward terms (:data:`REWARD_SETS` names some)."""
+    data_root: str | None = None
+    """I-24 data folder; None: ``$I24_DATA``, else ../shared/data/i24."""
+
+    def __post_init__(self) -> None:
+        if self.episode_end not in EPISODE_ENDS:
+            raise ValueError(f"episode_end must be one of {EPISODE_ENDS}, got {self.episode_end!r}")
+        if self.spawn not in SPAWN_RULES:
+            raise ValueError(f"spawn must be one of {SPAWN_RULES}, got {self.spawn!r}")
+
+    @property
+    def n_obs(self) -> int:
+        return N_POLICY_OBS + (N_VALUE_ONLY_OBS if self.augmented_value else 0)
+
+    def drive_names(self) -> tuple[str, ...]:
+        return self.drives or tuple(load_splits()["train"])
+
+
+class ConstantPlanner:
+    """Stand-in used when the speed planner is switched off: the same target everywhere, always."""
+
+    def __init__(self, speed: float = DEFAULT_TARGET_SPEED):
+        self.speed = speed
+
+    def targets(self, t, x, offsets: Sequence[float] = PLANNER_OFFSETS, drive=0) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        return np.full((*x.shape, len(offsets)), self.speed)
+
+
+def make_planner(drive: Drive, enabled: bool, data_root: str | None = None, seed: int = 0):
+    """The drive's speed planner (real INRIX when available, else synthetic), or a constant when disabled."""
+    if not enabled:
+        return ConstantPlanner()
+    return planner_for_drive(drive, root=data_root, synthetic_if_missing=True, seed=seed)
+
+
+def make_planner_stack(drives: Sequence[Drive], enabled: bool, data_root: str | None = None):
+    """One planner for several drives (query with ``drive=index``), or a constant when disabled."""
+    if not enabled:
+        return ConstantPlanner()
+    return SpeedPlanner.stack([make_planner(d, True, data_root, seed=i) for i, d in enumerate(drives)])
+
+
+def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,
+               gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME) -> np.ndarray:
+    """The policy observation (n_avs, N_POLICY_OBS) from AV speeds, leader speeds, gaps (n_avs,),
+    speed history (n_avs, HISTORY) most recent first, and planner targets (n_avs, 4); see module docstring.
+    ``out`` (n_avs, N_POLICY_OBS), float64, receives it when given. Entry 4 is the h_max in force
+    (g = ``gap_closing_min``, τ = ``gap_closing_time``; the paper's in training)."""
+    obs = np.empty((len(v), N_POLICY_OBS)) if out is None else out
+    obs[:, 0] = v / SPEED_SCALE
+    obs[:, 1] = v_lead / SPEED_SCALE
+    obs[:, 2] = gap / GAP_SCALE
+    obs[:, 3] = failsafe_threshold(v, v_lead) / GAP_SCALE
+    obs[:, 4] = gap_closing_threshold(v, gap_closing_min, gap_closing_time) / GAP_SCALE
+    obs[:, 5:5 + HISTORY] = history / SPEED_SCALE
+    obs[:, 5 + HISTORY:] = targets / SPEED_SCALE
+    return np.clip(obs, -1.0, 1.0, out=obs)
+
+
+def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights, gap_closing_min: float = GAP_CLOSING_MIN,
+                 gap_closing_time: float = GAP_CLOSING_TIME) -> dict[str, np.ndarray]:
+    """The four penalty terms of §III-A.3 (positive numbers, subtracted from the reward), each (n_envs,).
+
+    ``energy_gph`` is (n_envs, n) fuel rates in gal/h of the AV and its followers; the band is
+    [h_min, h_max] with h_max = max(``gap_closing_min``, ``gap_closing_time`` v).
+    """
+    h_min, h_max = failsafe_threshold(v, v_lead), gap_closing_threshold(v, gap_closing_min, gap_closing_time)
+    out_of_band = (gap < h_min) | (gap > h_max)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        time_gap = np.where((gap > 10.0) & (v > 1.0), gap / np.maximum(v, 1.0), 0.0)
+    return {  # keys in the order of REWARD_TERMS
+        "energy": w.c1 * energy_gph.mean(axis=1),
+        "accel": w.c2 * a_out**2,
+        "gap_band": w.c3 * out_of_band,
+        "time_gap": w.c4 * time_gap,
+    }
+
+
+class PlatoonBatch:
+    """``n_envs`` training platoons (leader, 1 AV, ``n_humans`` humans) stepped together.
+
+    All episodes have the same horizon and start together, so they also end together; ``reset`` draws
+    new chunks for every environment. ``fast`` selects the fused numba kernel of :mod:`trafficsmooth.rl.fast`
+    (default: when numba imports and ``TRAFFICSMOOTH_FAST`` is not 0) or the numpy reference path
+    (``fast=False``); both give the same results.
+    """
+
+    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
+                 fast: bool | None = None):
+        self.n_envs = n_envs
+        self.config = config
+        # The fused numba kernel (trafficsmooth.rl.fast) or the numpy reference path; both give the same results.
+        self.fast = fast_kernel.enabled() if fast is None else bool(fast)
+        if self.fast and not fast_kernel.available():
+            raise RuntimeError("fast=True needs numba; install it or pass fast=False")
+        self.rng = np.random.default_rng(seed)
+        self.drives = [load_drive(n, config.data_root) for n in config.drive_names()]
+        self.planner = make_planner_stack(self.drives, config.speed_planner, config.data_root)
+        self.platoon = Platoon.from_spec(f"1 AV + {config.n_humans} humans")
+        self.fast = self.fast and self.platoon.n_followers <= fast_kernel.PAIRWISE_MAX
+        self.chunk_steps = config.horizon * config.action_repeat
+        for d in self.drives:
+            if d.n_steps <= self.chunk_steps + 1:
+                raise ValueError(f"drive {d.name} ({d.n_steps} rows) is shorter than a chunk of {self.chunk_steps}")
+        self.fuel = load_fuel_model()
+        self._fuel_coeffs = fast_kernel.fuel_array(self.fuel)
+        self._constants = fast_kernel.constants_array()
+        self._constants[fast_kernel.C_CLOSE_MIN] = config.gap_closing_min
+        self._constants[fast_kernel.C_CLOSE_TIME] = config.gap_closing_time
+        self._drive_rows = np.array([d.n_steps for d in self.drives])
+        self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
+        self.sim: Simulator | None = None
+        self.t_action = 0
+
+    def seed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    _FIXED = frozenset({"n_envs", "config", "fast", "drives", "planner", "platoon", "chunk_steps", "fuel",
+                        "_fuel_coeffs", "_constants", "_drive_rows", "_scratch"})
+    """Attributes set once by ``__init__`` from the config and the data; everything else is episode state."""
+
+    def episode_state(self) -> dict[str, Any]:
+        """A deep copy of everything that changes while the platoons drive (the random generator, the chunks,
+        the simulator with its vehicles, the AV's speed history, the episode's miles and gallons): what a
+        checkpoint needs to resume mid-episode bit for bit. About 1.3 MB for 100 platoons."""
+        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._FIXED})
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`episode_state` returned (on a batch built with the same config)."""
+        unknown = set(state) & self._FIXED
+        if unknown:
+            raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
+        self.__dict__.update(copy.deepcopy(state))
+
+    def reset(self) -> np.ndarray:
+        """New chunks for all environments; returns the observations (n_envs, n_obs)."""
+        self.drive_idx = self.rng.integers(0, len(self.drives), size=self.n_envs)
+        self.starts = np.empty(self.n_envs, dtype=np.int64)
+        order = np.argsort(self.drive_idx, kind="stable")
+        schedules = []
+        for i, d in enumerate(self.drives):
+            envs = order[self.drive_idx[order] == i]
+            if envs.size == 0:
+                continue
+            self.starts[envs] = self.rng.integers(0, d.n_steps - self.chunk_steps - 1, size=len(envs))
+            schedules.append(LeaderSchedule.from_chunks(d, self.starts[envs], self.chunk_steps))
+        leader = LeaderSchedule.stack(schedules)
+        self._order = order  # row r of the simulator is environment order[r]
+        self._rows = np.empty(self.n_envs, dtype=np.int64)
+        self._rows[order] = np.arange(self.n_envs)
+        self.sim = Simulator(self.platoon, leader, idm=self.config.idm, spawn=self.config.spawn,
+                             gap_closing_accel=self.config.gap_closing_accel,
+                             gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
+        self.t_action = 0
+        v0 = self.sim.state.v[self._rows, 1]
+        self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # AV speeds, oldest first, current last
+        self.cum_miles = np.zeros(self.n_envs)
+        self.cum_gallons = np.zeros(self.n_envs)
+        self.x_start = self.sim.state.x[self._rows, 1].copy()
+        self.leader_span = leader.x[self._rows, -1] - leader.x[self._rows, 0]
+        self._is_av = fast_kernel.is_av_array(self.platoon.kinds)
+        self._idm_coeffs = fast_kernel.idm_array(self.sim.idm)
+        return self.observe()
+
+    def _av_state(self):
+        s, rows = self.sim.state, self._rows
+        v, v_lead = s.v[rows, 1], s.v[rows, 0]
+        gap = s.x[rows, 0] - s.x[rows, 1] - VEHICLE_LENGTH
+        return v, v_lead, gap, s.x[rows, 1]
+
+    def _targets(self, x_av: np.ndarray) -> np.ndarray:
+        t = (self.starts + self.sim.k) * self.sim.dt
+        return self.planner.targets(t, x_av, PLANNER_OFFSETS, drive=self.drive_idx)
+
+    def observe(self) -> np.ndarray:
+        """The observations (n_envs, n_obs), float32; see the module docstring."""
+        v, v_lead, gap, x = self._av_state()
+        obs = np.empty((self.n_envs, self.config.n_obs))
+        observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
+                   gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
+        if self.config.augmented_value:
+            extra = obs[:, N_POLICY_OBS:]
+            extra[:, 0] = self.t_action / self.config.horizon
+            extra[:, 1] = self.config.horizon / 100.0
+            extra[:, 2] = self.drive_idx / max(len(self.drives), 1)
+            extra[:, 3] = self.starts / self._drive_rows[self.drive_idx]
+            extra[:, 4] = (x - self.x_start) / np.maximum(self.leader_span, 1.0)
+            extra[:, 5] = self.cum_miles
+            extra[:, 6] = self.cum_gallons / 0.02
+            extra[:, 7] = (v_lead - v) / SPEED_SCALE
+            np.clip(extra, -1.0, 1.0, out=extra)
+        return obs.astype(np.float32)
+
+    def _repeat_numpy(self, cmd_rows: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The reference path: ``action_repeat`` simulator steps under the AV commands ``cmd_rows`` (m/s^2,
+        (n_envs,) in simulator-row order). Returns the mean reward terms, each (n_envs,), and the AV speed
+        after each step (m/s, (n_envs, action_repeat)); accumulates the platoon's miles and gallons."""
+        sim, rows, w = self.sim, self._rows, self.config.reward
+        terms = {k: np.zeros(self.n_envs) for k in REWARD_TERMS}
+        n_rep = self.config.action_repeat
+        speeds = np.empty((self.n_envs, n_rep))
+        for j in range(n_rep):
+            v_before, v_lead_before, gap_before, _ = self._av_state()
+            sim.step(cmd_rows)
+            s = sim.state
+            vf, af = s.v[rows, 1:], s.a[rows, 1:]
+            energy = self.fuel.gallons_per_hour(vf, af)
+            step_terms = reward_terms(energy, af[:, 0], gap_before, v_before, v_lead_before, w,
+                                      self.config.gap_closing_min, self.config.gap_closing_time)
+            for k in terms:
+                terms[k] += step_terms[k] / n_rep
+            self.cum_miles += vf.mean(axis=1) * sim.dt / METERS_PER_MILE
+            self.cum_gallons += energy.mean(axis=1) * sim.dt / SECONDS_PER_HOUR
+            speeds[:, j] = vf[:, 0]
+        return terms, speeds
+
+    def _repeat_fast(self, cmd_rows: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """:meth:`_repeat_numpy` with the fused kernel :func:`trafficsmooth.rl.fast.substep`, one call per step."""
+        sim, s, w, n_rep = self.sim, self.sim.state, self.config.reward, self.config.action_repeat
+        lead = sim.leader
+        terms = np.zeros((len(REWARD_TERMS), self.n_envs))
+        speeds = np.empty((self.n_envs, n_rep))
+        weights = np.array([w.c1, w.c2, w.c3, w.c4])
+        gca = float(sim.gap_closing_accel)
+        for j in range(n_rep):
+            free_road = free_road_term(s.v[:, 1:], sim.idm)
+            fast_kernel.substep(s.x, s.v, s.a, self._is_av, lead.x, lead.v, lead.accel, sim.k, sim.dt, cmd_rows,
+                                free_road, self._idm_coeffs, gca, self._fuel_coeffs, weights, self._constants, n_rep,
+                                j, self._order, terms, self.cum_miles, self.cum_gallons, speeds, *self._scratch)
+            sim.k += 1
+        return dict(zip(REWARD_TERMS, terms, strict=True)), speeds
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
+        """Apply one action per environment for ``action_repeat`` steps.
+
+        Returns observations (n_envs, n_obs), rewards (n_envs,), whether the episodes ended, and the
+        reward terms and episode metrics (each (n_envs,)). A NaN or infinite action is a ValueError (it would
+        reach the planner's index arithmetic and the reward), checked once here for both paths.
+        """
+        actions = np.asarray(actions, dtype=float).reshape(self.n_envs)
+        if not np.isfinite(actions).all():
+            bad = np.flatnonzero(~np.isfinite(actions))
+            raise ValueError(f"the action is not finite: {actions[bad[0]]} for environment {int(bad[0])} "
+                             f"({bad.size} of {self.n_envs}); expected accelerations in m/s^2")
+        cmd = np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL)
+        cmd_rows = cmd[self._order]
+        terms, speeds = (self._repeat_fast if self.fast else self._repeat_numpy)(cmd_rows)
+        self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
+        self.t_action += 1
+        reward = -(terms["energy"] + terms["accel"] + terms["gap_band"] + terms["time_gap"])
+        done = self.t_action >= self.config.horizon
+        info = dict(terms)
+        v, _, gap, _ = self._av_state()
+        info.update(av_speed=v, av_gap=gap)
+        if done:
+            info.update(episode_mpg=self.cum_miles / np.maximum(self.cum_gallons, 1e-12))
+        return self.observe(), reward, done, info
+
+
+def _observation_space(config: EnvConfig) -> spaces.Box:
+    return spaces.Box(-1.0, 1.0, shape=(config.n_obs,), dtype=np.float32)
+
+
+def _action_space() -> spaces.Box:
+    return spaces.Box(AV_MAX_DECEL, AV_MAX_ACCEL, shape=(1,), dtype=np.float32)
+
+
+def per_env_infos(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """SB3's per-environment info dicts from batched arrays (each (n_envs,)): Python floats, one dict per
+    environment, built column-wise (``tolist``) rather than element by element."""
+    keys = list(info)
+    return [dict(zip(keys, row, strict=True)) for row in zip(*(np.asarray(info[k], dtype=float).tolist()
+                                                               for k in keys), strict=True)]
+
+
+class TrafficSmoothingVecEnv(VecEnv):
+    """Stable-Baselines3 VecEnv over :class:`PlatoonBatch`: ``n_envs`` platoons in one array call.
+
+    Episodes end at the horizon only (the safety layer rules out collisions). With ``episode_end``
+    "terminal" or "time_limit", every final step has a ``terminal_observation`` in its info and
+    ``TimeLimit.truncated`` = (``episode_end == "time_limit"``): False by default, since the paper's task
+    is finite-horizon and SB3 must not bootstrap past its end. With "continuing" the end is not
+    signalled (``dones`` stay False). In every case the batch then auto-resets. ``fast`` selects the
+    kernel or the numpy path of :class:`PlatoonBatch` (same results).
+
+    The step's reward terms and metrics are always in :attr:`last_info` (dict of (n_envs,) arrays). With
+    ``per_env_info`` (the default) each per-environment info dict holds them too, as SB3's contract
+    suggests; the trainer turns it off and reads :attr:`last_info`, which saves building 100 dicts per step.
+    """
+
+    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
+                 fast: bool | None = None, per_env_info: bool = True):
+        self.batch = PlatoonBatch(n_envs, config, seed, fast=fast)
+        super().__init__(n_envs, _observation_space(config), _action_space())
+        self._actions = np.zeros(n_envs)
+        self._seed = seed
+        self.per_env_info = per_env_info
+        self.last_info: dict[str, np.ndarray] = {}
+
+    def reset(self) -> np.ndarray:
+        if self._seed is not None:
+            self.batch.seed(self._seed)
+            self._seed = None
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self.batch.reset()
+
+    def episode_state(self) -> dict[str, Any]:
+        """The platoons' state (:meth:`PlatoonBatch.episode_state`) and the seed still to apply at the next
+        reset: with :meth:`restore_episode_state`, a checkpoint resumes mid-episode bit for bit."""
+        return {"batch": self.batch.episode_state(), "pending_seed": self._seed}
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        self.batch.restore_episode_state(state["batch"])
+        self._seed = state["pending_seed"]
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        obs, reward, done, info = self.batch.step(self._actions)
+        n = self.num_envs
+        self.last_info = info
+        infos = per_env_infos(info) if self.per_env_info else [{} for _ in range(n)]
+        end = self.batch.config.episode_end
+        dones = np.full(n, done and end != "continuing")
+        if done:
+            if end != "continuing":
+                for i in range(n):
+                    infos[i]["terminal_observation"] = obs[i]
+                    infos[i]["TimeLimit.truncated"] = end == "time_limit"
+            obs = self.batch.reset()
+        return obs, reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        self._seed = seed
+        return [seed] * self.num_envs
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.batch.config, attr_name, None) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        self.batch.config = replace(self.batch.config, **{attr_name: value})
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        raise NotImplementedError("the batched environment has no per-environment methods")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
+
+
+class TrafficSmoothingEnv(gym.Env):
+    """One platoon as a gymnasium environment (the batch of one); see the module docstring."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: EnvConfig | None = None, fast: bool | None = None, **overrides):
+        """``config``, or :class:`EnvConfig` fields as keywords (as ``gymnasium.make`` passes them)."""
+        config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
+        self.batch = PlatoonBatch(1, config, fast=fast)
+        self.observation_space = _observation_space(config)
+        self.action_space = _action_space()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.batch.seed(seed)
+        return self.batch.reset()[0], {}
+
+    def step(self, action):
+        obs, reward, done, info = self.batch.step(np.asarray(action, dtype=float).reshape(1))
+        # A single gymnasium episode always ends at the horizon; "continuing" is a VecEnv-only variant.
+        terminal = bool(done) and self.batch.config.episode_end != "time_limit"
+        truncated = bool(done) and self.batch.config.episode_end == "time_limit"
+        return obs[0], float(reward[0]), terminal, truncated, {k: float(v[0]) for k, v in info.items()}

@@ -1,0 +1,156 @@
+"""ONNX export of a trained policy: the deployed form, the policy network only (observation in, action out).
+
+The graph maps ``obs`` (batch, n_obs) float32, the observation of :mod:`trafficsmooth.rl.env` (scaled and
+clipped to [-1, 1]; with a value-augmented model only its first ``n_policy_obs`` entries are read) to
+``accel`` (batch, 1) float32, the mean commanded acceleration in m/s^2 before the AV wrappers. The ONNX
+metadata carries what a car needs to build the input and interpret the output (JSON strings):
+``observation_layout`` (index, entry, unit, scale), ``action`` (unit and wrapper bounds), ``speed_planner``,
+``gap_closing_accel``, ``gap_closing_min`` and ``gap_closing_time`` (h_max), ``action_repeat``, the source
+model's SHA-256 and its training parameters.
+
+Command line::
+
+    python -m trafficsmooth.export models/planner_seed0/model.zip --out policy.onnx
+
+:class:`OnnxController` runs such a file in the evaluation (``--controller onnx --model policy.onnx``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch as th
+
+from ..common import cli
+from ..data.drives import file_sha256
+from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
+from ..common.outputs import atomic_path, blocking_file
+from .policy import PolicyController
+from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+
+OPSET = 17
+INPUT_NAME = "obs"
+OUTPUT_NAME = "accel"
+
+
+def observation_layout() -> list[dict]:
+    """The policy observation entries in order: index, entry, unit, scale (the value is entry / scale)."""
+    rows = [("AV speed", "m/s", SPEED_SCALE), ("leader speed", "m/s", SPEED_SCALE), ("space gap", "m", GAP_SCALE),
+            ("failsafe threshold h_min = 6 v_diff", "m", GAP_SCALE),
+            ("gap-closing threshold h_max = max(120, 6 v)", "m", GAP_SCALE)]
+    rows += [(f"AV speed {0.1 * (k + 1):.1f} s ago", "m/s", SPEED_SCALE) for k in range(HISTORY)]
+    rows += [(f"planner target {int(d)} m downstream", "m/s", SPEED_SCALE) for d in PLANNER_OFFSETS]
+    assert len(rows) == N_POLICY_OBS
+    return [dict(index=i, entry=e, unit=u, scale=s, clip=[-1.0, 1.0]) for i, (e, u, s) in enumerate(rows)]
+
+
+class _Actor(th.nn.Module):
+    """The deterministic actor of an SB3 policy: mean action of the policy network."""
+
+    def __init__(self, policy):
+        super().__init__()
+        self.policy_net = policy.mlp_extractor.policy_net
+        self.action_net = policy.action_net
+        self.n_policy_obs = int(getattr(policy.mlp_extractor, "n_policy_obs", policy.observation_space.shape[0]))
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return self.action_net(self.policy_net(obs[..., : self.n_policy_obs]))
+
+
+def export_onnx(model_path: str | Path, out: str | Path) -> Path:
+    """Export the policy of ``model_path`` (a model saved by :mod:`trafficsmooth.train`) to ``out``."""
+    import onnx
+
+    from .train import read_sidecar
+
+    out = Path(out)
+    if out.suffix != ".onnx":
+        raise ValueError(f"--out must end in .onnx, got {out}")
+    if (blocker := blocking_file(out.parent)) is not None:
+        raise NotADirectoryError(f"--out {out}: {blocker} is a file, not a folder")
+    controller = PolicyController.load(model_path)
+    actor = _Actor(controller.policy).eval()
+    n_obs = controller.n_obs
+    with atomic_path(out) as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+        th.onnx.export(actor, (th.zeros(1, n_obs),), str(tmp), dynamo=False, opset_version=OPSET,
+                       input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
+                       dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}})
+        graph = onnx.load(str(tmp))
+        record = read_sidecar(Path(model_path))
+        meta = dict(
+            observation_layout=observation_layout(), n_obs=n_obs, n_policy_obs=actor.n_policy_obs,
+            action=dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
+                        wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL]),
+            speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing_accel,
+            gap_closing_min=controller.gap_closing_min, gap_closing_time=controller.gap_closing_time,
+            action_repeat=ACTION_REPEAT, source_model=Path(model_path).name,
+            source_model_sha256=file_sha256(model_path), training_parameters=record.get("parameters", {}),
+        )
+        for key, value in meta.items():
+            entry = graph.metadata_props.add()
+            entry.key, entry.value = key, json.dumps(value)
+        onnx.save(graph, str(tmp))
+    return out
+
+
+def read_metadata(path: str | Path) -> dict:
+    """The metadata of an exported policy, JSON-decoded."""
+    import onnxruntime as ort
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no ONNX policy at {path}; export one with python -m trafficsmooth.export")
+    try:
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    except Exception as e:  # onnxruntime raises its own exception types for bad files
+        raise ValueError(f"{path}: not a readable ONNX model ({e})") from None
+    raw = session.get_modelmeta().custom_metadata_map
+    return {k: json.loads(v) for k, v in raw.items()}
+
+
+class OnnxController(PolicyController):
+    """:class:`~trafficsmooth.rl.policy.PolicyController` that runs an exported policy with ONNX Runtime."""
+
+    name = "onnx"
+
+    def __init__(self, path: str | Path, data_root: str | None = None, **kwargs):
+        import onnxruntime as ort
+
+        meta = read_metadata(path)
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.speed_planner = bool(kwargs.pop("speed_planner", meta.get("speed_planner", True)))
+        self.gap_closing_accel = float(kwargs.pop("gap_closing_accel",
+                                                  meta.get("gap_closing_accel", GAP_CLOSING_ACCEL)))
+        self.action_repeat = int(kwargs.pop("action_repeat", meta.get("action_repeat", ACTION_REPEAT)))
+        self.gap_closing_min = float(kwargs.pop("gap_closing_min", meta.get("gap_closing_min", GAP_CLOSING_MIN)))
+        self.gap_closing_time = float(kwargs.pop("gap_closing_time", meta.get("gap_closing_time", GAP_CLOSING_TIME)))
+        if kwargs:
+            raise TypeError(f"unexpected arguments {sorted(kwargs)}")
+        self.data_root = data_root
+        self.n_obs = int(meta.get("n_obs", self.session.get_inputs()[0].shape[1]))
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        return self.session.run(None, {INPUT_NAME: obs})[0].reshape(-1).astype(float)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.export", description=__doc__.splitlines()[0])
+    cli.add_debug_flag(ap)
+    ap.add_argument("model", help="trained model (.zip saved by trafficsmooth.train)")
+    ap.add_argument("--out", required=True, help="the ONNX file to write (.onnx)")
+    args = ap.parse_args(argv)
+    path = export_onnx(args.model, args.out)
+    print(f"wrote {path} ({path.stat().st_size} bytes)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli.run(main))

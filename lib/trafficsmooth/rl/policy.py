@@ -1,0 +1,184 @@
+"""The augmented-value-function actor-critic (§III-B) and the controller that drives AVs with a trained policy.
+
+:class:`AugmentedValuePolicy` is an SB3 ``ActorCriticPolicy`` whose policy network reads only the first
+``n_policy_obs`` entries of the observation, while the value network reads all of them (the policy
+entries plus the value-only ones of :mod:`trafficsmooth.rl.env`). Both are 4 hidden layers of 64, tanh.
+
+:class:`PolicyController` runs a trained policy on every AV of an evaluation platoon, all AVs in one
+batched forward pass, holding each action for ``action_repeat`` steps as in training.
+"""
+
+from __future__ import annotations
+
+import pickle
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch import nn
+
+from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, make_planner, observe_av
+from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.simulator import Simulator
+
+NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
+
+
+def _mlp(n_in: int, sizes: list[int], activation: type[nn.Module]) -> tuple[nn.Sequential, int]:
+    layers: list[nn.Module] = []
+    for n_out in sizes:
+        layers += [nn.Linear(n_in, n_out), activation()]
+        n_in = n_out
+    return nn.Sequential(*layers), n_in
+
+
+class AugmentedValueExtractor(nn.Module):
+    """Policy MLP on ``features[..., :n_policy_obs]``; value MLP on all features."""
+
+    def __init__(self, feature_dim: int, n_policy_obs: int, net_arch: dict, activation_fn: type[nn.Module]):
+        super().__init__()
+        if n_policy_obs > feature_dim:
+            raise ValueError(f"n_policy_obs={n_policy_obs} exceeds the observation size {feature_dim}")
+        self.n_policy_obs = n_policy_obs
+        self.policy_net, self.latent_dim_pi = _mlp(n_policy_obs, list(net_arch["pi"]), activation_fn)
+        self.value_net, self.latent_dim_vf = _mlp(feature_dim, list(net_arch["vf"]), activation_fn)
+
+    def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        return self.policy_net(features[..., : self.n_policy_obs])
+
+    def forward_critic(self, features: th.Tensor) -> th.Tensor:
+        return self.value_net(features)
+
+
+class AugmentedValuePolicy(ActorCriticPolicy):
+    """Actor-critic whose actor sees only the policy observations (SB3 custom policy)."""
+
+    def __init__(self, *args, n_policy_obs: int = N_POLICY_OBS, **kwargs):
+        self.n_policy_obs = n_policy_obs
+        kwargs.setdefault("net_arch", NET_ARCH)
+        kwargs.setdefault("activation_fn", nn.Tanh)
+        super().__init__(*args, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        arch = self.net_arch if isinstance(self.net_arch, dict) else dict(pi=self.net_arch, vf=self.net_arch)
+        self.mlp_extractor = AugmentedValueExtractor(self.features_dim, self.n_policy_obs, arch, self.activation_fn)
+
+    def _get_constructor_parameters(self) -> dict:
+        data = super()._get_constructor_parameters()
+        data["n_policy_obs"] = self.n_policy_obs
+        return data
+
+
+def check_policy(policy, path: str | Path) -> None:
+    """Raise ValueError naming ``path`` unless ``policy`` can drive an AV: a Box observation of at least the
+    :data:`~trafficsmooth.rl.env.N_POLICY_OBS` policy entries and one continuous action (m/s^2)."""
+    from gymnasium import spaces
+
+    obs, act = policy.observation_space, policy.action_space
+    if not isinstance(obs, spaces.Box) or len(obs.shape) != 1 or obs.shape[0] < N_POLICY_OBS:
+        raise ValueError(f"{path}: the policy observes {obs}; an AV policy observes a vector of at least "
+                         f"{N_POLICY_OBS} entries (trafficsmooth.rl.env)")
+    if not isinstance(act, spaces.Box) or act.shape != (1,):
+        raise ValueError(f"{path}: the policy acts in {act}; an AV policy gives one acceleration, Box shape (1,)")
+
+
+class PolicyController:
+    """Drives every AV of a simulator with a trained policy (deterministic: the mean action).
+
+    Args:
+        policy: the trained SB3 policy.
+        speed_planner: whether the policy was trained with the planner (else it sees 33 m/s targets).
+        action_repeat: simulation steps per decision (10, as in training).
+    """
+
+    name = "rl"
+
+    def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
+                 data_root: str | None = None, gap_closing_accel: float = GAP_CLOSING_ACCEL,
+                 gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME):
+        self.policy = policy.eval()
+        self.speed_planner = speed_planner
+        self.action_repeat = action_repeat
+        self.data_root = data_root
+        self.gap_closing_accel = gap_closing_accel
+        """The AV wrapper's forced acceleration at h_max the policy was trained with (the simulator applies it)."""
+        self.gap_closing_min = gap_closing_min
+        self.gap_closing_time = gap_closing_time
+        """g and τ of the h_max = max(g, τ v) the policy was trained with (the evaluation's default h_max)."""
+        self.n_obs = int(np.prod(policy.observation_space.shape))
+
+    @classmethod
+    def load(cls, path: str | Path, **kwargs) -> PolicyController:
+        """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch
+        and the gap-closing acceleration and threshold."""
+        from stable_baselines3 import PPO
+
+        from .train import read_sidecar
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
+        record = read_sidecar(path)
+        try:
+            model = PPO.load(path, device="cpu")
+        except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as e:
+            cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
+            raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
+                             "a model.zip saved by python -m trafficsmooth.train") from None
+        check_policy(model.policy, path)
+        if record:
+            params = record["parameters"]
+            n_obs = int(np.prod(model.policy.observation_space.shape))
+            expected = N_POLICY_OBS + (N_VALUE_ONLY_OBS if params.get("augmented_value", True) else 0)
+            if n_obs != expected:
+                raise ValueError(f"{path.with_suffix('.json')}: the sidecar describes a model with {expected} "
+                                 f"observations (augmented_value={params.get('augmented_value', True)}), but "
+                                 f"{path.name} has {n_obs}: the sidecar belongs to another model")
+            kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
+            for key in ("gap_closing_accel", "gap_closing_min", "gap_closing_time"):
+                kwargs.setdefault(key, float(params[key]))
+        elif "speed_planner" not in kwargs:
+            import warnings
+
+            warnings.warn(f"{path}: no sidecar {path.with_suffix('.json').name}; assuming the policy was trained "
+                          "with the speed planner (pass speed_planner=False otherwise)", stacklevel=2)
+        return cls(model.policy, **kwargs)
+
+    def reset(self, sim: Simulator, drive=None) -> None:
+        self.planner = make_planner(drive, self.speed_planner, self.data_root) if drive is not None else None
+        if self.planner is None:
+            from .env import ConstantPlanner
+
+            self.planner = ConstantPlanner()
+        v = sim.state.v[sim.av_rows, sim.av_cols]
+        self.recent = np.repeat(v[:, None], HISTORY + 1, axis=1)
+        self.action = np.zeros(sim.n_avs)
+        self.steps = 0
+
+    def observe(self, sim: Simulator) -> np.ndarray:
+        v, v_lead, gap, x = sim.av_view()
+        targets = self.planner.targets(np.full(len(x), sim.k * sim.dt), x, PLANNER_OFFSETS)
+        obs = np.zeros((len(v), self.n_obs), dtype=np.float32)
+        obs[:, :N_POLICY_OBS] = observe_av(v, v_lead, gap, self.recent[:, -2::-1], targets,
+                                           gap_closing_min=sim.gap_closing_min, gap_closing_time=sim.gap_closing_time)
+        return obs
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        """Mean actions (m/s^2), (n_avs,), of the policy for observations (n_avs, n_obs) float32."""
+        with th.no_grad():
+            return self.policy._predict(th.as_tensor(obs), deterministic=True).numpy().reshape(-1).astype(float)
+
+    def act(self, sim: Simulator) -> np.ndarray:
+        v = sim.state.v[sim.av_rows, sim.av_cols]
+        if self.steps > 0:
+            self.recent = np.concatenate([self.recent[:, 1:], v[:, None]], axis=1)
+        if self.steps % self.action_repeat == 0:
+            self.action = self.actions(self.observe(sim))
+        self.steps += 1
+        return self.action
+

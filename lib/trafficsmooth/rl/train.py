@@ -1,0 +1,545 @@
+"""PPO training of the traffic-smoothing policy with the paper's settings (§III-C), resumable.
+
+Defaults: 2,500 iterations of 9,000 environment steps (100 platoons x 90 steps), minibatch 3,000,
+5 epochs, learning rate 3e-4, γ = 0.999, GAE λ = 0.99, policy and value networks 4 x 64 tanh, other
+settings SB3's defaults. The paper says each batch holds "100 simulation rollouts": we read that as 100
+parallel platoons (its horizon of 50 actions would make 180 episodes of 9,000 steps).
+
+Outputs in ``out_dir``: ``model.zip`` and its sidecar ``model.json`` (parameters, seed, package versions,
+git commit, data checksums, wall time, final reward), ``progress.csv`` (one row per iteration: reward
+and each reward term, episode MPG, SB3's losses, wall time), and ``checkpoints/iter_NNNNN.zip`` every
+``checkpoint_every`` iterations. A killed run started again with the same ``out_dir`` resumes from its last
+checkpoint (the environment's random stream is re-seeded from the seed and the iteration).
+
+Command line::
+
+    python -m trafficsmooth.train --out runs/seed0 --seed 0 --iterations 2500
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import json
+import math
+import os
+import pickle
+import random
+import re
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from tqdm.auto import tqdm
+
+from ..common import cli
+from ..data.drives import file_sha256, load_drive, load_splits
+from .env import (
+    EPISODE_ENDS,
+    N_POLICY_OBS,
+    REWARD_SETS,
+    REWARD_TERMS,
+    EnvConfig,
+    EpisodeSettings,
+    TrafficSmoothingVecEnv,
+)
+from ..sim.idm import IDM_SETS
+from ..common.outputs import atomic_path, json_text, provenance, write_json
+from .policy import NET_ARCH, AugmentedValuePolicy
+from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.simulator import SPAWN_RULES
+
+
+@dataclass(frozen=True)
+class TrainSettings(EpisodeSettings):
+    """Everything that defines a training run: the episode's settings (:class:`~trafficsmooth.rl.env.EpisodeSettings`,
+    shared with the environment's :class:`~trafficsmooth.rl.env.EnvConfig`) and PPO's. Written to the model's
+    sidecar flat: its keys are the settings of grid and sweep files. Each field's docstring is its ``--help``
+    text."""
+
+    seed: int = 0
+    """Seed of the policy's initial weights, SB3's sampling and the environment's random stream."""
+    iterations: int = 2500
+    """PPO iterations (rollout + update); the paper's 2,500."""
+    n_envs: int = 100
+    """Parallel platoons per rollout (the paper's "100 simulation rollouts" per batch)."""
+    n_steps: int = 90
+    """Policy steps per platoon per rollout: a batch is n_envs x n_steps = 9,000 steps."""
+    batch_size: int = 3000
+    """PPO minibatch size (the paper's 3,000)."""
+    n_epochs: int = 5
+    """PPO epochs over each batch (the paper's 5)."""
+    learning_rate: float = 3e-4
+    """Adam learning rate (the paper's 3e-4)."""
+    gamma: float = 0.999
+    """Discount factor (the paper's 0.999)."""
+    gae_lambda: float = 0.99
+    """GAE lambda (the paper's 0.99)."""
+    reward: str = "paper"
+    """Reward weight set (env.REWARD_SETS)."""
+    checkpoint_every: int = 100
+    """Save a checkpoint every N iterations (a killed run resumes from the last one)."""
+    torch_threads: int = 1
+    """torch threads of the PPO update (one: the networks are small)."""
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.n_envs * self.n_steps
+
+    def env_config(self, data_root: str | None = None) -> EnvConfig:
+        """The environment of this run: its episode settings, the weights of its reward set and the data
+        folder."""
+        return EnvConfig(**{f.name: getattr(self, f.name) for f in fields(EpisodeSettings)},
+                         reward=REWARD_SETS[self.reward], data_root=data_root)
+
+    def validate(self) -> None:
+        """Raise :class:`SettingError` naming the first setting that is out of range, and its flag."""
+        for f in ("iterations", "n_envs", "n_steps", "batch_size", "n_epochs", "horizon", "action_repeat",
+                  "n_humans", "checkpoint_every", "torch_threads"):
+            if getattr(self, f) < 1:
+                raise SettingError(f, f"must be an integer >= 1, got {getattr(self, f)}")
+        if self.seed < 0:
+            raise SettingError("seed", f"must be an integer >= 0, got {self.seed}")
+        if self.steps_per_iteration % self.batch_size:
+            raise SettingError("batch_size", f"{self.batch_size} must divide n_envs * n_steps = "
+                                             f"{self.steps_per_iteration}")
+        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise SettingError("learning_rate", f"must be a finite number > 0, got {self.learning_rate}")
+        if not 0 < self.gamma <= 1:
+            raise SettingError("gamma", f"must be in (0, 1], got {self.gamma}")
+        if not 0 <= self.gae_lambda <= 1:
+            raise SettingError("gae_lambda", f"must be in [0, 1], got {self.gae_lambda}")
+        for f, allowed in SETTING_CHOICES.items():
+            if getattr(self, f) not in allowed:
+                raise SettingError(f, f"must be one of {allowed}, got {getattr(self, f)!r}")
+        for f, unit in (("gap_closing_accel", "m/s^2"), ("gap_closing_min", "m"), ("gap_closing_time", "s")):
+            if not (math.isfinite(getattr(self, f)) and getattr(self, f) > 0):
+                raise SettingError(f, f"must be a finite number > 0 {unit}, got {getattr(self, f)}")
+
+
+class SettingError(ValueError):
+    """A training setting out of range; the message names the setting and its command-line flag."""
+
+    def __init__(self, setting: str, problem: str):
+        self.setting = setting
+        super().__init__(f"{setting} (--{setting.replace('_', '-')}) {problem}")
+
+
+SETTING_CHOICES = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "reward": tuple(REWARD_SETS),
+                   "idm": tuple(IDM_SETS)}
+"""The allowed values of the enumerated settings (the CLI's ``choices``)."""
+
+LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
+                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME}
+"""Values of settings added after the first models were trained, as those models implicitly had them."""
+
+
+def upgrade_parameters(params: dict) -> dict:
+    """A sidecar's ``parameters`` in today's :class:`TrainSettings` form: settings added later get the
+    value older runs implicitly used, and ``horizon_is_terminal`` becomes ``episode_end``."""
+    out = dict(params)
+    if "horizon_is_terminal" in out:
+        out["episode_end"] = "terminal" if out.pop("horizon_is_terminal") else "time_limit"
+    for k, v in LEGACY_DEFAULTS.items():
+        out.setdefault(k, v)
+    return out
+
+
+def read_sidecar(model_path: str | os.PathLike) -> dict:
+    """The sidecar record of ``model.zip`` (``model.json``) with upgraded ``parameters``; {} if missing."""
+    sidecar = Path(model_path).with_suffix(".json")
+    if not sidecar.is_file():
+        return {}
+    try:
+        record = json.loads(sidecar.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{sidecar}: not a model sidecar (invalid JSON: {e}); delete it or retrain") from None
+    if not isinstance(record, dict) or not isinstance(record.get("parameters", {}), dict):
+        raise ValueError(f"{sidecar}: not a model sidecar (expected a JSON object with 'parameters')")
+    record["parameters"] = upgrade_parameters(record.get("parameters", {}))
+    return record
+
+
+def data_checksums(data_root: str | None = None) -> dict[str, str]:
+    """SHA-256 of the training drives (by name)."""
+    return {n: load_drive(n, data_root).sha256 for n in load_splits()["train"]}
+
+
+class ProgressLogger(BaseCallback):
+    """One CSV row per PPO iteration (reward terms, episode MPG, losses), a progress bar, checkpoints."""
+
+    def __init__(self, settings: TrainSettings, out_dir: Path, start_iteration: int, wall_offset: float = 0.0,
+                 report: Callable[[dict], None] | None = None):
+        super().__init__()
+        self.s, self.out_dir = settings, out_dir
+        self.report = report
+        self.iteration = start_iteration
+        self.wall0 = time.perf_counter() - wall_offset
+        self.bar = tqdm(total=settings.iterations, initial=start_iteration, desc="PPO iterations", unit="it",
+                        mininterval=2.0)
+        self.csv_path = out_dir / PROGRESS_PARTIAL
+        self._reset_sums()
+        self.last_row: dict = {}
+
+    def _reset_sums(self) -> None:
+        self.sums = {k: 0.0 for k in (*REWARD_TERMS, "reward")}
+        self.count = 0
+        self.mpg: list[float] = []
+
+    def _on_step(self) -> bool:
+        info, rewards = self.training_env.last_info, self.locals["rewards"]
+        self.sums["reward"] += float(np.sum(rewards))
+        for k in REWARD_TERMS:  # Python's sum over the floats, as the per-environment infos were summed
+            self.sums[k] += sum(np.asarray(info[k], dtype=float).tolist())
+        self.count += len(rewards)
+        if "episode_mpg" in info:
+            self.mpg.extend(np.asarray(info["episode_mpg"], dtype=float).tolist())
+        return True
+
+    def on_iteration_end(self) -> None:
+        self.iteration += 1
+        n = max(self.count, 1)
+        row = {"iteration": self.iteration, "timesteps": self.num_timesteps,
+               "wall_s": round(time.perf_counter() - self.wall0, 2),
+               "reward_per_step": self.sums["reward"] / n,
+               **{f"penalty_{k}": self.sums[k] / n for k in REWARD_TERMS},
+               "episode_mpg": float(np.mean(self.mpg)) if self.mpg else float("nan")}
+        for key in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/entropy_loss",
+                    "train/approx_kl", "train/clip_fraction", "train/explained_variance", "train/std"):
+            val = self.model.logger.name_to_value.get(key)
+            row[key.split("/")[1]] = float(val) if val is not None else float("nan")
+        loss_logged = self.model.logger.name_to_value.get("train/loss") is not None
+        if self.count and not (np.isfinite(row["reward_per_step"]) and (np.isfinite(row["loss"]) or not loss_logged)):
+            # torch.distributions' own checks are off during learn() (_fast_torch): stop a diverged run here
+            raise FloatingPointError(f"{self.out_dir}: iteration {self.iteration} has reward "
+                                     f"{row['reward_per_step']} and loss {row['loss']}: the training diverged")
+        new = not self.csv_path.exists()
+        with open(self.csv_path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        self.last_row = row
+        if self.report is not None:
+            self.report(row)
+        self.bar.update(1)
+        self.bar.set_postfix(reward=f"{row['reward_per_step']:.3f}", mpg=f"{row['episode_mpg']:.1f}")
+        if self.iteration % self.s.checkpoint_every == 0 or self.iteration == self.s.iterations:
+            save_checkpoint(self.model, self.out_dir, self.iteration, row["wall_s"], self.s)
+        self._reset_sums()
+
+
+CHECKPOINT_STATE = "state.pkl"
+"""Suffix of a checkpoint's random and episode state (``iter_NNNNN.state.pkl``), beside its ``.zip`` and ``.json``."""
+
+
+def save_checkpoint(model: PPO, out_dir: Path, iteration: int, wall_s: float,
+                    settings: TrainSettings | None = None) -> Path:
+    """``checkpoints/iter_NNNNN.zip`` (SB3's model with its optimiser), ``.state.pkl`` (every random state: Python's,
+    numpy's global one, torch's, the environments' generator; the platoons mid-episode and SB3's last
+    observation) and ``.json`` (iteration, timesteps, wall time, the run's settings), written in that order, each
+    atomically: the JSON marks a complete checkpoint."""
+    ckpt_dir = out_dir / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    target = ckpt_dir / f"iter_{iteration:05d}.zip"
+    state = {"python_random": random.getstate(), "numpy_random": np.random.get_state(),
+             "torch_random": th.get_rng_state(), "env": model.get_env().episode_state(),
+             "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts}
+    with atomic_path(target.with_suffix("." + CHECKPOINT_STATE)) as tmp:
+        tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+    with atomic_path(target) as tmp:
+        model.save(tmp)
+    meta = {"iteration": iteration, "timesteps": model.num_timesteps, "wall_s": wall_s}
+    if settings is not None:
+        meta["parameters"] = asdict(settings)
+    write_json(target.with_suffix(".json"), meta)
+    return target
+
+
+def latest_checkpoint(out_dir: Path) -> tuple[Path, int, float] | None:
+    """The last complete checkpoint (its ``.json`` written): ``(zip path, iteration, wall time in s)``."""
+    for last in sorted((out_dir / "checkpoints").glob("iter_*.zip"), reverse=True):
+        meta = last.with_suffix(".json")
+        if not meta.is_file():
+            continue  # killed while writing it
+        it = int(re.search(r"iter_(\d+)", last.name)[1])
+        return last, it, json.loads(meta.read_text())["wall_s"]
+    return None
+
+
+def restore_checkpoint_state(model: PPO, checkpoint: Path) -> bool:
+    """Put back the random and episode state saved with ``checkpoint`` (after ``PPO.load``, which re-seeds
+    everything from the run's seed); False for a checkpoint written before this state was saved."""
+    path = checkpoint.with_suffix("." + CHECKPOINT_STATE)
+    if not path.is_file():
+        return False
+    state = pickle.loads(path.read_bytes())  # our own file, written by save_checkpoint
+    random.setstate(state["python_random"])
+    np.random.set_state(state["numpy_random"])
+    th.set_rng_state(state["torch_random"])
+    model.get_env().restore_episode_state(state["env"])
+    model._last_obs = state["last_obs"]
+    model._last_episode_starts = state["last_episode_starts"]
+    return True
+
+
+def _trim_progress(csv_path: Path, iteration: int) -> None:
+    """Drop rows logged after the checkpoint we resume from (they will be redone)."""
+    if not csv_path.is_file():
+        return
+    lines = csv_path.read_text().splitlines()
+    keep = [lines[0]] + [ln for ln in lines[1:] if int(ln.split(",")[0]) <= iteration]
+    with atomic_path(csv_path) as tmp:
+        tmp.write_text("\n".join(keep) + "\n")
+
+
+def _last_progress_row(csv_path: Path) -> dict:
+    """The last row of ``progress.csv`` as numbers ({} without one)."""
+    if not csv_path.is_file():
+        return {}
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+    return {k: (int(v) if k in ("iteration", "timesteps") else float(v)) for k, v in rows[-1].items()}
+
+
+class _IterationHook(BaseCallback):
+    """Calls the logger after each PPO update (SB3 has no after-train callback, so we hook the next rollout)."""
+
+    def __init__(self, logger_cb: ProgressLogger):
+        super().__init__()
+        self.cb = logger_cb
+        self.started = False
+
+    def _on_rollout_start(self) -> None:
+        if self.started:
+            self.cb.on_iteration_end()
+        self.started = True
+
+    def _on_step(self) -> bool:
+        return True
+
+
+@contextlib.contextmanager
+def _fast_torch():
+    """torch.distributions without argument validation (checks of every Normal's mean, std and sample,
+    two per PPO forward pass): the same numbers, less overhead. Restored afterwards."""
+    validate = th.distributions.Distribution._validate_args
+    th.distributions.Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        th.distributions.Distribution.set_default_validate_args(validate)
+
+
+def build_model(settings: TrainSettings, env: TrafficSmoothingVecEnv) -> PPO:
+    return PPO(
+        AugmentedValuePolicy, env, learning_rate=settings.learning_rate, n_steps=settings.n_steps,
+        batch_size=settings.batch_size, n_epochs=settings.n_epochs, gamma=settings.gamma,
+        gae_lambda=settings.gae_lambda, seed=settings.seed, device="cpu", verbose=0,
+        policy_kwargs=dict(net_arch=NET_ARCH, activation_fn=th.nn.Tanh,
+                           n_policy_obs=N_POLICY_OBS if settings.augmented_value else env.observation_space.shape[0]),
+    )
+
+
+PROGRESS_PARTIAL = "progress.partial.csv"
+"""The log of a training in progress; it becomes ``progress.csv`` when the model is saved, so a finished run's
+log is never mixed with (or replaced by) the rows of an unfinished one."""
+
+
+class OutputConflict(ValueError):
+    """``--out`` holds a finished model, or checkpoints, of other settings: refused unless ``overwrite``."""
+
+
+def _differences(recorded: dict, settings: TrainSettings) -> list[str]:
+    wanted = json.loads(json.dumps(asdict(settings)))
+    return [f"{k} ({recorded.get(k, 'absent')!r} there, {wanted.get(k, 'absent')!r} requested)"
+            for k in sorted(set(recorded) | set(wanted)) if recorded.get(k) != wanted.get(k)]
+
+
+def model_differences(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None
+                      ) -> list[str] | None:
+    """How the finished model in ``out_dir`` differs from what ``settings`` and the data would train: None when
+    there is no ``model.zip``, [] when it matches (same settings, same data checksums, the model's bytes the
+    ones its sidecar names), else one entry per difference."""
+    model_path = Path(out_dir) / "model.zip"
+    if not model_path.is_file():
+        return None
+    if not model_path.with_suffix(".json").is_file():
+        return ["model.zip has no sidecar model.json (its settings are unknown)"]
+    record = read_sidecar(model_path)
+    diffs = _differences(record.get("parameters", {}), settings)
+    if record.get("data_sha256") != data_checksums(data_root):
+        diffs.append("data_sha256 (the training drives' checksums differ)")
+    recorded_sha = record.get("model_sha256")
+    if recorded_sha is not None and recorded_sha != file_sha256(model_path):
+        diffs.append("model_sha256 (model.zip is not the model its sidecar describes)")
+    return diffs
+
+
+def cached_model(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None) -> Path | None:
+    """``out_dir/model.zip`` if its sidecar records exactly these settings and data checksums, else None."""
+    return Path(out_dir) / "model.zip" if model_differences(settings, out_dir, data_root) == [] else None
+
+
+RESUMABLE_ACROSS = ("iterations", "checkpoint_every")
+"""Settings a checkpoint may differ in and still be resumed: a run's first N iterations do not depend on how
+many follow (constant learning rate and clip range) nor on how often it saves."""
+
+
+def _resumable_checkpoint(settings: TrainSettings, out_dir: Path, resume: bool, overwrite: bool
+                          ) -> tuple[Path, int, float] | None:
+    """The checkpoint to resume from, if any (one of the same settings, up to :data:`RESUMABLE_ACROSS`, and not
+    past ``settings.iterations``). Checkpoints of other settings (or of unknown settings, written
+    before checkpoints recorded them) are refused, unless ``overwrite`` or not ``resume``: then they are deleted,
+    so that the new run's checkpoints are never mixed with them."""
+    ckpt = latest_checkpoint(out_dir)
+    if ckpt is None:
+        return None
+    recorded = json.loads(ckpt[0].with_suffix(".json").read_text()).get("parameters")
+    if recorded is not None:  # a prefix of this run: the same settings but for the length and the saving
+        recorded = {**upgrade_parameters(recorded), **{k: getattr(settings, k) for k in RESUMABLE_ACROSS}}
+    if resume and recorded is not None and not _differences(recorded, settings) and ckpt[1] <= settings.iterations:
+        return ckpt
+    if resume and not overwrite:
+        why = ("its settings are not recorded" if recorded is None
+               else f"it is past iteration {settings.iterations}" if ckpt[1] > settings.iterations
+               else "its settings differ: " + ", ".join(_differences(recorded, settings)))
+        raise OutputConflict(f"{out_dir}: the last checkpoint ({ckpt[0].name}) is of another training ({why}); "
+                             "pass --fresh to delete the checkpoints and start over, or choose another --out")
+    for stale in (out_dir / "checkpoints").glob("iter_*"):
+        stale.unlink()
+    return None
+
+
+def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None,
+          resume: bool = True, report: Callable[[dict], None] | None = None, overwrite: bool = False) -> Path:
+    """Train (or resume) and return the path of the saved ``model.zip``; ``report`` receives each
+    iteration's row of ``progress.csv`` (e.g. to pass it on to Ray Tune).
+
+    No work is lost: a finished model of these settings is returned untouched (its bytes and sidecar are not
+    rewritten); one of other settings raises :class:`OutputConflict` naming the differences, unless
+    ``overwrite``. The run logs into ``progress.partial.csv`` and checkpoints; ``model.zip``, ``model.json``
+    and ``progress.csv`` are replaced only when it has finished. A checkpoint carries every random state and
+    the platoons mid-episode, so a killed and resumed run gives the same model and log as an uninterrupted one.
+    """
+    settings.validate()
+    out_dir = Path(out_dir)
+    diffs = model_differences(settings, out_dir, data_root)
+    if diffs == [] and not overwrite:
+        return out_dir / "model.zip"
+    if diffs and not overwrite:
+        raise OutputConflict(f"{out_dir} holds a finished model trained with other settings: " + "; ".join(diffs)
+                             + ". Choose another --out, or pass --overwrite to replace it when the new run ends")
+    th.set_num_threads(settings.torch_threads)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    partial = out_dir / PROGRESS_PARTIAL
+    ckpt = _resumable_checkpoint(settings, out_dir, resume, overwrite)
+    if ckpt is not None and not partial.exists() and (out_dir / "progress.csv").is_file():
+        # the log up to the checkpoint is progress.csv: a finished run being extended, or an unfinished run of
+        # a version that logged there
+        shutil.copyfile(out_dir / "progress.csv", partial)
+    start_it, wall_offset = (ckpt[1], ckpt[2]) if ckpt is not None else (0, 0.0)
+    env = TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root),
+                                 seed=settings.seed * 100_003 + start_it, per_env_info=False)
+    if ckpt is not None:
+        model = PPO.load(ckpt[0], env=env, device="cpu")
+        exact = restore_checkpoint_state(model, ckpt[0])
+        _trim_progress(partial, start_it)
+        print(f"{out_dir}: resuming from iteration {start_it} of {settings.iterations}"
+              + ("" if exact else " (an older checkpoint without its random state: not bit-identical to an "
+                                  "uninterrupted run)"), file=sys.stderr, flush=True)
+    else:
+        model = build_model(settings, env)
+        partial.unlink(missing_ok=True)
+    logger_cb = ProgressLogger(settings, out_dir, start_it, wall_offset, report)
+    hook = _IterationHook(logger_cb)
+    remaining = (settings.iterations - start_it) * settings.steps_per_iteration
+    if remaining > 0:
+        with _fast_torch():
+            model.learn(total_timesteps=remaining, callback=[logger_cb, hook], reset_num_timesteps=ckpt is None)
+        logger_cb.on_iteration_end()  # the last update has no following rollout
+    else:  # killed after the last checkpoint, before the model was saved: its row is the final one
+        logger_cb.last_row = _last_progress_row(partial)
+    logger_cb.bar.close()
+    return _publish(model, settings, out_dir, data_root, logger_cb.last_row, start_it if ckpt is not None else None)
+
+
+def _publish(model: PPO, settings: TrainSettings, out_dir: Path, data_root: str | None, final: dict,
+             resumed_from: int | None) -> Path:
+    """Write the finished model and its sidecar under temporary names, then move them and the log into place.
+    The sidecar, renamed first, names the model's checksum: a kill between the renames leaves a pair that
+    :func:`model_differences` does not accept."""
+    model_path = out_dir / "model.zip"
+    with contextlib.ExitStack() as stack:
+        tmp_model = stack.enter_context(atomic_path(model_path))
+        model.save(tmp_model)
+        record = provenance(asdict(settings), data_checksums(data_root), seed=settings.seed)
+        record.update(wall_s=final.get("wall_s"), final=final, resumed_from_iteration=resumed_from,
+                      model_sha256=file_sha256(tmp_model))
+        tmp_sidecar = stack.enter_context(atomic_path(model_path.with_suffix(".json")))
+        tmp_sidecar.write_text(json_text(record))
+    # (leaving the block renames the sidecar, then the model)
+    if (out_dir / PROGRESS_PARTIAL).is_file():
+        os.replace(out_dir / PROGRESS_PARTIAL, out_dir / "progress.csv")
+    return model_path
+
+
+def train_or_load(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None) -> Path:
+    """The cached model when it matches ``settings`` and the data, else a (resumed) training run (which
+    refuses a folder holding a model of other settings)."""
+    return cached_model(settings, out_dir, data_root) or train(settings, out_dir, data_root)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.train", description=__doc__.splitlines()[0])
+    cli.add_debug_flag(ap)
+    ap.add_argument("--out", required=True, help="output folder (model.zip, model.json, progress.csv, checkpoints/)")
+    ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
+    ap.add_argument("--fresh", action="store_true",
+                    help="delete the checkpoints in --out and start over (a finished model stays until the new "
+                         "run ends)")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="replace a finished model of other settings in --out when this run ends (without it, "
+                         "such a folder is refused)")
+    defaults, docs = TrainSettings(), cli.field_docs(TrainSettings)
+    episode = {f.name for f in fields(EpisodeSettings)}
+    groups = {False: ap.add_argument_group("run and PPO settings (TrainSettings)"),
+              True: ap.add_argument_group("episode settings (EpisodeSettings, shared with the environment)")}
+    for f in sorted(fields(TrainSettings), key=lambda f: f.name in episode):
+        val = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        doc = docs.get(f.name, "").replace("%", "%%")
+        group = groups[f.name in episode]
+        if isinstance(val, bool):
+            group.add_argument(flag, type=cli.parse_bool, default=val, metavar="true|false",
+                               help=f"{doc} (default {val})")
+        else:
+            group.add_argument(flag, type=type(val), default=val, choices=SETTING_CHOICES.get(f.name),
+                               help=f"{doc} (default {val})")
+    args = ap.parse_args(argv)
+    settings = TrainSettings(**{f.name: getattr(args, f.name) for f in fields(TrainSettings)})
+    settings.validate()
+    if not args.overwrite and cached_model(settings, args.out, args.data_root) is not None:
+        print(f"{Path(args.out) / 'model.zip'} is up to date (its sidecar records these settings and the data's "
+              "checksums): nothing to do; pass --overwrite to train it again")
+        return 0
+    t0 = time.perf_counter()
+    path = train(settings, args.out, args.data_root, resume=not args.fresh, overwrite=args.overwrite)
+    final = json.loads(path.with_suffix(".json").read_text())["final"]
+    print(f"saved {path} after {time.perf_counter() - t0:.0f} s; final reward per step "
+          f"{final.get('reward_per_step', float('nan')):.4f}, episode MPG {final.get('episode_mpg', float('nan')):.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli.run(main))

@@ -1,0 +1,401 @@
+"""How close a set of trained policies comes to the paper: Table I cells, smoothing along the platoon, and
+one distance to the paper per configuration.
+
+* :func:`evaluate_models` runs every (model seed, drive, penetration, lane-change set) of Table I against the
+  all-IDM platoon (the rows of :func:`trafficsmooth.studies.table1.table1`, both MPG definitions), and, for the
+  runs without lane changes, the smoothing metrics of every platoon slot (:func:`slot_smoothing`).
+* :func:`table1_cells`: one row per cell and MPG definition, the machine-readable Table I.
+* :func:`distance_to_paper`: mean |ours - paper| over the 24 cells, the cells within tolerance, and the
+  paper's trends as pass counts (computed for the paper's own numbers too, as the reference).
+
+Smoothing metrics of one vehicle over the common window [t0, end of drive] (:func:`common_window`):
+``speed_std_m_s`` (standard deviation of speed), ``accel_rms_m_s2`` (RMS of the applied acceleration) and
+``wave_std_m_s``: the standard deviation of speed minus its own centred :data:`WAVE_TREND_S`-second moving
+average, i.e. the stop-and-go part of the speed once the slow trend of the traffic is removed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from ..sim.idm import DEFAULT_IDM
+from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
+from ..sim.simulator import AV
+
+WAVE_TREND_S = 120.0
+"""Length (s) of the moving average removed from a speed trace before its wave amplitude is measured."""
+TABLE1_INDICES = (1, 2, 3, 4, 5, 6)
+TABLE1_AV_EVERY = (10, 25)
+TABLE1_LANE_CHANGES: tuple[str | None, ...] = (None, "paper")
+CELL_COLUMNS = ("index", "penetration_pct", "lane_changes", "mpg_definition", "mean_pct", "std_pct", "n_seeds",
+                "paper_pct")
+SMOOTHING_METRICS = ("speed_std_m_s", "accel_rms_m_s2", "wave_std_m_s")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Smoothing along the platoon
+
+
+def controlled_since(rec: Recorder, slots: Sequence[int]) -> float:
+    """First time (s) at which every vehicle in ``slots`` is at a position >= 0 (AVs control from there on);
+    +inf if that never happens."""
+    x = rec.x[: rec.n][:, list(slots)]
+    ok = np.flatnonzero((x >= 0.0).all(axis=1))
+    return float(ok[0] * rec.dt) if ok.size else math.inf
+
+
+def common_window(recs: Sequence[Recorder], slots: Sequence[int]) -> tuple[float, float]:
+    """The window (s) over which runs of one drive are compared: from the latest :func:`controlled_since` of
+    ``slots`` over the runs to the end of the shortest run."""
+    t0 = max(controlled_since(r, slots) for r in recs)
+    t1 = min((r.n - 1) * r.dt for r in recs)
+    return t0, t1
+
+
+def slot_smoothing(rec: Recorder, window: tuple[float, float]) -> pd.DataFrame:
+    """Smoothing metrics of every slot (0 = trajectory leader) of a run without lane changes, over ``window``.
+
+    Columns: ``slot``, ``kind`` (leader / human / av), ``av_number`` (1, 2, ... for AVs, 0 otherwise) and
+    :data:`SMOOTHING_METRICS`. Empty when the window is empty.
+    """
+    n, dt = rec.n, rec.dt
+    t = np.arange(n) * dt
+    sel = (t >= window[0]) & (t <= window[1])
+    kinds = rec.kind[0]
+    cols = np.flatnonzero(kinds >= 0)
+    if sel.sum() < 3:
+        return pd.DataFrame(columns=["slot", "kind", "av_number", *SMOOTHING_METRICS])
+    v = rec.v[:n][:, cols]
+    a = rec.a[:n][:, cols]
+    trend = pd.DataFrame(v).rolling(int(round(WAVE_TREND_S / dt)), center=True, min_periods=1).mean().to_numpy()
+    av_number = np.cumsum(kinds[cols] == AV) * (kinds[cols] == AV)
+    return pd.DataFrame({
+        "slot": cols,
+        "kind": np.array(["leader", "human", "av"])[kinds[cols]],
+        "av_number": av_number,
+        "speed_std_m_s": v[sel].std(axis=0),
+        "accel_rms_m_s2": np.sqrt((a[sel] ** 2).mean(axis=0)),
+        "wave_std_m_s": (v - trend)[sel].std(axis=0),
+    })
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Evaluation of a configuration
+
+
+def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = TABLE1_INDICES,
+                    av_every: Sequence[int] = TABLE1_AV_EVERY,
+                    lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,
+                    n_steps: int | None = None, lc_seed: int = 0, idm: str | None = None,
+                    data_root: str | None = None, progress: bool = True,
+                    spawn: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Table I runs and per-slot smoothing of the models ``{seed: model.zip}`` of one configuration.
+
+    Returns ``(runs, smoothing)``: ``runs`` has the columns of :data:`trafficsmooth.studies.table1.RUN_COLUMNS`
+    (``spawn`` is the start-gap rule used); ``smoothing`` one row per (controller, model seed, drive, AV
+    spacing, slot) for the runs without lane changes, ``controller`` "idm" (model seed -1) or "rl". The
+    humans follow ``idm`` (default: the models' IDM set); the start gaps follow ``spawn`` (default: the IDM
+    equilibrium, or the authors' rule for an IDM set without equilibrium at some drive's first speed;
+    column ``spawn``).
+    """
+    from ..data.drives import eval_drive, load_drive
+    from ..evaluation.evaluate import baseline_metrics, compare_runs, make_controller, simulate
+    from ..sim.idm import idm_params
+    from ..sim.simulator import Platoon
+    from .table1 import RUN_COLUMNS, config_label, paper_value, penetration_label
+    from ..rl.train import read_sidecar
+
+    if idm is None:
+        sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
+        if len(sets) != 1:
+            raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
+        idm = sets.pop()
+    drive_objs = {i: load_drive(eval_drive(i), data_root) for i in drives}
+    if spawn is None:
+        spawn = "equilibrium" if all(d.v[0] < idm_params(idm).v0 for d in drive_objs.values()) else "authors"
+    kw = dict(idm=idm, seed=lc_seed, n_steps=n_steps, spawn=spawn)
+    controllers = {s: make_controller("rl", str(p), data_root=data_root) for s, p in models.items()}
+    jobs = [(s, k, lc) for k in av_every for lc in lane_changes for s in models]
+    rows, smooth = [], []
+    bar = tqdm(total=len(jobs) * len(drives), desc="fidelity runs", unit="run", disable=not progress)
+    for i in drives:  # one drive at a time, so that only its records are held for the smoothing metrics
+        d = drive_objs[i]
+        rl_recs: dict[tuple[int, int], Recorder] = {}
+        for s, k, lc in jobs:
+            base = baseline_metrics(d, n_vehicles, lane_changes=lc, **kw)
+            run = simulate(d, Platoon.build(n_vehicles, av_every=k), controllers[s], lane_changes=lc, **kw)
+            m = compare_runs(base.metrics, run)
+            row = dict(model_seed=s, drive_index=i, drive=d.name, av_every=k, penetration=penetration_label(k),
+                       lane_changes=lc or "none", config=config_label(k, lc),
+                       paper_mpg_gain_pct=paper_value(i, k, lc), n_vehicles=n_vehicles, n_steps=run.recorder.n - 1,
+                       lc_seed=lc_seed, idm=idm, spawn=spawn, note="")
+            row.update({c: m.get(c) for c in RUN_COLUMNS if c in m})
+            rows.append(row)
+            if lc is None:
+                rl_recs[(s, k)] = run.recorder
+            bar.update(1)
+        if rl_recs:
+            smooth.extend(_drive_smoothing(d, i, rl_recs, n_vehicles, kw))
+    bar.close()
+    runs = pd.DataFrame(rows, columns=[*RUN_COLUMNS])
+    smoothing = pd.concat(smooth, ignore_index=True) if smooth else pd.DataFrame()
+    return runs, smoothing
+
+
+def _drive_smoothing(drive, drive_index: int, rl_recs: Mapping[tuple[int, int], Recorder], n_vehicles: int,
+                     kw: dict) -> list[pd.DataFrame]:
+    """Per-slot smoothing of one drive's RL runs ``{(seed, av_every): record}`` and of its all-IDM platoon,
+    over their common window."""
+    from ..evaluation.evaluate import IDMController, simulate
+    from ..sim.simulator import Platoon
+
+    idm_rec = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kw).recorder
+    av_slots = sorted({int(c) for r in rl_recs.values() for c in np.flatnonzero(r.kind[0] == AV)})
+    window = common_window([idm_rec, *rl_recs.values()], av_slots)
+    extra = dict(drive_index=drive_index, window_start_s=window[0], window_end_s=window[1])
+    base = slot_smoothing(idm_rec, window)
+    out = [base.assign(controller="idm", model_seed=-1, av_every=k, **extra) for k in sorted({k for _, k in rl_recs})]
+    out += [slot_smoothing(r, window).assign(controller="rl", model_seed=s, av_every=k, **extra)
+            for (s, k), r in rl_recs.items()]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Table I cells and the distance to the paper
+
+
+def table1_cells(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per Table I cell and MPG definition: :data:`CELL_COLUMNS` (``mpg_definition`` is ``paper``
+    or ``x_ge_0``; ``lane_changes`` ``none``, ``paper`` or ``calibrated``; percentages in %)."""
+    out = []
+    for d in MPG_DEFINITIONS:
+        col = f"mpg_gain_pct_{d}"
+        g = runs.groupby(["drive_index", "av_every", "lane_changes"], sort=True)[col]
+        agg = g.agg(["mean", "std", "count"]).reset_index()
+        paper = runs.groupby(["drive_index", "av_every", "lane_changes"], sort=True)["paper_mpg_gain_pct"].first()
+        out.append(pd.DataFrame({
+            "index": agg["drive_index"].astype(int),
+            "penetration_pct": (100.0 / agg["av_every"]).round(1),
+            "lane_changes": agg["lane_changes"],
+            "mpg_definition": d,
+            "mean_pct": agg["mean"],
+            "std_pct": agg["std"],
+            "n_seeds": agg["count"].astype(int),
+            "paper_pct": paper.to_numpy(),
+        }))
+    cells = pd.concat(out, ignore_index=True)
+    return cells[list(CELL_COLUMNS)]
+
+
+def _ordered_pairs_pass(values: Sequence[float], increasing: bool = True) -> tuple[int, int]:
+    """How many adjacent pairs of ``values`` move in the stated direction, out of how many (NaN pairs skipped)."""
+    v = np.asarray(values, dtype=float)
+    d = np.diff(v)
+    d = d[np.isfinite(d)]
+    ok = d >= 0 if increasing else d <= 0
+    return int(ok.sum()), len(d)
+
+
+def trend_counts(cells: pd.DataFrame, column: str = "mean_pct") -> dict[str, tuple[int, int]]:
+    """The paper's Table I trends as (passes, of how many) for ``column`` of paper-definition cells.
+
+    ``10pct_ge_4pct``: 10 % >= 4 % on drives 2-6, with and without lane changes (10 comparisons);
+    ``without_ge_with_lc``: without >= with lane changes, every drive and penetration (12);
+    ``increasing_with_index``: gain increasing from drive 1 to drive 6, adjacent pairs in every column (20).
+    """
+    c = cells[(cells["mpg_definition"] == "paper") & cells["lane_changes"].isin(["none", "paper"])]
+    val = {(int(r["index"]), float(r["penetration_pct"]), r["lane_changes"]): r[column] for _, r in c.iterrows()}
+    def count(pairs) -> tuple[int, int]:
+        ok = [(a, b) for a, b in pairs if a is not None and b is not None and np.isfinite(a) and np.isfinite(b)]
+        return sum(a >= b for a, b in ok), len(ok)
+
+    out = {
+        "10pct_ge_4pct": count((val.get((i, 10.0, lc)), val.get((i, 4.0, lc)))
+                               for i in range(2, 7) for lc in ("none", "paper")),
+        "without_ge_with_lc": count((val.get((i, p, "none")), val.get((i, p, "paper")))
+                                    for i in range(1, 7) for p in (10.0, 4.0)),
+        "increasing_with_index": count((val.get((i + 1, p, lc)), val.get((i, p, lc)))
+                                       for p in (10.0, 4.0) for lc in ("none", "paper") for i in range(1, 6)),
+    }
+    return out
+
+
+def av_speed_std_trend(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25,
+                       metric: str = "speed_std_m_s") -> tuple[int, int]:
+    """Adjacent AV pairs (AV 1 -> AV 2 -> ...) whose seed-mean ``metric`` decreases, on one drive and spacing."""
+    s = smoothing[(smoothing["controller"] == "rl") & (smoothing["drive_index"] == drive_index)
+                  & (smoothing["av_every"] == av_every) & (smoothing["kind"] == "av")]
+    if s.empty:
+        return (0, 0)
+    means = s.groupby("av_number")[metric].mean().sort_index()
+    return _ordered_pairs_pass(means.to_numpy(), increasing=False)
+
+
+def distance_to_paper(cells: pd.DataFrame, smoothing: pd.DataFrame | None = None) -> dict:
+    """One configuration's distance to the paper (paper MPG definition, the 24 cells of Table I).
+
+    Keys: ``mean_abs_diff_pp``, ``max_abs_diff_pp``, ``cells``, ``within_1std_or_2pp``,
+    ``within_1std_or_3pp``, the trends of :func:`trend_counts` as ``<trend>_pass`` / ``<trend>_of`` (and
+    ``paper_<trend>_pass`` for the paper's own numbers), ``av_std_decreasing_pass`` / ``_of`` (drive 6, 4 %),
+    ``min_cell_pct`` (the smallest gain on drives 2-6, where there are waves to smooth).
+    """
+    c = cells[(cells["mpg_definition"] == "paper") & cells["paper_pct"].notna()]
+    diff = (c["mean_pct"] - c["paper_pct"]).abs()
+    std = c["std_pct"].fillna(0.0)
+    out = {
+        "cells": int(len(c)),
+        "mean_abs_diff_pp": float(diff.mean()),
+        "max_abs_diff_pp": float(diff.max()),
+        "within_1std_or_2pp": int((diff <= np.maximum(std, 2.0)).sum()),
+        "within_1std_or_3pp": int((diff <= np.maximum(std, 3.0)).sum()),
+        "min_cell_pct": float(c.loc[c["index"] >= 2, "mean_pct"].min()),
+    }
+    ours, paper = trend_counts(cells), trend_counts(cells, "paper_pct")
+    for k, (p, n) in ours.items():
+        out[f"{k}_pass"], out[f"{k}_of"], out[f"paper_{k}_pass"] = p, n, paper[k][0]
+    if smoothing is not None and len(smoothing):
+        out["av_std_decreasing_pass"], out["av_std_decreasing_of"] = av_speed_std_trend(smoothing)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# A whole grid
+
+
+def _model_sha(paths: Mapping[int, os.PathLike]) -> dict[str, str]:
+    from ..data.drives import file_sha256
+
+    return {str(s): file_sha256(p) for s, p in sorted(paths.items())}
+
+
+def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None, n_vehicles: int = 200,
+                  n_steps: int | None = None, configs: Sequence[str] | None = None, lc_seed: int = 0,
+                  progress: bool = True, eval_spawn_authors: Sequence[str] = ()
+                  ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Evaluate every configuration of ``grid`` (a :class:`trafficsmooth.studies.grid.Grid`) whose models exist.
+
+    Per configuration, ``out_dir/<config>/runs.csv`` and ``smoothing.csv`` are written, with ``result.json``
+    (the models' checksums and the evaluation settings); a configuration whose ``result.json`` matches its
+    models and settings is read back, not rerun. Returns (runs, smoothing, summary) over all of them, with a
+    ``configuration`` column; ``summary`` has one row per configuration: :func:`distance_to_paper` (paper
+    MPG definition), its seeds and its overrides.
+
+    The configurations named in ``eval_spawn_authors`` are evaluated a second time with the authors' start
+    gaps in the evaluation platoon too (an evaluation convention the paper does not state), reported as
+    ``<configuration> [eval spawn: authors]``.
+    """
+    import json
+    from pathlib import Path
+
+    from ..common.outputs import atomic_path, write_json
+
+    out_dir = Path(out_dir)
+    all_runs, all_smooth, summary = [], [], []
+    jobs = [(cfg, None) for cfg in grid.configs] + [(cfg, "authors") for cfg in grid.configs
+                                                     if cfg.name in eval_spawn_authors]
+    for cfg, spawn in jobs:
+        if configs is not None and cfg.name not in configs:
+            continue
+        models = cfg.finished_models(data_root)
+        if not models:
+            continue
+        name = cfg.name if spawn is None else f"{cfg.name} [eval spawn: {spawn}]"
+        folder = out_dir / (cfg.name if spawn is None else f"{cfg.name}__eval_spawn_{spawn}")
+        key = {"models_sha256": _model_sha(models), "n_vehicles": n_vehicles, "n_steps": n_steps,
+               "lc_seed": lc_seed, "overrides": cfg.overrides, **({"eval_spawn": spawn} if spawn else {})}
+        result = folder / "result.json"
+        if result.is_file() and json.loads(result.read_text()).get("key") == json.loads(json.dumps(key)):
+            runs = pd.read_csv(folder / "runs.csv", keep_default_na=False, na_values=[""])
+            smoothing = pd.read_csv(folder / "smoothing.csv")
+        else:
+            runs, smoothing = evaluate_models(models, n_vehicles=n_vehicles, n_steps=n_steps, lc_seed=lc_seed,
+                                              data_root=data_root, progress=progress, spawn=spawn)
+            folder.mkdir(parents=True, exist_ok=True)
+            for frame, fname in ((runs, "runs.csv"), (smoothing, "smoothing.csv")):
+                with atomic_path(folder / fname) as tmp:
+                    frame.to_csv(tmp, index=False, float_format="%.6g")
+            write_json(result, {"key": key, "configuration": name, "seeds": sorted(models)})
+        runs = runs.assign(configuration=name)
+        smoothing = smoothing.assign(configuration=name)
+        dist = distance_to_paper(table1_cells(runs), smoothing)
+        summary.append({"configuration": name, "seeds": " ".join(map(str, sorted(models))),
+                        "n_seeds": len(models), **dist, "collisions": int(np.nansum(runs["collisions"])),
+                        "overrides": json.dumps(cfg.overrides, sort_keys=True)})
+        all_runs.append(runs)
+        all_smooth.append(smoothing)
+    return _concat(all_runs), _concat(all_smooth), pd.DataFrame(summary)
+
+
+def _concat(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Shapes for the figures
+
+
+RUN_LABELS = {10: "10 %", 25: "4 %"}
+
+
+def smoothing_profiles(smoothing: pd.DataFrame, drive_index: int, metric: str = "wave_std_m_s",
+                       av_every: Sequence[int] = (25, 10)) -> tuple[dict, dict]:
+    """Per platoon slot, ``metric`` mean and std over model seeds for all-IDM and each AV spacing on one drive.
+
+    Returns (profiles, av_slots) for :func:`trafficsmooth.viz.plots.smoothing_profile`: ``{label: (slot, mean,
+    std)}`` with labels "all IDM", "4 %", "10 %", and ``{label: AV slots}``.
+    """
+    s = smoothing[smoothing["drive_index"] == drive_index]
+    profiles, av_slots = {}, {}
+    base = s[s["controller"] == "idm"].drop_duplicates("slot").sort_values("slot")
+    if len(base):
+        profiles["all IDM"] = (base["slot"].to_numpy(), base[metric].to_numpy(), np.zeros(len(base)))
+    for k in av_every:
+        r = s[(s["controller"] == "rl") & (s["av_every"] == k)]
+        if r.empty:
+            continue
+        g = r.groupby("slot")[metric]
+        label = RUN_LABELS.get(k, f"{100 / k:.3g} %")
+        profiles[label] = (g.mean().index.to_numpy(), g.mean().to_numpy(), g.std().to_numpy())
+        av_slots[label] = np.sort(r.loc[r["kind"] == "av", "slot"].unique())
+    return profiles, av_slots
+
+
+def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) -> pd.DataFrame:
+    """The Fig. 2 table: the trajectory leader and each AV (in platoon order), every smoothing metric as mean
+    and std over model seeds, with the same slot's value in the all-IDM platoon beside it."""
+    s = smoothing[(smoothing["drive_index"] == drive_index) & (smoothing["av_every"] == av_every)]
+    rl = s[(s["controller"] == "rl") & s["kind"].isin(["leader", "av"])]
+    base = s[s["controller"] == "idm"].drop_duplicates("slot").set_index("slot")
+    rows = []
+    for slot, g in rl.groupby("slot", sort=True):
+        n = int(g["av_number"].iloc[0])
+        row = {"vehicle": "trajectory leader" if n == 0 else f"AV {n}", "slot": int(slot), "n_seeds": len(g)}
+        for m in SMOOTHING_METRICS:
+            row[f"{m}_mean"] = float(g[m].mean())
+            row[f"{m}_std"] = float(g[m].std()) if len(g) > 1 else float("nan")
+            row[f"{m}_all_idm"] = float(base[m].get(slot, np.nan)) if len(base) else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def dot_plot_data(runs: pd.DataFrame, definition: str = "paper") -> tuple[list[str], dict, dict]:
+    """Cells of Table I in the paper's order as labels ("6 · 4% w/o LC"), the per-seed gains of each cell
+    (by ``definition``) and the paper's value, for :func:`trafficsmooth.viz.plots.table1_dots`."""
+    from .table1 import PAPER_TABLE1
+
+    col = f"mpg_gain_pct_{definition}"
+    labels, values, paper = [], {}, {}
+    for config in PAPER_TABLE1:
+        for i in TABLE1_INDICES:
+            label = f"{i} · {config}"
+            sel = runs[(runs["config"] == config) & (runs["drive_index"] == i)]
+            labels.append(label)
+            values[label] = sel[col].to_numpy(dtype=float)
+            paper[label] = PAPER_TABLE1[config][i - 1]
+    return labels, values, paper

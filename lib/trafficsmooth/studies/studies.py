@@ -1,0 +1,304 @@
+"""Beyond the paper: the evaluations a reader asks for next, each a table of whole-drive runs.
+
+Every run is :func:`trafficsmooth.evaluation.evaluate.compare` of one controller against the all-IDM platoon on the
+same drive (paper's MPG definition, ``mpg_gain_pct``; the ``x_ge_0`` variant beside it), without lane
+changes. A controller is a :class:`ControllerSpec`: "rl" (a trained policy, ``model`` = its ``model.zip``,
+``model_seed`` its seed), "fs" or "pi" (:mod:`trafficsmooth.controllers.classic`).
+
+* :func:`controller_runs` - the RL seeds, the FollowerStopper and the PI controller on the same cells, with
+  the physical bound of each drive (:mod:`trafficsmooth.evaluation.bounds`) and the share of it each run captures;
+* :func:`penetration_runs` - the same controllers over penetration rates;
+* :func:`gap_threshold_runs` - the policies under other gap-closing thresholds h_max = max(g, τ v), and
+  :func:`retrained_threshold_runs` - policies retrained for some of them;
+* :func:`generalisation_runs` - the policies on every drive they were not trained on, both directions;
+  :func:`weakest_drives` - the drives where they gain least.
+
+:func:`run_jobs` runs any list of :class:`Job` on ``workers`` processes (one torch thread each), with a
+progress bar; the results come back in the order of the jobs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+PENETRATIONS_PCT = (1, 2, 4, 7, 10, 15, 20, 100)
+"""Penetration rates of the sweep (%); each is realised as one AV every round(100 / p) followers."""
+GAP_THRESHOLDS = ((60.0, 3.0), (60.0, 6.0), (120.0, 3.0), (120.0, 6.0), (120.0, 9.0), (240.0, 6.0),
+                  (240.0, 12.0))
+"""(g m, τ s) of the gap-threshold sweep, around the paper's (120 m, 6 s)."""
+RUN_METRICS = ("mpg_gain_pct", "mpg_gain_pct_x_ge_0", "system_mpg", "baseline_system_mpg", "throughput_change_pct",
+               "distance_change_pct", "collisions", "min_gap_m", "av_failsafe_share", "n_avs")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """What drives the AVs of a run: ``name`` "rl", "fs" or "pi"; ``model`` for "rl"."""
+
+    name: str
+    model: str | None = None
+    model_seed: int = -1
+
+
+@dataclass(frozen=True)
+class Job:
+    """One whole-drive comparison; ``tags`` are copied into the result row as they are."""
+
+    drive: str
+    controller: ControllerSpec
+    av_every: int
+    n_vehicles: int = 200
+    n_steps: int | None = None
+    gap_closing_min: float | None = None
+    """g of h_max (m); None: the controller's own (a policy's training value), else the paper's."""
+    gap_closing_time: float | None = None
+    """τ of h_max (s); None as for ``gap_closing_min``."""
+    data_root: str | None = None
+    tags: tuple = field(default_factory=tuple)
+
+
+def penetration_av_every(pct: float) -> int:
+    """One AV every N followers for a penetration of ``pct`` % (N = round(100 / pct))."""
+    if not 0 < pct <= 100:
+        raise ValueError(f"a penetration must be in (0, 100] %, got {pct}")
+    return max(1, int(round(100.0 / pct)))
+
+
+def rl_specs(models: Mapping[int, str | os.PathLike]) -> list[ControllerSpec]:
+    """One "rl" spec per model seed."""
+    return [ControllerSpec("rl", str(p), int(s)) for s, p in models.items()]
+
+
+def classic_specs(names: Iterable[str] = ("fs", "pi")) -> list[ControllerSpec]:
+    return [ControllerSpec(n) for n in names]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Running jobs
+
+_CONTROLLERS: dict = {}
+
+
+def _controller(spec: ControllerSpec, data_root: str | None):
+    from ..evaluation.evaluate import make_controller
+
+    key = (spec, data_root)
+    if key not in _CONTROLLERS:
+        _CONTROLLERS[key] = make_controller(spec.name, spec.model, data_root=data_root)
+    return _CONTROLLERS[key]
+
+
+def run_job(job: Job) -> dict:
+    """The metrics row of one job: its tags, drive, controller, AV spacing, h_max and :data:`RUN_METRICS`."""
+    from ..data.drives import load_drive
+    from ..evaluation.evaluate import compare, gap_closing_of
+
+    drive = load_drive(job.drive, job.data_root)
+    controller = _controller(job.controller, job.data_root)
+    g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
+    m = compare(drive, job.n_vehicles, job.av_every, controller, n_steps=job.n_steps, gap_closing_min=g,
+                gap_closing_time=tau)
+    n_avs = len(range(0, job.n_vehicles, job.av_every))
+    m["n_avs"] = n_avs
+    row = dict(job.tags)
+    row.update(drive=drive.name, controller=job.controller.name, model_seed=job.controller.model_seed,
+               av_every=job.av_every, penetration_pct=100.0 * n_avs / job.n_vehicles, n_vehicles=job.n_vehicles,
+               n_steps=job.n_steps if job.n_steps is not None else drive.n_steps - 1,
+               gap_closing_min_m=g, gap_closing_time_s=tau)
+    row.update({k: m.get(k) for k in RUN_METRICS})
+    return row
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_jobs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc: str = "runs") -> pd.DataFrame:
+    """Run ``jobs`` (in ``workers`` processes when > 1) and return one row per job, in order.
+
+    The processes are started with "spawn": a script that calls this with ``workers > 1`` needs the usual
+    ``if __name__ == "__main__":`` guard (notebooks do not).
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress)
+    rows: list[dict] = []
+    if workers == 1 or len(jobs) < 2:
+        for job in jobs:
+            rows.append(run_job(job))
+            bar.update()
+    else:
+        import multiprocessing as mp
+
+        # jobs of one drive together, so that each process reuses its all-IDM baselines
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as pool:
+            for row in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))):
+                rows.append(row)
+                bar.update()
+    bar.close()
+    return pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Studies
+
+
+def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
+                    av_every: Sequence[int] = (10, 25), classic: Sequence[str] = ("fs", "pi"),
+                    n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
+                    workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """Every controller on every (evaluation drive, AV spacing): the RL seeds of ``models`` and ``classic``.
+
+    Adds the drive's physical bound (``bound_mpg``: followers at the leader's mean speed, leader as driven),
+    ``share_of_bound`` (the share of the possible gain captured) and ``bound_gain_pct`` (the bound's gain
+    over the all-IDM platoon).
+    """
+    from ..evaluation.bounds import captured_share, physical_bound
+    from ..data.drives import eval_drive, load_drive
+
+    specs = rl_specs(models) + classic_specs(classic)
+    jobs = [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, tags=(("drive_index", i),))
+            for i in drives for k in av_every for spec in specs]
+    runs = run_jobs(jobs, workers, progress, desc="controllers")
+    bounds = {i: physical_bound(load_drive(eval_drive(i), data_root), n_vehicles,
+                                n_steps)["followers_constant_speed_mpg"] for i in drives}
+    runs["bound_mpg"] = runs["drive_index"].map(bounds)
+    runs["bound_gain_pct"] = 100.0 * (runs["bound_mpg"] / runs["baseline_system_mpg"] - 1.0)
+    runs["share_of_bound"] = [captured_share(m, b, u) for m, b, u in
+                              zip(runs["system_mpg"], runs["baseline_system_mpg"], runs["bound_mpg"], strict=True)]
+    return runs
+
+
+def summarize_controllers(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per (drive, penetration, controller): mean and std over model seeds (one run for FS, PI)."""
+    g = runs.groupby(["drive_index", "av_every", "controller"], sort=True)
+    out = g.agg(penetration_pct=("penetration_pct", "first"), mpg_gain_pct_mean=("mpg_gain_pct", "mean"),
+                mpg_gain_pct_std=("mpg_gain_pct", "std"), mpg_gain_pct_x_ge_0_mean=("mpg_gain_pct_x_ge_0", "mean"),
+                throughput_change_pct_mean=("throughput_change_pct", "mean"),
+                distance_change_pct_mean=("distance_change_pct", "mean"),
+                share_of_bound_mean=("share_of_bound", "mean"),
+                av_failsafe_share_mean=("av_failsafe_share", "mean"), bound_gain_pct=("bound_gain_pct", "first"),
+                collisions=("collisions", "sum"), n_runs=("mpg_gain_pct", "count")).reset_index()
+    return out
+
+
+def controller_layout(summary: pd.DataFrame) -> pd.DataFrame:
+    """The controllers side by side in Table I's layout: one row per drive, one column per (penetration,
+    controller), each cell "MPG gain [± std] (throughput change)"."""
+    order = {"rl": 0, "fs": 1, "pi": 2}
+    names = {"rl": "RL", "fs": "FS", "pi": "PI"}
+    rows = []
+    for i, sub in summary.groupby("drive_index", sort=True):
+        row: dict = {"Index": int(i), "bound gain": f"{sub['bound_gain_pct'].iloc[0]:+.2f}%"}
+        for _, r in sub.sort_values(["av_every", "controller"], key=lambda c: c.map(order) if c.name == "controller"
+                                    else c).iterrows():
+            cell = f"{r['mpg_gain_pct_mean']:+.2f}%"
+            if r["n_runs"] > 1 and math.isfinite(r["mpg_gain_pct_std"]):
+                cell += f" ± {r['mpg_gain_pct_std']:.2f}"
+            cell += f" ({r['throughput_change_pct_mean']:+.1f}% veh/h)"
+            row[f"{r['penetration_pct']:.0f}% {names.get(r['controller'], r['controller'])}"] = cell
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def penetration_runs(models: Mapping[int, str | os.PathLike], penetrations: Sequence[float] = PENETRATIONS_PCT,
+                     drives: Sequence[int] = (1, 2, 3, 4, 5, 6), classic: Sequence[str] = ("fs",),
+                     n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
+                     workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """The controllers at every penetration rate on every evaluation drive (column ``target_pct``)."""
+    from ..data.drives import eval_drive
+
+    specs = rl_specs(models) + classic_specs(classic)
+    jobs = [Job(eval_drive(i), spec, penetration_av_every(p), n_vehicles, n_steps, data_root=data_root,
+                tags=(("drive_index", i), ("target_pct", float(p))))
+            for i in drives for p in penetrations for spec in specs]
+    return run_jobs(jobs, workers, progress, desc="penetrations")
+
+
+def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
+                       thresholds: Sequence[tuple[float, float]] = GAP_THRESHOLDS,
+                       drives: Sequence[int] = (1, 2, 3, 4, 5, 6), av_every: int = 25, n_vehicles: int = 200,
+                       n_steps: int | None = None, data_root: str | None = None, workers: int = 1,
+                       progress: bool = True) -> pd.DataFrame:
+    """The policies under each h_max = max(g, τ v) of ``thresholds`` (applied by the wrapper and shown to the
+    policy in its observation), at evaluation time only."""
+    from ..data.drives import eval_drive
+
+    for g, tau in thresholds:
+        if not (g > 0 and tau > 0):
+            raise ValueError(f"thresholds: every (g, τ) must be positive, got ({g}, {tau})")
+    jobs = [Job(eval_drive(i), spec, av_every, n_vehicles, n_steps, float(g), float(tau), data_root,
+                tags=(("drive_index", i),))
+            for i in drives for g, tau in thresholds for spec in rl_specs(models)]
+    return run_jobs(jobs, workers, progress, desc="gap thresholds")
+
+
+def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
+                             av_every: int = 25, n_vehicles: int = 200, n_steps: int | None = None,
+                             data_root: str | None = None, workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """The finished models of a grid file of h_max retrainings (``grids/gap_threshold.toml``), each evaluated
+    under the threshold it was trained with (column ``trained_for``: the configuration's name). Empty when
+    no model of the grid is finished."""
+    from ..data.drives import eval_drive
+    from .grid import load_grid
+
+    grid = load_grid(grid_file)
+    jobs = [Job(eval_drive(i), ControllerSpec("rl", str(path), seed), av_every, n_vehicles, n_steps,
+                data_root=data_root, tags=(("drive_index", i), ("trained_for", cfg.name)))
+            for cfg in grid.configs for seed, path in cfg.finished_models(data_root).items() for i in drives]
+    return run_jobs(jobs, workers, progress, desc="retrained") if jobs else pd.DataFrame()
+
+
+def generalisation_drives(directions: Sequence[str] = ("west", "east"), data_root: str | None = None,
+                          include_training: bool = False) -> pd.DataFrame:
+    """The drives of ``directions`` with their role (train / eval N / unseen), waviness and INRIX availability."""
+    from ..data.drives import catalogue
+
+    frames = [catalogue(d, data_root) for d in directions]
+    table = pd.concat(frames, ignore_index=True)
+    table["role"] = table["role"].replace("", "unseen")
+    if not include_training:
+        table = table[table["role"] != "train"]
+    return table.reset_index(drop=True)
+
+
+def generalisation_runs(models: Mapping[int, str | os.PathLike], drives: pd.DataFrame, av_every: int = 25,
+                        n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
+                        workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """The policies on every drive of ``drives`` (a :func:`generalisation_drives` table), with its columns."""
+    info = drives.set_index("drive")
+    jobs = [Job(name, spec, av_every, n_vehicles, n_steps, data_root=data_root,
+                tags=(("direction", info.at[name, "direction"]), ("role", info.at[name, "role"]),
+                      ("waviness_m_s_per_s", float(info.at[name, "waviness_m_s_per_s"])),
+                      ("mean_speed_m_s", float(info.at[name, "mean_speed_m_s"])),
+                      ("has_inrix", bool(info.at[name, "has_inrix"]))))
+            for name in drives["drive"] for spec in rl_specs(models)]
+    return run_jobs(jobs, workers, progress, desc="drives")
+
+
+def weakest_drives(runs: pd.DataFrame, n: int = 5) -> pd.DataFrame:
+    """Every drive whose mean gain over seeds is negative, and at least the ``n`` smallest gains, with what
+    may explain them: waviness (a drive in the lowest quarter is called free flow), mean speed, whether real
+    INRIX reached the planner, the throughput and distance changes. Column ``negative`` marks the former."""
+    g = runs.groupby("drive", sort=False).agg(
+        direction=("direction", "first"), role=("role", "first"), waviness_m_s_per_s=("waviness_m_s_per_s", "first"),
+        mean_speed_m_s=("mean_speed_m_s", "first"), has_inrix=("has_inrix", "first"),
+        mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_min=("mpg_gain_pct", "min"),
+        throughput_change_pct_mean=("throughput_change_pct", "mean"),
+        distance_change_pct_mean=("distance_change_pct", "mean"), n_seeds=("mpg_gain_pct", "count")).reset_index()
+    g = g.sort_values("mpg_gain_pct_mean").reset_index(drop=True)
+    g["negative"] = g["mpg_gain_pct_mean"] < 0
+    out = g[g["negative"] | (g.index < n)].copy()
+    free_flow = out["waviness_m_s_per_s"] < np.nanpercentile(g["waviness_m_s_per_s"], 25)
+    out["likely_reason"] = np.where(free_flow, "free flow: little wave energy to remove",
+                                    "waves, but the policy removes little of them")
+    return out.reset_index(drop=True)

@@ -1,0 +1,9 @@
+"""Command line ``python -m trafficsmooth.sweep``: sweeps of trainings on Ray Tune (the code is in :mod:`trafficsmooth.studies.sweep`)."""
+
+import sys
+
+from .common import cli
+from .studies.sweep import main
+
+if __name__ == "__main__":
+    sys.exit(cli.run(main))

@@ -1,0 +1,9 @@
+"""Command line ``python -m trafficsmooth.train``: PPO training of the policy, resumable (the code is in :mod:`trafficsmooth.rl.train`)."""
+
+import sys
+
+from .common import cli
+from .rl.train import main
+
+if __name__ == "__main__":
+    sys.exit(cli.run(main))

@@ -87,8 +87,8 @@ from trafficsmooth.common import outputs
 from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.studies import fidelity
 from trafficsmooth.data.drives import load_splits
+from trafficsmooth.studies import fidelity
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
 N_VEHICLES = RUN.n_vehicles

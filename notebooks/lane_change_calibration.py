@@ -79,13 +79,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from trafficsmooth.studies import lane_calibration as lc
-from trafficsmooth.viz import lane_change_plots
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
 from trafficsmooth.data.drives import data_root as find_data_root
-from trafficsmooth.studies.lane_calibration import report
 from trafficsmooth.sim.lanes import PARAM_FILES, load_lane_change_params, params_from_dict
+from trafficsmooth.studies import lane_calibration as lc
+from trafficsmooth.studies.lane_calibration import report
+from trafficsmooth.viz import lane_change_plots, plots
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 OUT = out_dir

@@ -68,8 +68,8 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
 from trafficsmooth.data.drives import eval_drive
+from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)

@@ -70,8 +70,8 @@ from trafficsmooth.common import outputs
 from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.studies import studies
 from trafficsmooth.data.drives import eval_drive
+from trafficsmooth.studies import studies
 
 RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
 MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)

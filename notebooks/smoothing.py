@@ -65,8 +65,8 @@ from trafficsmooth.common import outputs
 from trafficsmooth.viz import plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.studies import fidelity
 from trafficsmooth.data.drives import eval_drive
+from trafficsmooth.studies import fidelity
 
 RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps)
 SEEDS = RUN.seeds

@@ -67,12 +67,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import planner_plots
+from trafficsmooth.controllers.planner import PlannerParams
 from trafficsmooth.data.drives import eval_drive, load_drive
 from trafficsmooth.data.inrix import load_inrix
-from trafficsmooth.controllers.planner import PlannerParams
 from trafficsmooth.data.synthetic_inrix import SyntheticParams, covered_cells, speeds_at_real_cells, synthetic_inrix
 from trafficsmooth.data.synthetic_inrix import rmse as rmse_of
+from trafficsmooth.viz import planner_plots
 
 DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 SELECTED = ex.effective(smoke, drives=drives).drives

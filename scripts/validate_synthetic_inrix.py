@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from trafficsmooth.common.outputs import provenance, save_table
 from trafficsmooth.data.drives import REPO_ROOT, data_root, load_drive
 from trafficsmooth.data.inrix import INRIX_DIR, has_inrix, load_inrix
-from trafficsmooth.common.outputs import provenance, save_table
 from trafficsmooth.data.synthetic_inrix import (
     KMH,
     TEXTBOOK_PARAMS,

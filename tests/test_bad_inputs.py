@@ -9,8 +9,8 @@ import pytest
 from stable_baselines3 import PPO
 
 from trafficsmooth.common import cli
-from trafficsmooth.evaluation import evaluate
 from trafficsmooth.data.drives import REPO_ROOT, DataNotFoundError, DriveFormatError, load_drive
+from trafficsmooth.evaluation import evaluate
 from trafficsmooth.rl.policy import PolicyController
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
@@ -244,8 +244,8 @@ def test_a_model_file_that_is_not_a_model(tmp_path, capsys):
 
 @pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")
 def test_an_output_under_a_regular_file(tmp_path, capsys):
-    from trafficsmooth.rl import export
     from trafficsmooth.common.outputs import atomic_path
+    from trafficsmooth.rl import export
 
     blocker = tmp_path / "somefile"
     blocker.write_text("a file, not a folder")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.evaluation.bounds import captured_share, physical_bound
 from trafficsmooth.data.drives import Drive
+from trafficsmooth.evaluation.bounds import captured_share, physical_bound
 from trafficsmooth.evaluation.evaluate import baseline_metrics
 from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
 

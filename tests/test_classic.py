@@ -3,7 +3,11 @@
 import numpy as np
 import pytest
 
-from trafficsmooth.controllers.classic import FollowerStopperController, PISaturationController, follower_stopper_command
+from trafficsmooth.controllers.classic import (
+    FollowerStopperController,
+    PISaturationController,
+    follower_stopper_command,
+)
 from trafficsmooth.data.drives import Drive
 from trafficsmooth.evaluation.evaluate import simulate
 from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator

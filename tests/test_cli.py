@@ -9,8 +9,8 @@ import pytest
 from trafficsmooth.common import cli
 from trafficsmooth.data import drives as data
 from trafficsmooth.evaluation import evaluate
-from trafficsmooth.studies import grid
 from trafficsmooth.rl import train
+from trafficsmooth.studies import grid
 
 BAD_CALLS = [
     (evaluate.main, ["--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),

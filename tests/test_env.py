@@ -107,8 +107,8 @@ def test_history_holds_the_last_half_second_most_recent_first():
 
 
 def test_planner_targets_in_the_observation():
-    from trafficsmooth.rl.env import PlatoonBatch
     from trafficsmooth.controllers.planner import planner_for_drive
+    from trafficsmooth.rl.env import PlatoonBatch
 
     batch = PlatoonBatch(12, EnvConfig(speed_planner=True), seed=0)
     batch.reset()

@@ -5,10 +5,10 @@ import pytest
 import torch as th
 
 from trafficsmooth.common import cli
-from trafficsmooth.rl import export
 from trafficsmooth.data.drives import REPO_ROOT, eval_drive, load_drive
-from trafficsmooth.rl.env import N_POLICY_OBS
 from trafficsmooth.evaluation.evaluate import compare, make_controller
+from trafficsmooth.rl import export
+from trafficsmooth.rl.env import N_POLICY_OBS
 from trafficsmooth.rl.policy import PolicyController
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"

@@ -9,15 +9,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from trafficsmooth.studies import fidelity
-from trafficsmooth.rl.env import REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.notebook.experiments import PAPER_TABLE1, paper_value
-from trafficsmooth.studies.grid import load_grid
-from trafficsmooth.sim.idm import idm_params, instability_boundary
 from trafficsmooth.evaluation.metrics import Recorder
+from trafficsmooth.notebook.experiments import PAPER_TABLE1, paper_value
+from trafficsmooth.rl.env import REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.rl.train import TrainSettings, cached_model, upgrade_parameters
+from trafficsmooth.sim.idm import idm_params, instability_boundary
 from trafficsmooth.sim.safety import av_wrapped_accel
 from trafficsmooth.sim.simulator import AV, HUMAN, Platoon, Simulator, initial_state, spawn_gaps
-from trafficsmooth.rl.train import TrainSettings, cached_model, upgrade_parameters
+from trafficsmooth.studies import fidelity
+from trafficsmooth.studies.grid import load_grid
 
 from .test_sim import constant_leader
 

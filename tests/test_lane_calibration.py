@@ -8,6 +8,7 @@ import pytest
 
 from trafficsmooth.common import outputs
 from trafficsmooth.data.drives import DT, DriveFormatError
+from trafficsmooth.sim.lanes import PARAM_FILES, load_lane_change_params, p_cut_in, p_cut_out
 from trafficsmooth.studies.lane_calibration import (
     EVENT_COLUMNS,
     NO_TARGET_GAP,
@@ -24,7 +25,6 @@ from trafficsmooth.studies.lane_calibration import (
     read_radar,
     wilson_interval,
 )
-from trafficsmooth.sim.lanes import PARAM_FILES, load_lane_change_params, p_cut_in, p_cut_out
 
 N_ROWS = 3000
 FIT_RTOL = 0.15

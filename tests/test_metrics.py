@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from trafficsmooth.evaluation.evaluate import IDMController, main, simulate
-from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
 from trafficsmooth.evaluation.metrics import Recorder, by_vehicle, emissions_table, score, throughput
+from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
 from trafficsmooth.sim.simulator import Platoon, Simulator
 
 from .test_sim import constant_leader

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from trafficsmooth.notebook import experiments as ex
 from trafficsmooth.common import paths
+from trafficsmooth.notebook import experiments as ex
 from trafficsmooth.notebook.notebook_run import declared_parameters, normalise, same_value, variant_name
 from trafficsmooth.notebook.registry import models_root
 

@@ -415,8 +415,8 @@ def test_smoke_limits_are_one_table():
 
 
 def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):
-    from trafficsmooth.notebook import experiments as ex
     from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.notebook import experiments as ex
 
     assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=True) == tmp_path.resolve() / "smoke_models"
     assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=False) == (REPO_ROOT / "models").resolve()
@@ -428,8 +428,8 @@ def test_paper_table1_constant_matches_the_paper_source():
     """PAPER_TABLE1 against Table I of ../shared/paper/paper.tex (skipped where the paper is absent)."""
     import re
 
-    from trafficsmooth.notebook import experiments as ex
     from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.notebook import experiments as ex
 
     tex = REPO_ROOT.parent / "shared" / "paper" / "paper.tex"
     if not tex.is_file():

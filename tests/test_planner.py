@@ -8,8 +8,6 @@ import time
 import numpy as np
 import pytest
 
-from trafficsmooth.data.drives import DataNotFoundError, list_drives, load_splits
-from trafficsmooth.data.inrix import SegmentSpeeds, has_inrix, load_inrix
 from trafficsmooth.controllers.planner import (
     OBSERVATION_OFFSETS,
     PlannerParams,
@@ -17,6 +15,8 @@ from trafficsmooth.controllers.planner import (
     planner_for_drive,
     target_table,
 )
+from trafficsmooth.data.drives import DataNotFoundError, list_drives, load_splits
+from trafficsmooth.data.inrix import SegmentSpeeds, has_inrix, load_inrix
 
 
 def seg(starts, speeds, times=(0.0,), road_end=None) -> SegmentSpeeds:

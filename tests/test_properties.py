@@ -12,8 +12,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from trafficsmooth.sim import stress
 from trafficsmooth.data.drives import Drive
+from trafficsmooth.sim import stress
 from trafficsmooth.sim.idm import IDM_SETS
 
 FAST = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -8,12 +8,12 @@ import json
 import pytest
 
 from trafficsmooth.data.drives import DataNotFoundError, file_sha256, load_drive, load_splits
-from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.sim.fuel import MODEL_FILE
 from trafficsmooth.data.inrix import has_inrix, inrix_checksums, load_inrix
-from trafficsmooth.sim.lanes import PARAM_FILES
 from trafficsmooth.notebook.records import record
+from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
 from trafficsmooth.rl.train import TrainSettings, build_model
+from trafficsmooth.sim.fuel import MODEL_FILE
+from trafficsmooth.sim.lanes import PARAM_FILES
 
 
 @pytest.fixture(scope="module")

@@ -8,13 +8,13 @@ import pytest
 
 from tests.test_classic import constant_drive
 from trafficsmooth.common import cli
-from trafficsmooth.evaluation import evaluate
-from trafficsmooth.studies import studies
 from trafficsmooth.data.drives import REPO_ROOT
-from trafficsmooth.rl.env import GAP_SCALE, observe_av
+from trafficsmooth.evaluation import evaluate
 from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share
+from trafficsmooth.rl.env import GAP_SCALE, observe_av
 from trafficsmooth.sim.safety import av_wrapped_accel, gap_closing_threshold
 from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
+from trafficsmooth.studies import studies
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
 
@@ -104,8 +104,8 @@ TINY_TOML = ("gap_closing_min = 60.0, gap_closing_time = 3.0, iterations = 1, n_
 
 
 def test_retrained_policies_are_evaluated_under_their_own_threshold(tmp_path):
-    from trafficsmooth.studies.grid import load_grid
     from trafficsmooth.rl.train import train
+    from trafficsmooth.studies.grid import load_grid
 
     grid_file = tmp_path / "g.toml"
     grid_file.write_text(f'''name = "t"

@@ -7,7 +7,8 @@ Autonomous Vehicles Using Deep Reinforcement Learning and Real-World Trajectory 
 __version__ = "0.1.0"
 
 ENV_ID = "trafficsmooth/TrafficSmoothing-v0"
-"""gymnasium id of :class:`trafficsmooth.rl.env.TrafficSmoothingEnv` (``gymnasium.make(ENV_ID, **EnvConfig fields)``)."""
+"""gymnasium id of :class:`trafficsmooth.rl.env.TrafficSmoothingEnv`
+(``gymnasium.make(ENV_ID, **EnvConfig fields)``)."""
 
 
 def _register() -> None:

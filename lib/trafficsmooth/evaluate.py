@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.evaluate``: whole-drive evaluation of a controller (the code is in :mod:`trafficsmooth.evaluation.evaluate`)."""
+"""Command line ``python -m trafficsmooth.evaluate``: whole-drive evaluation of a controller.
+
+Entry point only: the code is in :mod:`trafficsmooth.evaluation.evaluate`.
+"""
 
 import sys
 

@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.export``: ONNX export of a trained policy (the code is in :mod:`trafficsmooth.rl.export`)."""
+"""Command line ``python -m trafficsmooth.export``: ONNX export of a trained policy.
+
+Entry point only: the code is in :mod:`trafficsmooth.rl.export`.
+"""
 
 import sys
 

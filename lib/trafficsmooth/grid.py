@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.grid``: training grids (TOML): train, status, evaluate (the code is in :mod:`trafficsmooth.studies.grid`)."""
+"""Command line ``python -m trafficsmooth.grid``: training grids (TOML): train, status, evaluate.
+
+Entry point only: the code is in :mod:`trafficsmooth.studies.grid`.
+"""
 
 import sys
 

@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.stress``: fuzzed leader profiles through the simulator and its failsafes (the code is in :mod:`trafficsmooth.sim.stress`)."""
+"""Command line ``python -m trafficsmooth.stress``: fuzzed leader profiles through the simulator and its failsafes.
+
+Entry point only: the code is in :mod:`trafficsmooth.sim.stress`.
+"""
 
 import sys
 

@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.sweep``: sweeps of trainings on Ray Tune (the code is in :mod:`trafficsmooth.studies.sweep`)."""
+"""Command line ``python -m trafficsmooth.sweep``: sweeps of trainings on Ray Tune.
+
+Entry point only: the code is in :mod:`trafficsmooth.studies.sweep`.
+"""
 
 import sys
 

@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.train``: PPO training of the policy, resumable (the code is in :mod:`trafficsmooth.rl.train`)."""
+"""Command line ``python -m trafficsmooth.train``: PPO training of the policy, resumable.
+
+Entry point only: the code is in :mod:`trafficsmooth.rl.train`.
+"""
 
 import sys
 

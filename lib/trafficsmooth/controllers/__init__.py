@@ -1,1 +1,1 @@
-"""Controllers layer: what drives the AVs besides the learned policy (IDM, FollowerStopper, PI) and the speed planner."""
+"""Controllers layer: what drives the AVs besides the learned policy (IDM, FollowerStopper, PI), the speed planner."""

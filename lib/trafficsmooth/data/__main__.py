@@ -1,4 +1,7 @@
-"""Command line ``python -m trafficsmooth.data check|catalogue`` (the code is in :mod:`trafficsmooth.data.drives`)."""
+"""Command line ``python -m trafficsmooth.data check|catalogue``.
+
+Entry point only: the code is in :mod:`trafficsmooth.data.drives`.
+"""
 
 import sys
 

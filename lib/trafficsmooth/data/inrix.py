@@ -183,7 +183,8 @@ def _inrix_folder(drive, root) -> Path:
 
 
 def has_inrix(drive, root: str | os.PathLike | None = None) -> bool:
-    """Whether real INRIX data exists for ``drive`` (a name, a :class:`~trafficsmooth.data.drives.Drive`, or a folder)."""
+    """Whether real INRIX data exists for ``drive`` (a name, a :class:`~trafficsmooth.data.drives.Drive`, or a
+    folder)."""
     try:
         folder = _inrix_folder(drive, root)
     except DataNotFoundError:

@@ -27,12 +27,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..common import cli
+from ..common.outputs import atomic_path
 from ..data.drives import Drive, eval_drive, load_drive, load_splits
 from ..sim.idm import DEFAULT_IDM, IDM_SETS
-from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
-from ..common.outputs import atomic_path
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
+from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 
 
 class Controller(Protocol):
@@ -107,8 +107,8 @@ MIN_STEPS = 1
 throughput (its JSON record says why a value is missing)."""
 RUN_BYTES_PER_SAMPLE = 128
 """Peak memory of one run per recorded sample (one step x one vehicle slot), bytes: the :class:`Recorder`'s x, v,
-a (float64), kind (int8) and vehicle id (int32), 29 B, and what :func:`~trafficsmooth.evaluation.metrics.score` allocates
-beside it (the by-vehicle copies and the fuel temporaries); 111-114 B measured with tracemalloc on 200-400
+a (float64), kind (int8) and vehicle id (int32), 29 B, and what :func:`~trafficsmooth.evaluation.metrics.score`
+allocates beside it (the by-vehicle copies and the fuel temporaries); 111-114 B measured with tracemalloc on 200-400
 vehicles, with and without lane changes, rounded up. The simulator's own state is one row per vehicle."""
 EMISSIONS_BYTES_PER_SAMPLE = 300
 """Memory of the emissions table (``--emissions``) per sample, bytes, on top of the run: 155 B measured

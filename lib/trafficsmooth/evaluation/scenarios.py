@@ -18,9 +18,9 @@ def run_scenario(drive_index: int, controller: str = "rl", model_path: str | os.
     rescored at ``throughput_positions`` (m) when given, so that panels share throughput lines.
     """
     from ..data.drives import eval_drive, load_drive
+    from ..sim.simulator import Platoon
     from .evaluate import IDMController, make_controller, simulate
     from .metrics import by_vehicle, score
-    from ..sim.simulator import Platoon
 
     drive = load_drive(eval_drive(drive_index), data_root)
     if controller == "idm":

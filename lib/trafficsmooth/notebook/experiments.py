@@ -15,6 +15,35 @@ Library code imports from those modules, not from here.
 
 from __future__ import annotations
 
+from ..evaluation.scenarios import (  # noqa: F401
+    av_ids,
+    run_scenario,
+    smoothness,
+    vehicle_and_leader,
+)
+from ..studies.table1 import (  # noqa: F401
+    LANE_CHANGE_LABELS,
+    PAPER_PLANNER_ABLATION,
+    PAPER_TABLE1,
+    PAPER_THROUGHPUT_DRIVE6_4PCT_LC,
+    PENETRATIONS,
+    RUN_COLUMNS,
+    _pct,
+    check_comparable_runs,
+    config_label,
+    lane_change_label,
+    lane_change_seed_dots,
+    lane_change_seed_spread,
+    mpg_by_seed,
+    paper_layout,
+    paper_value,
+    penetration_label,
+    planner_ablation,
+    planner_ablation_by_seed,
+    read_runs,
+    summarize_table1,
+    table1,
+)
 from .notebook_run import (  # noqa: F401
     NotebookRun,
     begin,
@@ -58,36 +87,7 @@ from .registry import (  # noqa: F401
     smoke_train_settings,
     warn_if_not_paper_settings,
 )
-from ..evaluation.scenarios import (  # noqa: F401
-    av_ids,
-    run_scenario,
-    smoothness,
-    vehicle_and_leader,
-)
 from .smoke import (  # noqa: F401
     SMOKE,
     effective,
-)
-from ..studies.table1 import (  # noqa: F401
-    LANE_CHANGE_LABELS,
-    PAPER_PLANNER_ABLATION,
-    PAPER_TABLE1,
-    PAPER_THROUGHPUT_DRIVE6_4PCT_LC,
-    PENETRATIONS,
-    RUN_COLUMNS,
-    _pct,
-    check_comparable_runs,
-    config_label,
-    lane_change_label,
-    lane_change_seed_dots,
-    lane_change_seed_spread,
-    mpg_by_seed,
-    paper_layout,
-    paper_value,
-    penetration_label,
-    planner_ablation,
-    planner_ablation_by_seed,
-    read_runs,
-    summarize_table1,
-    table1,
 )

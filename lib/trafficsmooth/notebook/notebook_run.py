@@ -9,7 +9,8 @@ that cell does not declare, naming the closest declared one. :meth:`NotebookRun.
 parameters (:func:`~trafficsmooth.notebook.params.check_common`) and returns the folders the run really uses:
 
 * a smoke run never writes into figures/: an ``out_dir`` there (the default) becomes ``output/smoke/<notebook>/``
-  (its tiny models then go to ``output/smoke/<notebook>/smoke_models``, :func:`~trafficsmooth.notebook.registry.models_root`);
+  (its tiny models then go to ``output/smoke/<notebook>/smoke_models``,
+  :func:`~trafficsmooth.notebook.registry.models_root`);
 * a run whose parameters differ from the defaults (its *overrides*; the location parameters and the
   output-neutral ones of :data:`NEUTRAL` do not count) writes into
   ``figures/variants/<notebook>/<key=value,...>/`` instead of figures/, never over the default outputs; an

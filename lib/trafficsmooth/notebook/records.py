@@ -27,8 +27,8 @@ def input_checksums(drives: Iterable[str], data_root: str | None = None) -> dict
     """SHA-256 of the inputs every simulation reads besides the drives: the fuel model (``fuel_model``), each
     lane-change coefficient set that exists (``lane_changes:<set>``) and the real INRIX files of the drives
     that have them (``inrix:<file relative to the data folder>``)."""
-    from ..sim.fuel import MODEL_FILE
     from ..data.inrix import inrix_checksums
+    from ..sim.fuel import MODEL_FILE
     from ..sim.lanes import PARAM_FILES
 
     sums = {"fuel_model": file_sha256(MODEL_FILE)}

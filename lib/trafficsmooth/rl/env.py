@@ -65,11 +65,10 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from . import fast as fast_kernel
+from ..controllers.planner import DEFAULT_TARGET_SPEED, SpeedPlanner, planner_for_drive
 from ..data.drives import Drive, load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.idm import DEFAULT_IDM, free_road_term
-from ..controllers.planner import DEFAULT_TARGET_SPEED, SpeedPlanner, planner_for_drive
 from ..sim.safety import (
     AV_MAX_ACCEL,
     AV_MAX_DECEL,
@@ -80,6 +79,7 @@ from ..sim.safety import (
     gap_closing_threshold,
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
+from . import fast as fast_kernel
 
 ACTION_REPEAT = 10
 HORIZON = 50

@@ -27,11 +27,11 @@ import numpy as np
 import torch as th
 
 from ..common import cli
-from ..data.drives import file_sha256
-from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from ..common.outputs import atomic_path, blocking_file
-from .policy import PolicyController
+from ..data.drives import file_sha256
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
+from .policy import PolicyController
 
 OPSET = 17
 INPUT_NAME = "obs"

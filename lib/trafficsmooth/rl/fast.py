@@ -1,4 +1,5 @@
-"""A fused numba kernel for the training environment: the simulation steps of :class:`trafficsmooth.rl.env.PlatoonBatch`.
+"""A fused numba kernel for the training environment: the simulation steps of
+:class:`trafficsmooth.rl.env.PlatoonBatch`.
 
 :func:`substep` does, for every platoon, one simulation step and its bookkeeping in one compiled call: the
 IDM of the humans, the safe-speed bound of every follower, the AV wrappers, the ballistic update, the

@@ -19,9 +19,9 @@ import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, make_planner, observe_av
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import Simulator
+from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, make_planner, observe_av
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
 

@@ -41,7 +41,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
 from ..common import cli
+from ..common.outputs import atomic_path, json_text, provenance, write_json
 from ..data.drives import file_sha256, load_drive, load_splits
+from ..sim.idm import IDM_SETS
+from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.simulator import SPAWN_RULES
 from .env import (
     EPISODE_ENDS,
     N_POLICY_OBS,
@@ -51,11 +55,7 @@ from .env import (
     EpisodeSettings,
     TrafficSmoothingVecEnv,
 )
-from ..sim.idm import IDM_SETS
-from ..common.outputs import atomic_path, json_text, provenance, write_json
 from .policy import NET_ARCH, AugmentedValuePolicy
-from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
-from ..sim.simulator import SPAWN_RULES
 
 
 @dataclass(frozen=True)

@@ -1,1 +1,1 @@
-"""Studies layer: Table I, fidelity, training grids and sweeps, the beyond-the-paper studies, lane-change calibration."""
+"""Studies layer: Table I, fidelity, grids and sweeps of trainings, further runs, lane-change calibration."""

@@ -24,8 +24,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from ..sim.idm import DEFAULT_IDM
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
+from ..sim.idm import DEFAULT_IDM
 from ..sim.simulator import AV
 
 WAVE_TREND_S = 120.0
@@ -106,10 +106,10 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     """
     from ..data.drives import eval_drive, load_drive
     from ..evaluation.evaluate import baseline_metrics, compare_runs, make_controller, simulate
+    from ..rl.train import read_sidecar
     from ..sim.idm import idm_params
     from ..sim.simulator import Platoon
     from .table1 import RUN_COLUMNS, config_label, paper_value, penetration_label
-    from ..rl.train import read_sidecar
 
     if idm is None:
         sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}

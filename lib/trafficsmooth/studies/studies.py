@@ -162,8 +162,8 @@ def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     ``share_of_bound`` (the share of the possible gain captured) and ``bound_gain_pct`` (the bound's gain
     over the all-IDM platoon).
     """
-    from ..evaluation.bounds import captured_share, physical_bound
     from ..data.drives import eval_drive, load_drive
+    from ..evaluation.bounds import captured_share, physical_bound
 
     specs = rl_specs(models) + classic_specs(classic)
     jobs = [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, tags=(("drive_index", i),))

@@ -43,9 +43,9 @@ from typing import Any
 import pandas as pd
 
 from ..common import cli
-from .grid import check_setting
 from ..common.paths import OUTPUT_DIR, REPO_ROOT
 from ..rl.train import TrainSettings, cached_model
+from .grid import check_setting
 
 FILE_KEYS = ("name", "description", "grid", "fixed", "seeds", "evaluation", "dir")
 EVALUATION_KEYS = ("n_vehicles", "n_steps", "drives", "av_every", "lane_changes")
@@ -259,8 +259,8 @@ def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = Non
 def evaluate_sweep(sweep: Sweep, data_root: str | None = None, progress: bool = True) -> pd.DataFrame:
     """One row per finished trial: name, overrides, seed, final reward per step, each Table I cell (paper's
     MPG definition, column ``<index> <penetration>% <lc>``) and the distance to the paper's Table I."""
-    from . import fidelity
     from ..rl.train import read_sidecar
+    from . import fidelity
 
     ev = dict(sweep.evaluation or {})
     rows = []

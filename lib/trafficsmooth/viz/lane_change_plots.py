@@ -12,10 +12,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..studies import lane_calibration as lc
-from . import plots
 from ..data.drives import DT, resolve_drive
 from ..sim.lanes import LaneChangeParams, p_cut_in, p_cut_out
+from ..studies import lane_calibration as lc
+from . import plots
 
 EXAMPLE_WINDOW = 40
 """Rows (0.1 s) shown either side of an example transition."""

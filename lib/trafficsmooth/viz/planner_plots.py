@@ -11,11 +11,11 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 
-from . import plots
+from ..controllers.planner import PlannerParams, SpeedPlanner, segments_for_drive
 from ..data.drives import Drive, eval_drive, load_drive
 from ..data.inrix import SegmentSpeeds, has_inrix
-from ..controllers.planner import PlannerParams, SpeedPlanner, segments_for_drive
 from ..data.synthetic_inrix import SyntheticParams
+from . import plots
 
 TARGET_OFFSETS = (0.0, 1000.0)
 """Where the figure reads the planner's target: at the vehicle and 1 km ahead (m)."""

@@ -82,7 +82,8 @@ import time
 from dataclasses import asdict
 
 from trafficsmooth.data.drives import load_splits
-from trafficsmooth.rl.train import cached_model, train_or_load
+from trafficsmooth.rl.sidecars import cached_model
+from trafficsmooth.rl.train import train_or_load
 
 SEEDS = ex.effective(smoke, seeds=seeds).seeds
 

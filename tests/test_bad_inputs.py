@@ -9,6 +9,7 @@ import pytest
 from stable_baselines3 import PPO
 
 from trafficsmooth.common import cli
+from trafficsmooth.controllers.base import IDMController
 from trafficsmooth.data.drives import REPO_ROOT, DataNotFoundError, DriveFormatError, load_drive
 from trafficsmooth.evaluation import evaluate
 from trafficsmooth.rl.policy import PolicyController
@@ -152,7 +153,7 @@ def test_evaluate_refuses_a_run_that_does_not_fit_in_memory(tmp_path, capsys, mo
     assert f"needs about {need / 1e9:.2f} GB of memory" in err[0] and "0.00 GB is available" in err[0]
     assert "--vehicles" in err[0] and not any(tmp_path.iterdir())
     with pytest.raises(evaluate.RunTooLargeError, match="GB of memory"):  # the library refuses it too
-        evaluate.simulate(load_drive(evaluate.eval_drive(6)), evaluate.Platoon.build(200), evaluate.IDMController())
+        evaluate.simulate(load_drive(evaluate.eval_drive(6)), evaluate.Platoon.build(200), IDMController())
 
 
 def test_the_memory_estimate_covers_what_a_run_allocates():
@@ -163,7 +164,7 @@ def test_the_memory_estimate_covers_what_a_run_allocates():
     n_vehicles, n_steps = 100, 2000
     tracemalloc.start()
     try:
-        evaluate.simulate(drive, evaluate.Platoon.build(n_vehicles, av_every=25), evaluate.IDMController(),
+        evaluate.simulate(drive, evaluate.Platoon.build(n_vehicles, av_every=25), IDMController(),
                           n_steps=n_steps)
         peak = tracemalloc.get_traced_memory()[1]
     finally:

@@ -12,7 +12,8 @@ import pytest
 from trafficsmooth.evaluation.metrics import Recorder
 from trafficsmooth.notebook.experiments import PAPER_TABLE1, paper_value
 from trafficsmooth.rl.env import REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.rl.train import TrainSettings, cached_model, upgrade_parameters
+from trafficsmooth.rl.sidecars import cached_model, upgrade_parameters
+from trafficsmooth.rl.train import TrainSettings
 from trafficsmooth.sim.idm import idm_params, instability_boundary
 from trafficsmooth.sim.safety import av_wrapped_accel
 from trafficsmooth.sim.simulator import AV, HUMAN, Platoon, Simulator, initial_state, spawn_gaps
@@ -97,7 +98,7 @@ def test_old_sidecars_still_match_their_settings(tmp_path):
     params = {k: v for k, v in asdict(settings).items() if k not in ("episode_end", "spawn", "reward",
                                                                       "gap_closing_accel")}
     params["horizon_is_terminal"] = True
-    from trafficsmooth.rl.train import data_checksums
+    from trafficsmooth.rl.sidecars import data_checksums
 
     (tmp_path / "model.zip").write_bytes(b"zip")
     (tmp_path / "model.json").write_text(json.dumps({"parameters": params, "data_sha256": data_checksums()}))

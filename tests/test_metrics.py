@@ -3,7 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from trafficsmooth.evaluation.evaluate import IDMController, main, simulate
+from trafficsmooth.controllers.base import IDMController
+from trafficsmooth.evaluation.evaluate import main, simulate
 from trafficsmooth.evaluation.metrics import Recorder, by_vehicle, emissions_table, score, throughput
 from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
 from trafficsmooth.sim.simulator import Platoon, Simulator

@@ -5,7 +5,9 @@ import pytest
 import torch as th
 
 from trafficsmooth.rl.env import N_POLICY_OBS, EnvConfig, TrafficSmoothingVecEnv
-from trafficsmooth.rl.train import TrainSettings, build_model, cached_model, latest_checkpoint, train
+from trafficsmooth.rl.policy import load_ppo
+from trafficsmooth.rl.sidecars import cached_model
+from trafficsmooth.rl.train import TrainSettings, build_model, latest_checkpoint, train
 
 CFG = EnvConfig(speed_planner=False)
 TINY = dict(n_envs=4, n_steps=50, batch_size=100, n_epochs=1, speed_planner=False, checkpoint_every=1)
@@ -163,9 +165,8 @@ def test_a_training_killed_anywhere_resumes_without_a_lost_or_repeated_iteration
 
 
 def _policy_tensors(path) -> dict[str, list]:
-    from stable_baselines3 import PPO
 
-    return {k: v.tolist() for k, v in PPO.load(path).policy.state_dict().items()}
+    return {k: v.tolist() for k, v in load_ppo(path).policy.state_dict().items()}
 
 
 def test_a_training_killed_after_its_last_checkpoint_still_records_the_final_iteration(tmp_path):
@@ -241,9 +242,9 @@ def test_a_folder_holding_a_model_of_other_settings_is_refused_naming_the_keys(f
 
 
 def test_an_overwrite_replaces_the_old_model_only_when_it_has_finished(finished, tmp_path):
-    from stable_baselines3 import PPO
 
-    from trafficsmooth.rl.train import PROGRESS_PARTIAL, read_sidecar
+    from trafficsmooth.rl.sidecars import read_sidecar
+    from trafficsmooth.rl.train import PROGRESS_PARTIAL
 
     _, folder = finished
     run = _copy(folder, tmp_path)
@@ -263,7 +264,7 @@ def test_an_overwrite_replaces_the_old_model_only_when_it_has_finished(finished,
     assert record["parameters"]["seed"] == 1 and record["resumed_from_iteration"] == 2
     assert [int(r.split(",")[0]) for r in (run / "progress.csv").read_text().splitlines()[1:]] == [1, 2, 3, 4]
     assert not (run / PROGRESS_PARTIAL).exists() and cached_model(other, run) == path
-    PPO.load(path)
+    load_ppo(path)
 
 
 def test_checkpoints_of_other_settings_are_not_resumed(finished, tmp_path, capsys):
@@ -281,7 +282,6 @@ def test_a_killed_and_resumed_training_is_bit_identical_to_an_uninterrupted_one(
     """Every tensor of the policy and the optimiser, and every progress row except the wall time."""
     import csv
 
-    from stable_baselines3 import PPO
 
     settings, straight = finished
 
@@ -301,7 +301,7 @@ def test_a_killed_and_resumed_training_is_bit_identical_to_an_uninterrupted_one(
             return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
     assert rows(tmp_path) == rows(straight)
-    a, b = PPO.load(straight / "model.zip"), PPO.load(tmp_path / "model.zip")
+    a, b = load_ppo(straight / "model.zip"), load_ppo(tmp_path / "model.zip")
     for name, tensor in a.policy.state_dict().items():
         assert th.equal(tensor, b.policy.state_dict()[name]), name
     opt_a, opt_b = a.policy.optimizer.state_dict()["state"], b.policy.optimizer.state_dict()["state"]

@@ -36,8 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..rl.env import PLANNER_OFFSETS, make_planner
 from ..sim.simulator import Simulator
+from .planner import OBSERVATION_OFFSETS, make_planner
 
 FS_GAP0 = (4.5, 5.25, 6.0)
 """Δx_k^0, the FollowerStopper's gap thresholds at zero closing speed (m)."""
@@ -94,7 +94,7 @@ class FollowerStopperController:
         """U (m/s) of each AV at positions ``x`` (m)."""
         if self.planner is None:
             return np.full(len(x), float(self.desired_speed))
-        return self.planner.targets(np.full(len(x), sim.k * sim.dt), x, PLANNER_OFFSETS[:1])[:, 0]
+        return self.planner.targets(np.full(len(x), sim.k * sim.dt), x, OBSERVATION_OFFSETS[:1])[:, 0]
 
     def act(self, sim: Simulator) -> np.ndarray:
         v, v_lead, gap, x = sim.av_view()

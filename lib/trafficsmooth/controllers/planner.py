@@ -57,7 +57,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..data.drives import Drive, load_drive
 from ..data.inrix import SegmentSpeeds, has_inrix, load_inrix
+from ..data.synthetic_inrix import synthetic_inrix
 
 DEFAULT_TARGET_SPEED = 33.0
 """Target speed (m/s) before the planner's first update or without data, and the constant target the policy
@@ -334,15 +336,11 @@ def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_i
 
     ``drive`` is a :class:`~trafficsmooth.data.drives.Drive` or a drive name.
     """
-    from ..data.drives import Drive, load_drive
-
     name = drive.name if isinstance(drive, Drive) else str(drive)
     if has_inrix(name, root):
         return load_inrix(name, root)
     if not synthetic_if_missing:
         return None
-    from ..data.synthetic_inrix import synthetic_inrix
-
     if not isinstance(drive, Drive):
         drive = load_drive(drive, root)
     return synthetic_inrix(drive, seed=seed)
@@ -354,3 +352,27 @@ def planner_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if
     seg = segments_for_drive(drive, root, synthetic_if_missing, seed)
     return SpeedPlanner.empty(params) if seg is None else SpeedPlanner.from_segments(seg, params)
 
+
+class ConstantPlanner:
+    """Stand-in used when the speed planner is switched off: the same target everywhere, always."""
+
+    def __init__(self, speed: float = DEFAULT_TARGET_SPEED):
+        self.speed = speed
+
+    def targets(self, t, x, offsets: Sequence[float] = OBSERVATION_OFFSETS, drive=0) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        return np.full((*x.shape, len(offsets)), self.speed)
+
+
+def make_planner(drive: Drive, enabled: bool, data_root: str | None = None, seed: int = 0):
+    """The drive's speed planner (real INRIX when available, else synthetic), or a constant when disabled."""
+    if not enabled:
+        return ConstantPlanner()
+    return planner_for_drive(drive, root=data_root, synthetic_if_missing=True, seed=seed)
+
+
+def make_planner_stack(drives: Sequence[Drive], enabled: bool, data_root: str | None = None):
+    """One planner for several drives (query with ``drive=index``), or a constant when disabled."""
+    if not enabled:
+        return ConstantPlanner()
+    return SpeedPlanner.stack([make_planner(d, True, data_root, seed=i) for i, d in enumerate(drives)])

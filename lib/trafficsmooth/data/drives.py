@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..common import cli
+from ..common.outputs import atomic_path
 from ..common.paths import CHECKSUMS_FILE, DEFAULT_DATA_ROOT, REPO_ROOT, SPLITS_FILE  # noqa: F401 (re-exported)
 
 DT = 0.1
@@ -375,8 +377,6 @@ def catalogue(direction: str = "west", root: str | os.PathLike | None = None) ->
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
-    from ..common import cli
-
     ap = argparse.ArgumentParser(prog="python -m trafficsmooth.data", description="I-24 data utilities")
     cli.add_debug_flag(ap)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -395,8 +395,6 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if problems else 0
     frame = catalogue(args.direction, args.root)
     if args.out:
-        from ..common.outputs import atomic_path
-
         with atomic_path(args.out) as tmp:
             frame.to_csv(tmp, index=False, float_format="%.4g")
         print(f"wrote {args.out} ({len(frame)} drives)")
@@ -407,7 +405,5 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     import sys
-
-    from ..common import cli
 
     sys.exit(cli.run(main))

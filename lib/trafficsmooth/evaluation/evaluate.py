@@ -21,40 +21,22 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from ..common import cli
 from ..common.outputs import atomic_path
+from ..controllers.base import Controller, IDMController
+from ..controllers.classic import FollowerStopperController, PISaturationController
 from ..data.drives import Drive, eval_drive, load_drive, load_splits
+from ..rl.export import OnnxController
+from ..rl.policy import PolicyController
 from ..sim.idm import DEFAULT_IDM, IDM_SETS
+from ..sim.lanes import LaneChanger, load_lane_change_params
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
-
-
-class Controller(Protocol):
-    """What drives the AVs: ``act`` returns commanded accelerations (m/s^2), (n_avs,), or None for IDM."""
-
-    name: str
-
-    def reset(self, sim: Simulator, drive: Drive | None = None) -> None: ...
-
-    def act(self, sim: Simulator) -> np.ndarray | None: ...
-
-
-class IDMController:
-    """AVs drive exactly as the human IDM vehicles (the all-human baseline)."""
-
-    name = "idm"
-
-    def reset(self, sim: Simulator, drive: Drive | None = None) -> None:
-        pass
-
-    def act(self, sim: Simulator) -> None:
-        return None
 
 
 @dataclass
@@ -82,19 +64,11 @@ def make_controller(name: str, model: str | None = None, **kwargs) -> Controller
             kind = "a policy saved by trafficsmooth.train" if name == "rl" else "an ONNX export (trafficsmooth.export)"
             raise ValueError(f"--controller {name} needs --model PATH ({kind})")
         if name == "rl":
-            from ..rl.policy import PolicyController
-
             return PolicyController.load(model, **kwargs)
-        from ..rl.export import OnnxController
-
         return OnnxController(model, **kwargs)
     if name == "fs":
-        from ..controllers.classic import FollowerStopperController
-
         return FollowerStopperController(**kwargs)
     if name == "pi":
-        from ..controllers.classic import PISaturationController
-
         kwargs.pop("data_root", None)
         return PISaturationController(**kwargs)
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
@@ -200,8 +174,6 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     changer = None
     capacity = None
     if lane_changes is not None:
-        from ..sim.lanes import LaneChanger, load_lane_change_params
-
         capacity = lane_change_capacity(len(platoon.kinds))
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
                     gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL),

@@ -7,6 +7,12 @@ import os
 
 import numpy as np
 
+from ..controllers.base import IDMController
+from ..data.drives import eval_drive, load_drive
+from ..sim.simulator import AV, VEHICLE_LENGTH, Platoon
+from .evaluate import make_controller, simulate
+from .metrics import by_vehicle, score
+
 
 def run_scenario(drive_index: int, controller: str = "rl", model_path: str | os.PathLike | None = None,
                  n_vehicles: int = 200, av_every: int | None = 25, lane_changes: str | None = None,
@@ -17,11 +23,6 @@ def run_scenario(drive_index: int, controller: str = "rl", model_path: str | os.
     ``controller`` "idm" makes every vehicle a human (``av_every`` is then ignored). The run's metrics are
     rescored at ``throughput_positions`` (m) when given, so that panels share throughput lines.
     """
-    from ..data.drives import eval_drive, load_drive
-    from ..sim.simulator import Platoon
-    from .evaluate import IDMController, make_controller, simulate
-    from .metrics import by_vehicle, score
-
     drive = load_drive(eval_drive(drive_index), data_root)
     if controller == "idm":
         platoon, ctrl = Platoon.build(n_vehicles), IDMController()
@@ -38,16 +39,12 @@ def run_scenario(drive_index: int, controller: str = "rl", model_path: str | os.
 
 def av_ids(series) -> np.ndarray:
     """Vehicle ids of the AVs of a :class:`~trafficsmooth.evaluation.metrics.VehicleSeries`, in platoon order."""
-    from ..sim.simulator import AV
-
     return np.flatnonzero(series.kind == AV)
 
 
 def vehicle_and_leader(rec, vid: int) -> dict[str, np.ndarray]:
     """Time series of vehicle ``vid`` and of whoever is directly ahead of it (lane changes may change that):
     ``t`` (s), ``x`` (m), ``v`` (m/s), ``v_lead`` (m/s), ``gap`` (m, space gap), ``present`` (bool), each (n,)."""
-    from ..sim.simulator import VEHICLE_LENGTH
-
     n = rec.n
     mask = rec.vid[:n] == vid
     present = mask.any(axis=1)

@@ -11,6 +11,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..common.paths import NOTEBOOKS_DIR
+
 
 class ParameterError(ValueError):
     """A notebook parameter has a value that is not allowed; the message names it and what is allowed."""
@@ -107,8 +109,6 @@ def check_str(name: str, value: Any, optional: bool = False) -> str | None:
 
 def notebook_dir() -> Path:
     """The folder of the notebooks: relative notebook paths are resolved from here, whatever the cwd."""
-    from ..common.paths import NOTEBOOKS_DIR
-
     return NOTEBOOKS_DIR
 
 

@@ -10,16 +10,20 @@ from typing import Any
 
 import numpy as np
 
+from ..common.outputs import portable_path, provenance
+from ..data.drives import file_sha256 as _sha
+from ..data.drives import load_drive
+from ..data.inrix import inrix_checksums
+from ..rl.sidecars import read_sidecar
+from ..sim.fuel import MODEL_FILE
+from ..sim.lanes import PARAM_FILES
+
 
 def file_sha256(path: str | os.PathLike) -> str:
-    from ..data.drives import file_sha256 as _sha
-
     return _sha(path)
 
 
 def drive_checksums(names: Iterable[str], data_root: str | None = None) -> dict[str, str]:
-    from ..data.drives import load_drive
-
     return {n: load_drive(n, data_root).sha256 for n in names}
 
 
@@ -27,10 +31,6 @@ def input_checksums(drives: Iterable[str], data_root: str | None = None) -> dict
     """SHA-256 of the inputs every simulation reads besides the drives: the fuel model (``fuel_model``), each
     lane-change coefficient set that exists (``lane_changes:<set>``) and the real INRIX files of the drives
     that have them (``inrix:<file relative to the data folder>``)."""
-    from ..data.inrix import inrix_checksums
-    from ..sim.fuel import MODEL_FILE
-    from ..sim.lanes import PARAM_FILES
-
     sums = {"fuel_model": file_sha256(MODEL_FILE)}
     sums |= {f"lane_changes:{k}": file_sha256(f) for k, f in PARAM_FILES.items() if Path(f).is_file()}
     for name in drives:
@@ -41,8 +41,6 @@ def input_checksums(drives: Iterable[str], data_root: str | None = None) -> dict
 def model_summaries(models: Mapping[str, Path]) -> dict[str, dict]:
     """Per model tag, the training settings that shape an evaluation (from its sidecar): seed, planner
     switch, the IDM set of its humans, the spawn rule, the gap-closing settings."""
-    from ..rl.train import read_sidecar
-
     keys = ("seed", "speed_planner", "idm", "spawn", "reward", "gap_closing_accel", "gap_closing_min",
             "gap_closing_time", "iterations")
     out = {}
@@ -57,8 +55,6 @@ def record(parameters: Mapping[str, Any], drives: Iterable[str] = (), models: Ma
     """Provenance for an output: the notebook's parameters, the seed, the SHA-256 of every drive used, of
     every model (keys ``model:<tag>``) and of the other inputs (:func:`input_checksums`), and each model's
     training settings (``models``); ``extra`` entries are added at the top level."""
-    from ..common.outputs import provenance
-
     drives = list(drives)
     sums = drive_checksums(drives, data_root)
     for tag, path in (models or {}).items():
@@ -76,8 +72,6 @@ def _plain(v: Any, data_root: str | os.PathLike | None = None) -> Any:
     default lookup) become relative to it (``<data>/...`` for the data), so that no machine's absolute
     path lands in a committed sidecar."""
     if isinstance(v, Path) or (isinstance(v, str) and os.path.isabs(v)):
-        from ..common.outputs import portable_path
-
         return portable_path(v, data_root)
     if isinstance(v, tuple | list):
         return [_plain(x, data_root) for x in v]

@@ -9,6 +9,9 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..common.paths import MODELS_DIR
+from ..rl.sidecars import read_sidecar
+from ..rl.train import TrainSettings, train_or_load
 from .smoke import SMOKE
 
 SMOKE_STEPS = SMOKE.n_steps
@@ -27,8 +30,6 @@ def models_root(models_dir: str | os.PathLike, out_dir: str | os.PathLike, smoke
     """Where a notebook reads and writes models: ``models_dir``; but in smoke mode, when ``models_dir`` is the
     repository's models/ folder, the tiny smoke models go to ``out_dir/smoke_models`` instead, so that they
     never sit next to (or replace) real ones."""
-    from ..common.paths import MODELS_DIR
-
     models_dir = Path(models_dir).resolve()
     if smoke and models_dir == MODELS_DIR.resolve():
         return Path(out_dir).resolve() / "smoke_models"
@@ -51,15 +52,11 @@ def prepare_run(out_dir: Path, models_dir: Path | None, data_root: Path | None, 
 
 def paper_train_settings(seed: int, speed_planner: bool = True, iterations: int = 2500, **overrides):
     """The paper's PPO settings (§III-C), i.e. :class:`~trafficsmooth.rl.train.TrainSettings` defaults."""
-    from ..rl.train import TrainSettings
-
     return TrainSettings(seed=seed, iterations=iterations, speed_planner=speed_planner, **overrides)
 
 
 def smoke_train_settings(seed: int, speed_planner: bool = True):
     """A tiny training run for smoke tests: 2 iterations of 4 platoons x 50 steps, batch 100, 1 epoch."""
-    from ..rl.train import TrainSettings
-
     return TrainSettings(seed=seed, iterations=2, n_envs=4, n_steps=50, batch_size=100, n_epochs=1,
                          speed_planner=speed_planner, checkpoint_every=1)
 
@@ -73,8 +70,6 @@ def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = Tr
     """
     folder = model_dir(models_dir, seed, speed_planner)
     if smoke:
-        from ..rl.train import train_or_load
-
         return train_or_load(smoke_train_settings(seed, speed_planner), folder, data_root)
     path = folder / "model.zip"
     if not path.is_file():
@@ -95,8 +90,6 @@ def get_models(models_dir: str | os.PathLike, seeds: Sequence[int], speed_planne
 
 def model_settings(path: str | os.PathLike) -> dict:
     """The training parameters recorded in a model's sidecar, upgraded to today's settings (empty if none)."""
-    from ..rl.train import read_sidecar
-
     return read_sidecar(path).get("parameters", {})
 
 

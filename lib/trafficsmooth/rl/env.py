@@ -56,7 +56,6 @@ Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see 
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -65,8 +64,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ..controllers.planner import DEFAULT_TARGET_SPEED, SpeedPlanner, planner_for_drive
-from ..data.drives import Drive, load_drive, load_splits
+from ..controllers.planner import OBSERVATION_OFFSETS, make_planner_stack
+from ..data.drives import load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.idm import DEFAULT_IDM, free_road_term
 from ..sim.safety import (
@@ -86,7 +85,8 @@ HORIZON = 50
 CHUNK_STEPS = ACTION_REPEAT * HORIZON
 HISTORY = 5
 """Past AV speeds observed: the last 0.5 s at 0.1 s."""
-PLANNER_OFFSETS = (0.0, 200.0, 500.0, 1000.0)
+PLANNER_OFFSETS = OBSERVATION_OFFSETS
+"""Positions ahead of the AV (m) of the observed planner targets (the speed planner's)."""
 SPEED_SCALE = 40.0
 GAP_SCALE = 200.0
 N_POLICY_OBS = 5 + HISTORY + len(PLANNER_OFFSETS)
@@ -174,31 +174,6 @@ class EnvConfig(EpisodeSettings):
 
     def drive_names(self) -> tuple[str, ...]:
         return self.drives or tuple(load_splits()["train"])
-
-
-class ConstantPlanner:
-    """Stand-in used when the speed planner is switched off: the same target everywhere, always."""
-
-    def __init__(self, speed: float = DEFAULT_TARGET_SPEED):
-        self.speed = speed
-
-    def targets(self, t, x, offsets: Sequence[float] = PLANNER_OFFSETS, drive=0) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        return np.full((*x.shape, len(offsets)), self.speed)
-
-
-def make_planner(drive: Drive, enabled: bool, data_root: str | None = None, seed: int = 0):
-    """The drive's speed planner (real INRIX when available, else synthetic), or a constant when disabled."""
-    if not enabled:
-        return ConstantPlanner()
-    return planner_for_drive(drive, root=data_root, synthetic_if_missing=True, seed=seed)
-
-
-def make_planner_stack(drives: Sequence[Drive], enabled: bool, data_root: str | None = None):
-    """One planner for several drives (query with ``drive=index``), or a constant when disabled."""
-    if not enabled:
-        return ConstantPlanner()
-    return SpeedPlanner.stack([make_planner(d, True, data_root, seed=i) for i, d in enumerate(drives)])
 
 
 def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,

@@ -32,6 +32,7 @@ from ..data.drives import file_sha256
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from .policy import PolicyController
+from .sidecars import read_sidecar
 
 OPSET = 17
 INPUT_NAME = "obs"
@@ -65,8 +66,6 @@ class _Actor(th.nn.Module):
 def export_onnx(model_path: str | Path, out: str | Path) -> Path:
     """Export the policy of ``model_path`` (a model saved by :mod:`trafficsmooth.train`) to ``out``."""
     import onnx
-
-    from .train import read_sidecar
 
     out = Path(out)
     if out.suffix != ".onnx":

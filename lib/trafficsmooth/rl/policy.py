@@ -16,12 +16,15 @@ from pathlib import Path
 
 import numpy as np
 import torch as th
+from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
+from ..controllers.planner import ConstantPlanner, make_planner
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import Simulator
-from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, make_planner, observe_av
+from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
+from .sidecars import read_sidecar
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
 
@@ -74,6 +77,14 @@ class AugmentedValuePolicy(ActorCriticPolicy):
         return data
 
 
+def load_ppo(path: str | Path, env=None, device: str = "cpu", **kwargs) -> PPO:
+    """``PPO.load`` of a model saved by :mod:`trafficsmooth.rl.train`, its policy class given rather than
+    unpickled: the models store it by the import path it had when they were trained (the first ones as
+    ``trafficsmooth.policy.AugmentedValuePolicy``, a module that no longer exists). ``env`` and ``kwargs``
+    go to ``PPO.load``; the only way the package loads a model."""
+    return PPO.load(path, env=env, device=device, custom_objects={"policy_class": AugmentedValuePolicy}, **kwargs)
+
+
 def check_policy(policy, path: str | Path) -> None:
     """Raise ValueError naming ``path`` unless ``policy`` can drive an AV: a Box observation of at least the
     :data:`~trafficsmooth.rl.env.N_POLICY_OBS` policy entries and one continuous action (m/s^2)."""
@@ -116,16 +127,12 @@ class PolicyController:
     def load(cls, path: str | Path, **kwargs) -> PolicyController:
         """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch
         and the gap-closing acceleration and threshold."""
-        from stable_baselines3 import PPO
-
-        from .train import read_sidecar
-
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
         record = read_sidecar(path)
         try:
-            model = PPO.load(path, device="cpu")
+            model = load_ppo(path)
         except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as e:
             cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
             raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
@@ -152,8 +159,6 @@ class PolicyController:
     def reset(self, sim: Simulator, drive=None) -> None:
         self.planner = make_planner(drive, self.speed_planner, self.data_root) if drive is not None else None
         if self.planner is None:
-            from .env import ConstantPlanner
-
             self.planner = ConstantPlanner()
         v = sim.state.v[sim.av_rows, sim.av_cols]
         self.recent = np.repeat(v[:, None], HISTORY + 1, axis=1)

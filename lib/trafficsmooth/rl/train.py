@@ -42,9 +42,8 @@ from tqdm.auto import tqdm
 
 from ..common import cli
 from ..common.outputs import atomic_path, json_text, provenance, write_json
-from ..data.drives import file_sha256, load_drive, load_splits
+from ..data.drives import file_sha256
 from ..sim.idm import IDM_SETS
-from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import SPAWN_RULES
 from .env import (
     EPISODE_ENDS,
@@ -55,7 +54,8 @@ from .env import (
     EpisodeSettings,
     TrafficSmoothingVecEnv,
 )
-from .policy import NET_ARCH, AugmentedValuePolicy
+from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo
+from .sidecars import cached_model, data_checksums, model_differences, setting_differences, upgrade_parameters
 
 
 @dataclass(frozen=True)
@@ -136,42 +136,6 @@ class SettingError(ValueError):
 SETTING_CHOICES = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "reward": tuple(REWARD_SETS),
                    "idm": tuple(IDM_SETS)}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
-
-LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
-                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME}
-"""Values of settings added after the first models were trained, as those models implicitly had them."""
-
-
-def upgrade_parameters(params: dict) -> dict:
-    """A sidecar's ``parameters`` in today's :class:`TrainSettings` form: settings added later get the
-    value older runs implicitly used, and ``horizon_is_terminal`` becomes ``episode_end``."""
-    out = dict(params)
-    if "horizon_is_terminal" in out:
-        out["episode_end"] = "terminal" if out.pop("horizon_is_terminal") else "time_limit"
-    for k, v in LEGACY_DEFAULTS.items():
-        out.setdefault(k, v)
-    return out
-
-
-def read_sidecar(model_path: str | os.PathLike) -> dict:
-    """The sidecar record of ``model.zip`` (``model.json``) with upgraded ``parameters``; {} if missing."""
-    sidecar = Path(model_path).with_suffix(".json")
-    if not sidecar.is_file():
-        return {}
-    try:
-        record = json.loads(sidecar.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{sidecar}: not a model sidecar (invalid JSON: {e}); delete it or retrain") from None
-    if not isinstance(record, dict) or not isinstance(record.get("parameters", {}), dict):
-        raise ValueError(f"{sidecar}: not a model sidecar (expected a JSON object with 'parameters')")
-    record["parameters"] = upgrade_parameters(record.get("parameters", {}))
-    return record
-
-
-def data_checksums(data_root: str | None = None) -> dict[str, str]:
-    """SHA-256 of the training drives (by name)."""
-    return {n: load_drive(n, data_root).sha256 for n in load_splits()["train"]}
-
 
 class ProgressLogger(BaseCallback):
     """One CSV row per PPO iteration (reward terms, episode MPG, losses), a progress bar, checkpoints."""
@@ -360,37 +324,6 @@ class OutputConflict(ValueError):
     """``--out`` holds a finished model, or checkpoints, of other settings: refused unless ``overwrite``."""
 
 
-def _differences(recorded: dict, settings: TrainSettings) -> list[str]:
-    wanted = json.loads(json.dumps(asdict(settings)))
-    return [f"{k} ({recorded.get(k, 'absent')!r} there, {wanted.get(k, 'absent')!r} requested)"
-            for k in sorted(set(recorded) | set(wanted)) if recorded.get(k) != wanted.get(k)]
-
-
-def model_differences(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None
-                      ) -> list[str] | None:
-    """How the finished model in ``out_dir`` differs from what ``settings`` and the data would train: None when
-    there is no ``model.zip``, [] when it matches (same settings, same data checksums, the model's bytes the
-    ones its sidecar names), else one entry per difference."""
-    model_path = Path(out_dir) / "model.zip"
-    if not model_path.is_file():
-        return None
-    if not model_path.with_suffix(".json").is_file():
-        return ["model.zip has no sidecar model.json (its settings are unknown)"]
-    record = read_sidecar(model_path)
-    diffs = _differences(record.get("parameters", {}), settings)
-    if record.get("data_sha256") != data_checksums(data_root):
-        diffs.append("data_sha256 (the training drives' checksums differ)")
-    recorded_sha = record.get("model_sha256")
-    if recorded_sha is not None and recorded_sha != file_sha256(model_path):
-        diffs.append("model_sha256 (model.zip is not the model its sidecar describes)")
-    return diffs
-
-
-def cached_model(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None) -> Path | None:
-    """``out_dir/model.zip`` if its sidecar records exactly these settings and data checksums, else None."""
-    return Path(out_dir) / "model.zip" if model_differences(settings, out_dir, data_root) == [] else None
-
-
 RESUMABLE_ACROSS = ("iterations", "checkpoint_every")
 """Settings a checkpoint may differ in and still be resumed: a run's first N iterations do not depend on how
 many follow (constant learning rate and clip range) nor on how often it saves."""
@@ -408,12 +341,13 @@ def _resumable_checkpoint(settings: TrainSettings, out_dir: Path, resume: bool, 
     recorded = json.loads(ckpt[0].with_suffix(".json").read_text()).get("parameters")
     if recorded is not None:  # a prefix of this run: the same settings but for the length and the saving
         recorded = {**upgrade_parameters(recorded), **{k: getattr(settings, k) for k in RESUMABLE_ACROSS}}
-    if resume and recorded is not None and not _differences(recorded, settings) and ckpt[1] <= settings.iterations:
+    if (resume and recorded is not None and not setting_differences(recorded, settings)
+            and ckpt[1] <= settings.iterations):
         return ckpt
     if resume and not overwrite:
         why = ("its settings are not recorded" if recorded is None
                else f"it is past iteration {settings.iterations}" if ckpt[1] > settings.iterations
-               else "its settings differ: " + ", ".join(_differences(recorded, settings)))
+               else "its settings differ: " + ", ".join(setting_differences(recorded, settings)))
         raise OutputConflict(f"{out_dir}: the last checkpoint ({ckpt[0].name}) is of another training ({why}); "
                              "pass --fresh to delete the checkpoints and start over, or choose another --out")
     for stale in (out_dir / "checkpoints").glob("iter_*"):
@@ -452,7 +386,7 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     env = TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root),
                                  seed=settings.seed * 100_003 + start_it, per_env_info=False)
     if ckpt is not None:
-        model = PPO.load(ckpt[0], env=env, device="cpu")
+        model = load_ppo(ckpt[0], env=env)
         exact = restore_checkpoint_state(model, ckpt[0])
         _trim_progress(partial, start_it)
         print(f"{out_dir}: resuming from iteration {start_it} of {settings.iterations}"

@@ -31,6 +31,7 @@ from tqdm.auto import tqdm
 
 from ..common import cli
 from .idm import IDM_SETS, idm_params
+from .lanes import LaneChanger
 from .safety import AV_MAX_ACCEL, AV_MAX_DECEL, AV_MAX_SPEED
 from .simulator import AV, EMPTY, HUMAN, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 
@@ -110,8 +111,6 @@ def run_batch(rng: np.random.Generator, n_envs: int, n_steps: int, n_followers: 
     sim = Simulator(platoon, LeaderSchedule(x_lead, v_lead, accel), idm=p, spawn=spawn, capacity=capacity)
     changer = None
     if lane_changes is not None:
-        from .lanes import LaneChanger
-
         changer = LaneChanger.for_simulator(sim, lane_changes, rng)
     human_cap = max(p.v0, MAX_LEADER_SPEED) + TOLERANCE
     res = BatchResult(n_envs, profiles_lc=n_envs if lane_changes is not None else 0)

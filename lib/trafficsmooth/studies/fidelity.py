@@ -24,9 +24,15 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from ..common.outputs import atomic_path, write_json
+from ..controllers.base import IDMController
+from ..data.drives import eval_drive, file_sha256, load_drive
+from ..evaluation.evaluate import baseline_metrics, compare_runs, make_controller, simulate
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
-from ..sim.idm import DEFAULT_IDM
-from ..sim.simulator import AV
+from ..rl.sidecars import read_sidecar
+from ..sim.idm import DEFAULT_IDM, idm_params
+from ..sim.simulator import AV, Platoon
+from .table1 import PAPER_TABLE1, RUN_COLUMNS, config_label, paper_value, penetration_label
 
 WAVE_TREND_S = 120.0
 """Length (s) of the moving average removed from a speed trace before its wave amplitude is measured."""
@@ -104,13 +110,6 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     equilibrium, or the authors' rule for an IDM set without equilibrium at some drive's first speed;
     column ``spawn``).
     """
-    from ..data.drives import eval_drive, load_drive
-    from ..evaluation.evaluate import baseline_metrics, compare_runs, make_controller, simulate
-    from ..rl.train import read_sidecar
-    from ..sim.idm import idm_params
-    from ..sim.simulator import Platoon
-    from .table1 import RUN_COLUMNS, config_label, paper_value, penetration_label
-
     if idm is None:
         sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
         if len(sets) != 1:
@@ -152,9 +151,6 @@ def _drive_smoothing(drive, drive_index: int, rl_recs: Mapping[tuple[int, int], 
                      kw: dict) -> list[pd.DataFrame]:
     """Per-slot smoothing of one drive's RL runs ``{(seed, av_every): record}`` and of its all-IDM platoon,
     over their common window."""
-    from ..evaluation.evaluate import IDMController, simulate
-    from ..sim.simulator import Platoon
-
     idm_rec = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kw).recorder
     av_slots = sorted({int(c) for r in rl_recs.values() for c in np.flatnonzero(r.kind[0] == AV)})
     window = common_window([idm_rec, *rl_recs.values()], av_slots)
@@ -269,8 +265,6 @@ def distance_to_paper(cells: pd.DataFrame, smoothing: pd.DataFrame | None = None
 
 
 def _model_sha(paths: Mapping[int, os.PathLike]) -> dict[str, str]:
-    from ..data.drives import file_sha256
-
     return {str(s): file_sha256(p) for s, p in sorted(paths.items())}
 
 
@@ -292,8 +286,6 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
     """
     import json
     from pathlib import Path
-
-    from ..common.outputs import atomic_path, write_json
 
     out_dir = Path(out_dir)
     all_runs, all_smooth, summary = [], [], []
@@ -387,8 +379,6 @@ def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) 
 def dot_plot_data(runs: pd.DataFrame, definition: str = "paper") -> tuple[list[str], dict, dict]:
     """Cells of Table I in the paper's order as labels ("6 · 4% w/o LC"), the per-seed gains of each cell
     (by ``definition``) and the paper's value, for :func:`trafficsmooth.viz.plots.table1_dots`."""
-    from .table1 import PAPER_TABLE1
-
     col = f"mpg_gain_pct_{definition}"
     labels, values, paper = [], {}, {}
     for config in PAPER_TABLE1:

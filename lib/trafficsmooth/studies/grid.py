@@ -34,7 +34,9 @@ from typing import Any
 
 from ..common import cli
 from ..common.paths import FIGURES_DIR, REPO_ROOT
-from ..rl.train import SETTING_CHOICES, TrainSettings, cached_model, model_differences
+from ..rl.sidecars import cached_model, model_differences
+from ..rl.train import SETTING_CHOICES, TrainSettings
+from .fidelity import evaluate_grid
 
 
 @dataclass(frozen=True)
@@ -262,8 +264,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{state:7s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}{note}")
         return 0
     if args.command == "evaluate":
-        from .fidelity import evaluate_grid
-
         _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only,
                                       eval_spawn_authors=args.eval_spawn_authors)
         print(summary.to_string(index=False))

@@ -29,6 +29,11 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from ..data.drives import catalogue, eval_drive, load_drive
+from ..evaluation.bounds import captured_share, physical_bound
+from ..evaluation.evaluate import compare, gap_closing_of, make_controller
+from .grid import load_grid
+
 PENETRATIONS_PCT = (1, 2, 4, 7, 10, 15, 20, 100)
 """Penetration rates of the sweep (%); each is realised as one AV every round(100 / p) followers."""
 GAP_THRESHOLDS = ((60.0, 3.0), (60.0, 6.0), (120.0, 3.0), (120.0, 6.0), (120.0, 9.0), (240.0, 6.0),
@@ -87,8 +92,6 @@ _CONTROLLERS: dict = {}
 
 
 def _controller(spec: ControllerSpec, data_root: str | None):
-    from ..evaluation.evaluate import make_controller
-
     key = (spec, data_root)
     if key not in _CONTROLLERS:
         _CONTROLLERS[key] = make_controller(spec.name, spec.model, data_root=data_root)
@@ -97,9 +100,6 @@ def _controller(spec: ControllerSpec, data_root: str | None):
 
 def run_job(job: Job) -> dict:
     """The metrics row of one job: its tags, drive, controller, AV spacing, h_max and :data:`RUN_METRICS`."""
-    from ..data.drives import load_drive
-    from ..evaluation.evaluate import compare, gap_closing_of
-
     drive = load_drive(job.drive, job.data_root)
     controller = _controller(job.controller, job.data_root)
     g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
@@ -162,9 +162,6 @@ def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     ``share_of_bound`` (the share of the possible gain captured) and ``bound_gain_pct`` (the bound's gain
     over the all-IDM platoon).
     """
-    from ..data.drives import eval_drive, load_drive
-    from ..evaluation.bounds import captured_share, physical_bound
-
     specs = rl_specs(models) + classic_specs(classic)
     jobs = [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, tags=(("drive_index", i),))
             for i in drives for k in av_every for spec in specs]
@@ -215,8 +212,6 @@ def penetration_runs(models: Mapping[int, str | os.PathLike], penetrations: Sequ
                      n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
                      workers: int = 1, progress: bool = True) -> pd.DataFrame:
     """The controllers at every penetration rate on every evaluation drive (column ``target_pct``)."""
-    from ..data.drives import eval_drive
-
     specs = rl_specs(models) + classic_specs(classic)
     jobs = [Job(eval_drive(i), spec, penetration_av_every(p), n_vehicles, n_steps, data_root=data_root,
                 tags=(("drive_index", i), ("target_pct", float(p))))
@@ -231,8 +226,6 @@ def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
                        progress: bool = True) -> pd.DataFrame:
     """The policies under each h_max = max(g, τ v) of ``thresholds`` (applied by the wrapper and shown to the
     policy in its observation), at evaluation time only."""
-    from ..data.drives import eval_drive
-
     for g, tau in thresholds:
         if not (g > 0 and tau > 0):
             raise ValueError(f"thresholds: every (g, τ) must be positive, got ({g}, {tau})")
@@ -248,9 +241,6 @@ def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int]
     """The finished models of a grid file of h_max retrainings (``grids/gap_threshold.toml``), each evaluated
     under the threshold it was trained with (column ``trained_for``: the configuration's name). Empty when
     no model of the grid is finished."""
-    from ..data.drives import eval_drive
-    from .grid import load_grid
-
     grid = load_grid(grid_file)
     jobs = [Job(eval_drive(i), ControllerSpec("rl", str(path), seed), av_every, n_vehicles, n_steps,
                 data_root=data_root, tags=(("drive_index", i), ("trained_for", cfg.name)))
@@ -261,8 +251,6 @@ def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int]
 def generalisation_drives(directions: Sequence[str] = ("west", "east"), data_root: str | None = None,
                           include_training: bool = False) -> pd.DataFrame:
     """The drives of ``directions`` with their role (train / eval N / unseen), waviness and INRIX availability."""
-    from ..data.drives import catalogue
-
     frames = [catalogue(d, data_root) for d in directions]
     table = pd.concat(frames, ignore_index=True)
     table["role"] = table["role"].replace("", "unseen")

@@ -43,8 +43,11 @@ from typing import Any
 import pandas as pd
 
 from ..common import cli
+from ..common.outputs import portable_path, provenance, save_table
 from ..common.paths import OUTPUT_DIR, REPO_ROOT
-from ..rl.train import TrainSettings, cached_model
+from ..rl.sidecars import cached_model, read_sidecar
+from ..rl.train import TrainSettings, train
+from . import fidelity
 from .grid import check_setting
 
 FILE_KEYS = ("name", "description", "grid", "fixed", "seeds", "evaluation", "dir")
@@ -158,8 +161,6 @@ def _train_trial(config: dict) -> None:
     import torch
     from ray import tune
 
-    from ..rl.train import train
-
     torch.set_num_threads(1)
     settings = TrainSettings(**config["settings"])
     train(settings, config["out_dir"], config["data_root"], resume=True,
@@ -259,9 +260,6 @@ def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = Non
 def evaluate_sweep(sweep: Sweep, data_root: str | None = None, progress: bool = True) -> pd.DataFrame:
     """One row per finished trial: name, overrides, seed, final reward per step, each Table I cell (paper's
     MPG definition, column ``<index> <penetration>% <lc>``) and the distance to the paper's Table I."""
-    from ..rl.train import read_sidecar
-    from . import fidelity
-
     ev = dict(sweep.evaluation or {})
     rows = []
     for t in sweep.trials:
@@ -295,8 +293,6 @@ def run_sweep(path: str | os.PathLike, cpus: int | None = None, address: str | N
               ) -> pd.DataFrame:
     """Train (what is pending) and evaluate a sweep file, write ``<dir>/results.{csv,md,json}``, return the
     table. The function behind ``python -m trafficsmooth.sweep``, callable from a notebook."""
-    from ..common.outputs import portable_path, provenance, save_table
-
     sweep = load_sweep(path)
     ran = train_sweep(sweep, cpus, address, data_root, verbose, storage)
     table = evaluate_sweep(sweep, data_root, progress=verbose > 0)
@@ -317,8 +313,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
     ap.add_argument("--status", action="store_true", help="list the trials, done or pending, and stop")
     args = ap.parse_args(argv)
-    from ..common.outputs import portable_path
-
     sweep = load_sweep(args.file)
     if args.status:
         todo = {t.name for t in pending(sweep, args.data_root)}

@@ -16,7 +16,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..data.drives import eval_drive, load_drive
+from ..evaluation.evaluate import compare, make_controller
+from ..rl.sidecars import read_sidecar
 from ..sim.idm import DEFAULT_IDM
+from ..sim.lanes import load_lane_change_params
 
 PAPER_TABLE1: dict[str, tuple[float, ...]] = {
     "10% w/o LC": (7.33, 10.87, 14.65, 15.02, 22.58, 28.98),
@@ -87,17 +91,12 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
     """
     from tqdm.auto import tqdm
 
-    from ..data.drives import eval_drive, load_drive
-    from ..evaluation.evaluate import compare, make_controller
-
     lane_ok: dict[str | None, str] = {}
     for lc in lane_changes:
         if lc is None:
             lane_ok[lc] = ""
             continue
         try:
-            from ..sim.lanes import load_lane_change_params
-
             load_lane_change_params(lc)
             lane_ok[lc] = ""
         except (ImportError, ValueError, OSError) as e:
@@ -105,8 +104,6 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
             warnings.warn(lane_ok[lc], stacklevel=2)
     drive_objs = {i: load_drive(eval_drive(i), data_root) for i in drives}
     if idm is None:
-        from ..rl.train import read_sidecar
-
         sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
         if len(sets) > 1:
             raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")

@@ -1,0 +1,86 @@
+"""The sidecar ``model.json`` next to every trained ``model.zip``: reading it, upgrading the parameters of older
+models, and whether a finished model matches the settings and data a training would use.
+
+Its own module so that the policy, the export, the registry and the studies read sidecars without importing
+the training code (and :mod:`trafficsmooth.rl.train` imports :mod:`trafficsmooth.rl.policy`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..data.drives import file_sha256, load_drive, load_splits
+from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+
+if TYPE_CHECKING:
+    from .train import TrainSettings
+
+LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
+                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME}
+"""Values of settings added after the first models were trained, as those models implicitly had them."""
+
+
+def upgrade_parameters(params: dict) -> dict:
+    """A sidecar's ``parameters`` in today's :class:`TrainSettings` form: settings added later get the
+    value older runs implicitly used, and ``horizon_is_terminal`` becomes ``episode_end``."""
+    out = dict(params)
+    if "horizon_is_terminal" in out:
+        out["episode_end"] = "terminal" if out.pop("horizon_is_terminal") else "time_limit"
+    for k, v in LEGACY_DEFAULTS.items():
+        out.setdefault(k, v)
+    return out
+
+
+def read_sidecar(model_path: str | os.PathLike) -> dict:
+    """The sidecar record of ``model.zip`` (``model.json``) with upgraded ``parameters``; {} if missing."""
+    sidecar = Path(model_path).with_suffix(".json")
+    if not sidecar.is_file():
+        return {}
+    try:
+        record = json.loads(sidecar.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{sidecar}: not a model sidecar (invalid JSON: {e}); delete it or retrain") from None
+    if not isinstance(record, dict) or not isinstance(record.get("parameters", {}), dict):
+        raise ValueError(f"{sidecar}: not a model sidecar (expected a JSON object with 'parameters')")
+    record["parameters"] = upgrade_parameters(record.get("parameters", {}))
+    return record
+
+
+def data_checksums(data_root: str | None = None) -> dict[str, str]:
+    """SHA-256 of the training drives (by name)."""
+    return {n: load_drive(n, data_root).sha256 for n in load_splits()["train"]}
+
+
+def setting_differences(recorded: dict, settings: TrainSettings) -> list[str]:
+    wanted = json.loads(json.dumps(asdict(settings)))
+    return [f"{k} ({recorded.get(k, 'absent')!r} there, {wanted.get(k, 'absent')!r} requested)"
+            for k in sorted(set(recorded) | set(wanted)) if recorded.get(k) != wanted.get(k)]
+
+
+def model_differences(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None
+                      ) -> list[str] | None:
+    """How the finished model in ``out_dir`` differs from what ``settings`` and the data would train: None when
+    there is no ``model.zip``, [] when it matches (same settings, same data checksums, the model's bytes the
+    ones its sidecar names), else one entry per difference."""
+    model_path = Path(out_dir) / "model.zip"
+    if not model_path.is_file():
+        return None
+    if not model_path.with_suffix(".json").is_file():
+        return ["model.zip has no sidecar model.json (its settings are unknown)"]
+    record = read_sidecar(model_path)
+    diffs = setting_differences(record.get("parameters", {}), settings)
+    if record.get("data_sha256") != data_checksums(data_root):
+        diffs.append("data_sha256 (the training drives' checksums differ)")
+    recorded_sha = record.get("model_sha256")
+    if recorded_sha is not None and recorded_sha != file_sha256(model_path):
+        diffs.append("model_sha256 (model.zip is not the model its sidecar describes)")
+    return diffs
+
+
+def cached_model(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None) -> Path | None:
+    """``out_dir/model.zip`` if its sidecar records exactly these settings and data checksums, else None."""
+    return Path(out_dir) / "model.zip" if model_differences(settings, out_dir, data_root) == [] else None

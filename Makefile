@@ -32,8 +32,9 @@ test: $(STAMP)            ## all tests (about 5 min on 2 cores)
 test-fast: $(STAMP)       ## tests without the slow ones
 	$(PY) -m pytest -q -m "not slow"
 
-lint: $(STAMP)
+lint: $(STAMP)            ## ruff, then the package's layer contracts (import-linter, [tool.importlinter] in pyproject.toml)
 	$(PY) -m ruff check lib tests scripts notebooks
+	$(VENV)/bin/lint-imports
 
 notebooks: $(STAMP)       ## pair notebooks/X.py and X.ipynb (jupytext: the one edited last updates the other), clear outputs
 	$(PY) -m jupytext --sync $(wildcard notebooks/*.py notebooks/*.ipynb)

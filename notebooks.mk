@@ -30,8 +30,8 @@ MODEL_SEED := $(firstword $(SEEDS))
 NB := notebooks
 
 # A make-level variant: the values of SEEDS, ABLATION_SEEDS and ITERATIONS that differ from the defaults above,
-# named as trafficsmooth.notebook_run.variant_name names a notebook's overrides (key=value sorted by key, joined
-# with commas, a list's items with "-"). Its figures go to figures/variants/make/<variant>/ and, when ITERATIONS
+# named as trafficsmooth.notebook.notebook_run.variant_name names a notebook's overrides (key=value sorted by key,
+# joined with commas, a list's items with "-"). Its figures go to figures/variants/make/<variant>/ and, when ITERATIONS
 # differs (the only one that changes the models), its models to models/variants/<iterations=N>/; every notebook
 # run is then given -p out_dir (and -p models_dir) explicitly. Without a variant the notebooks' defaults apply.
 empty :=
@@ -105,7 +105,7 @@ $(MODELS_DIR)/noplanner_seed%/model.zip: | $(STAMP)
 # ---- training curves (and training_summary): every seed, the models are reused -----------------------------
 # (the no-planner runs name their outputs with -p suffix _noplanner: their seeds, ABLATION_SEEDS, are not the
 # notebooks' defaults, and a run with other parameters than the defaults that names no suffix writes into
-# figures/variants/<notebook>/..., see trafficsmooth.notebook_run)
+# figures/variants/<notebook>/..., see trafficsmooth.notebook.notebook_run)
 $(call output,train,$(FIG)/training_curves.png,training_curves training_summary)
 $(FIG)/training_curves.png: $(PLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_planner,-p seeds "$(SEEDS)" -p iterations $(ITERATIONS) -p speed_planner True)

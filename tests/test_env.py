@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from trafficsmooth.controllers.planner import DEFAULT_TARGET_SPEED
 from trafficsmooth.rl.env import (
-    DEFAULT_TARGET_SPEED,
     HORIZON,
     N_POLICY_OBS,
     N_VALUE_ONLY_OBS,

@@ -10,6 +10,7 @@ batched forward pass, holding each action for ``action_repeat`` steps as in trai
 
 from __future__ import annotations
 
+import json
 import pickle
 import zipfile
 from pathlib import Path
@@ -77,12 +78,26 @@ class AugmentedValuePolicy(ActorCriticPolicy):
         return data
 
 
+def stored_policy_module(path: str | Path) -> str | None:
+    """The module that ``path`` (an SB3 zip) names for its policy class, or None if it cannot say."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return json.loads(z.read("data"))["policy_class"]["__module__"]
+    except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile):
+        return None
+
+
 def load_ppo(path: str | Path, env=None, device: str = "cpu", **kwargs) -> PPO:
-    """``PPO.load`` of a model saved by :mod:`trafficsmooth.rl.train`, its policy class given rather than
-    unpickled: the models store it by the import path it had when they were trained (the first ones as
-    ``trafficsmooth.policy.AugmentedValuePolicy``, a module that no longer exists). ``env`` and ``kwargs``
-    go to ``PPO.load``; the only way the package loads a model."""
-    return PPO.load(path, env=env, device=device, custom_objects={"policy_class": AugmentedValuePolicy}, **kwargs)
+    """``PPO.load`` of a model saved by :mod:`trafficsmooth.rl.train`; the only way the package loads a model.
+
+    A model stores its policy class by the import path it had when it was trained (the committed ones:
+    ``trafficsmooth.policy.AugmentedValuePolicy``, a module that no longer exists): one whose class comes from
+    this package gets :class:`AugmentedValuePolicy` instead of unpickling it; any other keeps its own class (and
+    :func:`check_policy` then says why it is not a policy of ours). ``env`` and ``kwargs`` go to ``PPO.load``."""
+    module = stored_policy_module(path)
+    if module is not None and (module == "trafficsmooth" or module.startswith("trafficsmooth.")):
+        kwargs["custom_objects"] = {"policy_class": AugmentedValuePolicy, **kwargs.get("custom_objects", {})}
+    return PPO.load(path, env=env, device=device, **kwargs)
 
 
 def check_policy(policy, path: str | Path) -> None:

@@ -78,7 +78,8 @@ def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
 def test_every_command_has_help(module, capsys):
     import importlib
 
-    main = importlib.import_module(f"trafficsmooth.{module}").main
+    entry = f"trafficsmooth.{module}" + (".__main__" if module == "data" else "")  # data is a package
+    main = importlib.import_module(entry).main
     with pytest.raises(SystemExit) as done:
         main(["--help"])
     assert done.value.code == 0 and "usage: python -m trafficsmooth." in capsys.readouterr().out

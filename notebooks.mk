@@ -30,8 +30,8 @@ MODEL_SEED := $(firstword $(SEEDS))
 NB := notebooks
 
 # A make-level variant: the values of SEEDS, ABLATION_SEEDS and ITERATIONS that differ from the defaults above,
-# named as trafficsmooth.notebook_run.variant_name names a notebook's overrides (key=value sorted by key, joined
-# with commas, a list's items with "-"). Its figures go to figures/variants/make/<variant>/ and, when ITERATIONS
+# named as trafficsmooth.notebook.notebook_run.variant_name names a notebook's overrides (key=value sorted by key,
+# joined with commas, a list's items with "-"). Its figures go to figures/variants/make/<variant>/ and, when ITERATIONS
 # differs (the only one that changes the models), its models to models/variants/<iterations=N>/; every notebook
 # run is then given -p out_dir (and -p models_dir) explicitly. Without a variant the notebooks' defaults apply.
 empty :=
@@ -61,7 +61,7 @@ PAPERMILL = $(PY) -m papermill -k python3 --cwd $(NB) --no-progress-bar
 # Library code and data a figure depends on (models do not depend on it: retraining takes hours): for each
 # notebook, the modules it imports and what they import in turn (scripts/notebook_deps.py writes them into
 # output/notebook_deps.mk as LIB_<notebook>); the whole package if that file cannot be made.
-NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*.json)
+NB_LIB := $(wildcard lib/trafficsmooth/*.py lib/trafficsmooth/*/*.py lib/trafficsmooth/*/*/*.py lib/trafficsmooth/*/*.json)
 NB_DEPS := output/notebook_deps.mk
 DEPS_OF := $(wildcard $(NB)/*.py) scripts/validate_synthetic_inrix.py
 $(NB_DEPS): scripts/notebook_deps.py $(DEPS_OF) $(NB_LIB)
@@ -105,7 +105,7 @@ $(MODELS_DIR)/noplanner_seed%/model.zip: | $(STAMP)
 # ---- training curves (and training_summary): every seed, the models are reused -----------------------------
 # (the no-planner runs name their outputs with -p suffix _noplanner: their seeds, ABLATION_SEEDS, are not the
 # notebooks' defaults, and a run with other parameters than the defaults that names no suffix writes into
-# figures/variants/<notebook>/..., see trafficsmooth.notebook_run)
+# figures/variants/<notebook>/..., see trafficsmooth.notebook.notebook_run)
 $(call output,train,$(FIG)/training_curves.png,training_curves training_summary)
 $(FIG)/training_curves.png: $(PLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_planner,-p seeds "$(SEEDS)" -p iterations $(ITERATIONS) -p speed_planner True)
@@ -149,8 +149,8 @@ KEPT_STEMS := lane_change_detector_examples lane_change_fit lane_change_coeffici
 ifeq ($(MAKE_VARIANT),)
 CALIBRATION_RUN := output/lane_change_calibration.done
 $(CALIBRATED): $(CALIBRATION_RUN) ;
-$(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/lane_calibration/*.py) \
-                    lib/trafficsmooth/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
+$(CALIBRATION_RUN): $(NB)/lane_change_calibration.ipynb $(wildcard lib/trafficsmooth/studies/lane_calibration/*.py) \
+                    lib/trafficsmooth/sim/lanes.py $(if $(wildcard $(CALIBRATED)),,FORCE) | $(STAMP)
 	$(call run_nb,lane_change_calibration,lane_change_calibration,) && touch $@
 endif
 FORCE:

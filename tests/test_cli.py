@@ -6,7 +6,11 @@ import sys
 
 import pytest
 
-from trafficsmooth import cli, data, evaluate, grid, train
+from trafficsmooth.common import cli
+from trafficsmooth.data import drives as data
+from trafficsmooth.evaluation import evaluate
+from trafficsmooth.rl import train
+from trafficsmooth.studies import grid
 
 BAD_CALLS = [
     (evaluate.main, ["--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),
@@ -55,7 +59,7 @@ def test_usage_error_from_the_shell():
 
 def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
     """The planner of an RL controller reads INRIX from --data-root, not from the default folder."""
-    from trafficsmooth.data import data_root
+    from trafficsmooth.data.drives import data_root
 
     seen = {}
 
@@ -74,7 +78,8 @@ def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
 def test_every_command_has_help(module, capsys):
     import importlib
 
-    main = importlib.import_module(f"trafficsmooth.{module}").main
+    entry = f"trafficsmooth.{module}" + (".__main__" if module == "data" else "")  # data is a package
+    main = importlib.import_module(entry).main
     with pytest.raises(SystemExit) as done:
         main(["--help"])
     assert done.value.code == 0 and "usage: python -m trafficsmooth." in capsys.readouterr().out

@@ -345,8 +345,6 @@ def test_a_non_finite_av_command_in_the_simulator():
 
 def test_the_available_memory_counts_a_cgroups_inactive_page_cache_as_free(tmp_path):
     """memory.current includes the page cache (the drives just read): its inactive part is reclaimable."""
-    from trafficsmooth import evaluate
-
     (tmp_path / "meminfo").write_text("MemTotal: 100000000 kB\nMemAvailable: 90000000 kB\n")
     cgroup = tmp_path / "cgroup"
     cgroup.mkdir()

@@ -93,9 +93,10 @@ def test_follower_stopper_needs_the_drive_for_the_planner():
 
 def test_a_policy_trained_with_the_planner_needs_the_drive_as_the_follower_stopper_does():
     """One behaviour for every controller that reads the speed planner: no drive, a ValueError saying so."""
-    from trafficsmooth.env import ConstantPlanner, EnvConfig, TrafficSmoothingVecEnv
-    from trafficsmooth.policy import PolicyController
-    from trafficsmooth.train import TrainSettings, build_model
+    from trafficsmooth.controllers.planner import ConstantPlanner
+    from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.rl.train import TrainSettings, build_model
 
     settings = TrainSettings(n_envs=1, n_steps=30, batch_size=30, speed_planner=False)
     policy = build_model(settings, TrafficSmoothingVecEnv(1, EnvConfig(speed_planner=False), seed=0)).policy

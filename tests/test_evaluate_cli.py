@@ -5,9 +5,9 @@ import json
 
 import pandas as pd
 
-from trafficsmooth import evaluate
-from trafficsmooth.data import load_drive
-from trafficsmooth.evaluate import baseline_metrics, emissions_path, main
+from trafficsmooth.data.drives import load_drive
+from trafficsmooth.evaluation import evaluate
+from trafficsmooth.evaluation.evaluate import baseline_metrics, emissions_path, main
 
 
 def test_every_drive_gets_its_own_emissions_file_and_is_simulated_once(tmp_path, capsys, monkeypatch):

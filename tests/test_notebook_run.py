@@ -138,7 +138,7 @@ def test_other_parameters_write_a_variant_folder():
     # models_overview has no suffix: its outputs are protected the same way
     assert _run("models_overview", v_max=30).out_dir == FIGURES / "variants" / "models_overview" / "v_max=30"
     # neutral parameters, and the default folders given explicitly, are no overrides
-    from trafficsmooth.data import data_root as default_data_root
+    from trafficsmooth.data.drives import data_root as default_data_root
 
     assert _run("classic_controllers", workers=1, data_root=str(default_data_root())).out_dir == FIGURES
     assert _run("table1_mpg", models_dir=str(MODELS)).out_dir == FIGURES
@@ -360,7 +360,7 @@ def test_a_misspelt_parameter_fails_naming_it(tmp_path):
 
 
 def test_papermill_inject_paths_are_not_unknown_parameters():
-    from trafficsmooth.notebook_run import unknown_parameters
+    from trafficsmooth.notebook.notebook_run import unknown_parameters
 
     namespace = {"PAPERMILL_INPUT_PATH": "a.ipynb", "PAPERMILL_OUTPUT_PATH": "b.ipynb", "vmax": 30, "smoke": False}
     assert unknown_parameters(namespace, {"smoke": False}) == ["vmax"]

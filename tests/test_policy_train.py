@@ -323,3 +323,90 @@ def test_a_bad_training_setting_is_one_error_naming_its_flag_and_nothing_is_writ
     code, _, err = _cli(["--out", str(tmp_path / "run"), flag, value], capsys)
     assert code == 2 and err == f"error: {words}, got {float(value) if 'rate' in flag or 'min' in flag else value}\n"
     assert not (tmp_path / "run").exists()
+
+
+def _rows_without_wall(folder):
+    import csv
+
+    with open(folder / "progress.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def _stop_at(iteration):
+    def report(row):
+        if row["iteration"] == iteration:
+            raise KeyboardInterrupt
+    return report
+
+
+@pytest.mark.parametrize("fast", ["1", "0"], ids=["numba", "numpy"])
+def test_a_resume_mid_episode_under_another_gap_closing_threshold_is_bit_identical(tmp_path, monkeypatch, fast):
+    """The numba kernel's gap-closing constants are episode state: a checkpoint between two resets of a run
+    with h_max = max(20 m, 1 s v) resumes with them (review finding: they fell back to 120 m and 6 s)."""
+    monkeypatch.setenv("TRAFFICSMOOTH_FAST", fast)
+    settings = TrainSettings(**{**FAST, "checkpoint_every": 1}, iterations=3, gap_closing_min=20.0,
+                             gap_closing_time=1.0)
+    train(settings, tmp_path / "straight")
+    with pytest.raises(KeyboardInterrupt):
+        train(settings, tmp_path / "resumed", report=_stop_at(2))
+    train(settings, tmp_path / "resumed")
+    assert _rows_without_wall(tmp_path / "resumed") == _rows_without_wall(tmp_path / "straight")
+    assert _policy_tensors(tmp_path / "resumed" / "model.zip") == _policy_tensors(tmp_path / "straight" / "model.zip")
+
+
+def test_a_checkpoint_of_an_older_version_still_resumes_with_a_warning(finished, tmp_path, capsys):
+    """No settings in its JSON and no random state beside it: resumed, saying it is not bit-identical."""
+    import shutil
+
+    settings, folder = finished
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    shutil.copy(folder / "checkpoints" / "iter_00002.zip", run / "checkpoints")
+    (run / "checkpoints" / "iter_00002.json").write_text(json.dumps({"iteration": 2, "timesteps": 240,
+                                                                      "wall_s": 1.0}))
+    rows = (folder / "progress.csv").read_text().splitlines()[:3]
+    (run / "progress.csv").write_text("\n".join(rows) + "\n")  # an older version logged there
+    capsys.readouterr()
+    path = train(settings, run)
+    err = capsys.readouterr().err
+    assert "does not record its settings" in err and "not bit-identical" in err
+    record = json.loads(path.with_suffix(".json").read_text())
+    assert record["resumed_from_iteration"] == 2
+    assert [int(r.split(",")[0]) for r in (run / "progress.csv").read_text().splitlines()[1:]] == [1, 2, 3]
+
+
+def test_overwrite_of_a_model_of_the_same_settings_trains_it_again_from_the_start(finished, tmp_path, capsys):
+    import shutil
+
+    settings, folder = finished
+    run = tmp_path / "run"
+    shutil.copytree(folder, run)  # with its checkpoints
+    path = train(settings, run, overwrite=True)
+    assert json.loads(path.with_suffix(".json").read_text())["resumed_from_iteration"] is None
+    assert "deleting" in capsys.readouterr().err
+    assert _policy_tensors(path) == _policy_tensors(folder / "model.zip")  # the same seed gives the same model
+
+
+def test_fewer_iterations_than_the_last_checkpoint_resume_from_an_earlier_one(finished, tmp_path):
+    import shutil
+
+    _, folder = finished
+    run = tmp_path / "run"
+    shutil.copytree(folder / "checkpoints", run / "checkpoints")  # iterations 2 and 3
+    path = train(TrainSettings(**FAST, iterations=2), run)
+    assert json.loads(path.with_suffix(".json").read_text())["resumed_from_iteration"] == 2
+
+
+def test_an_out_folder_that_is_a_file_is_one_error(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    code, _, err = _cli(["--out", str(target), *_flags({**FAST, "iterations": 1})], capsys)
+    assert code == 2 and "is a file; --out must be a folder" in err and target.read_text() == "x"
+
+
+def test_grid_and_sweep_pass_overwrite_on():
+    from trafficsmooth.studies import grid
+
+    trial = grid.load_grid(grid.REPO_ROOT / "grids" / "fidelity.toml").trials()[0]
+    assert "--overwrite" in grid._command(trial, None, overwrite=True)
+    assert "--overwrite" not in grid._command(trial, None)

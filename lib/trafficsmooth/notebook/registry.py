@@ -70,7 +70,7 @@ def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = Tr
     """
     folder = model_dir(models_dir, seed, speed_planner)
     if smoke:
-        return train_or_load(smoke_train_settings(seed, speed_planner), folder, data_root)
+        return train_or_load(smoke_train_settings(seed, speed_planner), folder, data_root, overwrite=True)
     path = folder / "model.zip"
     if not path.is_file():
         raise FileNotFoundError(

@@ -256,8 +256,9 @@ class PlatoonBatch:
         self.rng = np.random.default_rng(seed)
 
     _FIXED = frozenset({"n_envs", "config", "fast", "drives", "planner", "platoon", "chunk_steps", "fuel",
-                        "_fuel_coeffs", "_constants", "_drive_rows", "_scratch"})
-    """Attributes set once by ``__init__`` from the config and the data; everything else is episode state."""
+                        "_fuel_coeffs", "_drive_rows", "_scratch"})
+    """Attributes set once by ``__init__`` from the config and the data; everything else is episode state (the
+    numba kernel's constants too: their gap-closing entries are the episode's, set at each reset)."""
 
     def episode_state(self) -> dict[str, Any]:
         """A deep copy of everything that changes while the platoons drive (the random generator, the chunks,

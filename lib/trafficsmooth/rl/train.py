@@ -228,13 +228,14 @@ def save_checkpoint(model: PPO, out_dir: Path, iteration: int, wall_s: float,
     return target
 
 
-def latest_checkpoint(out_dir: Path) -> tuple[Path, int, float] | None:
-    """The last complete checkpoint (its ``.json`` written): ``(zip path, iteration, wall time in s)``."""
+def latest_checkpoint(out_dir: Path, at_most: int | None = None) -> tuple[Path, int, float] | None:
+    """The last complete checkpoint (its ``.json`` written), of iteration ``at_most`` or earlier when given:
+    ``(zip path, iteration, wall time in s)``."""
     for last in sorted((out_dir / "checkpoints").glob("iter_*.zip"), reverse=True):
         meta = last.with_suffix(".json")
-        if not meta.is_file():
-            continue  # killed while writing it
         it = int(re.search(r"iter_(\d+)", last.name)[1])
+        if not meta.is_file() or (at_most is not None and it > at_most):
+            continue  # killed while writing it, or past the iterations asked for
         return last, it, json.loads(meta.read_text())["wall_s"]
     return None
 
@@ -331,27 +332,35 @@ many follow (constant learning rate and clip range) nor on how often it saves.""
 
 def _resumable_checkpoint(settings: TrainSettings, out_dir: Path, resume: bool, overwrite: bool
                           ) -> tuple[Path, int, float] | None:
-    """The checkpoint to resume from, if any (one of the same settings, up to :data:`RESUMABLE_ACROSS`, and not
-    past ``settings.iterations``). Checkpoints of other settings (or of unknown settings, written
-    before checkpoints recorded them) are refused, unless ``overwrite`` or not ``resume``: then they are deleted,
-    so that the new run's checkpoints are never mixed with them."""
-    ckpt = latest_checkpoint(out_dir)
-    if ckpt is None:
+    """The checkpoint to resume from, if any: the last one up to ``settings.iterations`` of the same settings (up
+    to :data:`RESUMABLE_ACROSS`). One written before checkpoints recorded their settings is resumed with a
+    warning. Checkpoints of other settings are refused, unless ``overwrite`` or not ``resume``: then they are
+    deleted (saying so), so that the new run's checkpoints are never mixed with them."""
+    ckpt = latest_checkpoint(out_dir, at_most=settings.iterations)
+    if ckpt is None and latest_checkpoint(out_dir) is None:
         return None
-    recorded = json.loads(ckpt[0].with_suffix(".json").read_text()).get("parameters")
-    if recorded is not None:  # a prefix of this run: the same settings but for the length and the saving
+    recorded = None
+    if ckpt is not None:
+        recorded = json.loads(ckpt[0].with_suffix(".json").read_text()).get("parameters")
+        if resume and recorded is None:
+            print(f"{out_dir}: warning: {ckpt[0].name} does not record its settings (an older version wrote it); "
+                  "resuming it as a checkpoint of these settings", file=sys.stderr, flush=True)
+            return ckpt
+        # a prefix of this run: the same settings but for the length and the saving
         recorded = {**upgrade_parameters(recorded), **{k: getattr(settings, k) for k in RESUMABLE_ACROSS}}
-    if (resume and recorded is not None and not setting_differences(recorded, settings)
-            and ckpt[1] <= settings.iterations):
-        return ckpt
+        if resume and not setting_differences(recorded, settings):
+            return ckpt
     if resume and not overwrite:
-        why = ("its settings are not recorded" if recorded is None
-               else f"it is past iteration {settings.iterations}" if ckpt[1] > settings.iterations
-               else "its settings differ: " + ", ".join(setting_differences(recorded, settings)))
-        raise OutputConflict(f"{out_dir}: the last checkpoint ({ckpt[0].name}) is of another training ({why}); "
+        why = (f"every checkpoint is past iteration {settings.iterations}" if ckpt is None
+               else "its settings differ: " + ", ".join(setting_differences(recorded or {}, settings)))
+        name = ckpt[0].name if ckpt is not None else "checkpoints/"
+        raise OutputConflict(f"{out_dir}: the last checkpoint ({name}) is of another training ({why}); "
                              "pass --fresh to delete the checkpoints and start over, or choose another --out")
-    for stale in (out_dir / "checkpoints").glob("iter_*"):
-        stale.unlink()
+    stale = sorted((out_dir / "checkpoints").glob("iter_*"))
+    print(f"{out_dir}: deleting {len(stale)} checkpoint file(s) of "
+          + ("another training (--overwrite)" if resume else "the previous run (--fresh)"), file=sys.stderr, flush=True)
+    for path in stale:
+        path.unlink()
     return None
 
 
@@ -368,12 +377,17 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     """
     settings.validate()
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputConflict(f"{out_dir} is a file; --out must be a folder (it gets model.zip, model.json, ...)")
     diffs = model_differences(settings, out_dir, data_root)
     if diffs == [] and not overwrite:
         return out_dir / "model.zip"
     if diffs and not overwrite:
         raise OutputConflict(f"{out_dir} holds a finished model trained with other settings: " + "; ".join(diffs)
-                             + ". Choose another --out, or pass --overwrite to replace it when the new run ends")
+                             + ". Choose another --out, or pass --overwrite (train, grid train, sweep) to replace it "
+                               "when the new run ends")
+    if diffs == []:
+        resume = False  # --overwrite of a model of these very settings: train it again, from the start
     th.set_num_threads(settings.torch_threads)
     out_dir.mkdir(parents=True, exist_ok=True)
     partial = out_dir / PROGRESS_PARTIAL
@@ -428,10 +442,11 @@ def _publish(model: PPO, settings: TrainSettings, out_dir: Path, data_root: str 
     return model_path
 
 
-def train_or_load(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None) -> Path:
+def train_or_load(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None,
+                  overwrite: bool = False) -> Path:
     """The cached model when it matches ``settings`` and the data, else a (resumed) training run (which
-    refuses a folder holding a model of other settings)."""
-    return cached_model(settings, out_dir, data_root) or train(settings, out_dir, data_root)
+    refuses a folder holding a model of other settings unless ``overwrite``)."""
+    return cached_model(settings, out_dir, data_root) or train(settings, out_dir, data_root, overwrite=overwrite)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -465,7 +480,8 @@ def main(argv: list[str] | None = None) -> int:
     settings.validate()
     if not args.overwrite and cached_model(settings, args.out, args.data_root) is not None:
         print(f"{Path(args.out) / 'model.zip'} is up to date (its sidecar records these settings and the data's "
-              "checksums): nothing to do; pass --overwrite to train it again")
+              "checksums): nothing to do" + (" (--fresh does not apply to a finished model)" if args.fresh else "")
+              + "; pass --overwrite to train it again from the start")
         return 0
     t0 = time.perf_counter()
     path = train(settings, args.out, args.data_root, resume=not args.fresh, overwrite=args.overwrite)

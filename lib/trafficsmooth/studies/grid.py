@@ -160,8 +160,8 @@ def is_done(trial: Trial, data_root: str | None = None) -> bool:
     return cached_model(trial.settings, trial.out_dir, data_root) is not None
 
 
-def _command(trial: Trial, data_root: str | None) -> list[str]:
-    cmd = [sys.executable, "-m", "trafficsmooth.train", "--out", str(trial.out_dir)]
+def _command(trial: Trial, data_root: str | None, overwrite: bool = False) -> list[str]:
+    cmd = [sys.executable, "-m", "trafficsmooth.train", "--out", str(trial.out_dir)] + ["--overwrite"] * overwrite
     for f in fields(TrainSettings):
         cmd += ["--" + f.name.replace("_", "-"), str(getattr(trial.settings, f.name))]
     if data_root:
@@ -186,7 +186,8 @@ def _running_elsewhere(trial: Trial) -> bool:
     return True
 
 
-def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: list[str] | None = None) -> None:
+def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: list[str] | None = None,
+               overwrite: bool = False) -> None:
     """Run every unfinished trial, ``jobs`` processes at a time; each writes ``train.log`` in its folder.
 
     The grid file is read again before each start, so it can be edited (reordered, extended) while this
@@ -215,7 +216,7 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
                 t = pending[0]
                 t.out_dir.mkdir(parents=True, exist_ok=True)
                 log = open(t.out_dir / "train.log", "a")
-                p = subprocess.Popen(_command(t, data_root), stdout=log, stderr=subprocess.STDOUT)
+                p = subprocess.Popen(_command(t, data_root, overwrite), stdout=log, stderr=subprocess.STDOUT)
                 (t.out_dir / PID_FILE).write_text(f"{p.pid}\n")
                 running.append((t, p, time.time()))
                 print(f"started {t.label}", flush=True)
@@ -249,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
     ap.add_argument("--jobs", type=cli.int_arg(1), default=2, help="trainings at a time (one core each, >= 1)")
     ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="train: replace trial models of other settings (e.g. after raising iterations in the file)")
     ap.add_argument("--eval-spawn-authors", nargs="*", default=[],
                     help="evaluate: also evaluate these configurations with the authors' start gaps")
     ap.add_argument("--out", default=str(FIGURES_DIR / "fidelity"),
@@ -260,7 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         for t in grid.trials():
             diffs = model_differences(t.settings, t.out_dir, args.data_root)
             state = "todo" if diffs is None else "done" if not diffs else "differs"
-            note = f"  (a model of other settings: {'; '.join(diffs)}; train refuses it)" if diffs else ""
+            note = (f"  (a model of other settings: {'; '.join(diffs)}; grid train --overwrite replaces it)"
+                    if diffs else "")
             print(f"{state:7s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}{note}")
         return 0
     if args.command == "evaluate":
@@ -268,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
                                       eval_spawn_authors=args.eval_spawn_authors)
         print(summary.to_string(index=False))
         return 0
-    train_grid(grid, args.jobs, args.data_root, args.only)
+    train_grid(grid, args.jobs, args.data_root, args.only, args.overwrite)
     return 0
 
 

@@ -163,7 +163,7 @@ def _train_trial(config: dict) -> None:
 
     torch.set_num_threads(1)
     settings = TrainSettings(**config["settings"])
-    train(settings, config["out_dir"], config["data_root"], resume=True,
+    train(settings, config["out_dir"], config["data_root"], resume=True, overwrite=config.get("overwrite", False),
           report=lambda row: tune.report({k: v for k, v in row.items() if isinstance(v, int | float)}))
 
 
@@ -207,8 +207,10 @@ def init_local_ray(cpus: int | None = None, verbose: int = 1) -> None:
 
 def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = None,
                 data_root: str | None = None, verbose: int = 1,
-                storage: str | os.PathLike | None = None) -> list[SweepTrial]:
-    """Train the pending trials of ``sweep`` on Ray Tune, one CPU each; returns the trials it ran.
+                storage: str | os.PathLike | None = None, overwrite: bool = False) -> list[SweepTrial]:
+    """Train the pending trials of ``sweep`` on Ray Tune, one CPU each; returns the trials it ran. A trial
+    folder holding a model of other settings (e.g. after the file's iterations were raised) is refused, unless
+    ``overwrite`` (then a run of more iterations resumes from the old run's last checkpoint).
 
     Without ``address`` a local Ray with ``cpus`` CPUs (default: all) is started and stopped here, its memory
     monitor off (:data:`LOCAL_RAY_ENV`). Ray Tune's own records go to ``storage`` (default ``output/ray/``, not
@@ -234,7 +236,8 @@ def train_sweep(sweep: Sweep, cpus: int | None = None, address: str | None = Non
 
         def trainable(config: dict) -> None:
             t = by_name[config["trial"]]
-            _train_trial({"settings": asdict(t.settings), "out_dir": str(t.out_dir), "data_root": root})
+            _train_trial({"settings": asdict(t.settings), "out_dir": str(t.out_dir), "data_root": root,
+                          "overwrite": overwrite})
 
         storage = Path(storage) if storage is not None else OUTPUT_DIR / "ray"
         tuner = tune.Tuner(
@@ -289,12 +292,12 @@ def evaluate_sweep(sweep: Sweep, data_root: str | None = None, progress: bool = 
 
 
 def run_sweep(path: str | os.PathLike, cpus: int | None = None, address: str | None = None,
-              data_root: str | None = None, verbose: int = 1, storage: str | os.PathLike | None = None
-              ) -> pd.DataFrame:
+              data_root: str | None = None, verbose: int = 1, storage: str | os.PathLike | None = None,
+              overwrite: bool = False) -> pd.DataFrame:
     """Train (what is pending) and evaluate a sweep file, write ``<dir>/results.{csv,md,json}``, return the
     table. The function behind ``python -m trafficsmooth.sweep``, callable from a notebook."""
     sweep = load_sweep(path)
-    ran = train_sweep(sweep, cpus, address, data_root, verbose, storage)
+    ran = train_sweep(sweep, cpus, address, data_root, verbose, storage, overwrite)
     table = evaluate_sweep(sweep, data_root, progress=verbose > 0)
     record = provenance({"sweep": portable_path(Path(path).resolve()), "trials": [t.name for t in sweep.trials],
                          "trained_now": [t.name for t in ran],
@@ -312,6 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--address", default=None, help="an existing Ray cluster ('auto' or host:port)")
     ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
     ap.add_argument("--status", action="store_true", help="list the trials, done or pending, and stop")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="replace trial models of other settings (e.g. after raising iterations in the file)")
     args = ap.parse_args(argv)
     sweep = load_sweep(args.file)
     if args.status:
@@ -319,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
         for t in sweep.trials:
             print(f"{'todo' if t.name in todo else 'done':5} {t.name:50} {portable_path(t.out_dir)}")
         return 0
-    table = run_sweep(args.file, args.cpus, args.address, args.data_root)
+    table = run_sweep(args.file, args.cpus, args.address, args.data_root, overwrite=args.overwrite)
     print(f"{len(table)} trial(s) evaluated; results in {portable_path(sweep.out_dir / 'results.csv')}")
     print(json.dumps({"trials": len(sweep.trials), "evaluated": len(table)}))
     return 0

@@ -173,11 +173,12 @@ def _script(name: str):
 
 def test_notebook_dependencies_follow_the_imports():
     deps = _script("notebook_deps")
-    fig2 = {p.name for p in deps.library_files(NB_DIR / "fig2_av_speeds.py")}
-    assert {"sim.py", "env.py", "policy.py", "scenarios.py", "__init__.py"} <= fig2  # imported, directly or not
-    assert not {"sweep.py", "grid.py", "stress.py"} & fig2  # never imported by that notebook
+    fig2 = {p.relative_to(deps.LIB).as_posix() for p in deps.library_files(NB_DIR / "fig2_av_speeds.py")}
+    assert {"sim/simulator.py", "rl/env.py", "rl/policy.py", "evaluation/scenarios.py", "__init__.py",
+            "sim/__init__.py"} <= fig2  # imported, directly or not (a subpackage's __init__ runs first)
+    assert not {"studies/sweep.py", "studies/grid.py", "sim/stress.py"} & fig2  # never imported by that notebook
     calib = {p.relative_to(deps.LIB).as_posix() for p in deps.library_files(NB_DIR / "lane_change_calibration.py")}
-    assert "lane_calibration/__init__.py" in calib and "lane_calibration/fits.py" in calib
+    assert "studies/lane_calibration/__init__.py" in calib and "studies/lane_calibration/fits.py" in calib
 
 
 def test_notebook_pairs_script_finds_and_clears_outputs(tmp_path):

@@ -62,7 +62,7 @@ def test_gap_closing_acceleration_is_a_parameter():
 def test_reward_set_reaches_the_environment():
     cfg = TrainSettings(reward="authors_itsc").env_config()
     assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.reward.c1 == 0.01 and cfg.reward.c4 == 0.0
-    with pytest.raises(ValueError, match="reward must be one of"):
+    with pytest.raises(ValueError, match=r"reward \(--reward\) must be one of"):
         TrainSettings(reward="mine").validate()
 
 

@@ -73,3 +73,82 @@ def test_vectorised_over_arrays():
     p = idm_params("authors")
     v = np.linspace(1, 30, 7)
     assert idm_accel(v, v, equilibrium_gap(v, p), p).shape == (7,)
+
+
+# --- the numba kernel's copies (trafficsmooth.rl.fast) against the one definition of each rule ----------------
+# Simulator.step calls sim.idm.idm_accel, sim.safety.safe_speed and sim.safety.av_wrapped_accel; the kernel
+# repeats each of them per vehicle. Without numba the kernel's functions are plain Python, and still checked.
+
+N_DRAWS = 4000
+AGREE = dict(rtol=1e-12, atol=1e-12)
+
+
+def random_states(seed: int, v_max: float, n: int = N_DRAWS):
+    """Speeds up to ``v_max`` (some 0), leader speeds, and space gaps from 1e-6 m (near zero) to 400 m."""
+    rng = np.random.default_rng(seed)
+    v = rng.uniform(0.0, v_max, n)
+    v[: n // 20] = 0.0
+    v_lead = rng.uniform(0.0, v_max, n)
+    gap = np.concatenate([10.0 ** rng.uniform(-6, 0, n // 4), rng.uniform(0.0, 5.0, n // 4),
+                          rng.uniform(0.0, 400.0, n - 2 * (n // 4))])
+    gap[gap == 0.0] = 1e-6
+    return v, v_lead, rng.permutation(gap)
+
+
+@pytest.mark.parametrize("name", sorted(IDM_SETS))
+def test_kernel_idm_agrees_with_the_reference(name):
+    from trafficsmooth.rl import fast
+    from trafficsmooth.sim.idm import free_road_term
+
+    p = IDM_SETS[name]
+    v, v_lead, gap = random_states(11, 1.5 * p.v0)  # v up to 1.5 v0: beyond the desired speed
+    assert (v > p.v0).any() and (gap < 1e-3).any()
+    ref = idm_accel(v, v_lead, gap, p)
+    free_road = free_road_term(v, p)  # the kernel gets it from numpy, as PlatoonBatch passes it
+    coeffs = fast.idm_array(p)
+    kernel = np.array([fast.idm_accel(v[i], v_lead[i], gap[i], free_road[i], coeffs) for i in range(len(v))])
+    np.testing.assert_allclose(kernel, ref, **AGREE)
+    # the textbook form of the module docstring, to rounding
+    s_star = p.s0 + np.maximum(0.0, v * p.T + v * (v - v_lead) / (2.0 * np.sqrt(p.a * p.b)))
+    textbook = p.a * (1.0 - (v / p.v0) ** p.delta - (s_star / gap) ** 2)
+    np.testing.assert_allclose(ref, textbook, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("g, tau", [(120.0, 6.0), (60.0, 3.0), (240.0, 9.0)])
+def test_kernel_gap_rules_agree_with_the_reference(g, tau):
+    from trafficsmooth.rl import fast
+    from trafficsmooth.sim.safety import failsafe_threshold, gap_closing_threshold
+
+    c = fast.constants_array()
+    c[fast.C_CLOSE_MIN], c[fast.C_CLOSE_TIME] = g, tau  # as PlatoonBatch sets them at each reset
+    v, v_lead, _ = random_states(12, 45.0)
+    h_max = np.array([fast.gap_closing_threshold(x, c) for x in v])
+    np.testing.assert_allclose(h_max, gap_closing_threshold(v, g, tau), **AGREE)
+    h_min = np.array([fast.failsafe_threshold(v[i], v_lead[i], c) for i in range(len(v))])
+    np.testing.assert_allclose(h_min, failsafe_threshold(v, v_lead), **AGREE)
+
+
+@pytest.mark.parametrize("gap_closing_accel", [1.5, 1.0])
+def test_kernel_av_wrapper_agrees_with_the_reference(gap_closing_accel):
+    from trafficsmooth.rl import fast
+    from trafficsmooth.sim.safety import av_wrapped_accel
+
+    c = fast.constants_array()
+    v, v_lead, gap = random_states(13, 40.0)
+    a_cmd = np.random.default_rng(14).uniform(-6.0, 4.0, len(v))
+    ref = av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel)
+    kernel = np.array([fast.av_wrapped_accel(a_cmd[i], v[i], v_lead[i], gap[i], gap_closing_accel, c)
+                       for i in range(len(v))])
+    np.testing.assert_allclose(kernel, ref, **AGREE)
+
+
+@pytest.mark.parametrize("dt", [0.1, 0.05])
+def test_kernel_safe_speed_agrees_with_the_reference(dt):
+    from trafficsmooth.rl import fast
+    from trafficsmooth.sim.safety import HARD_MIN_GAP, MIN_SAFE_GAP, safe_speed
+
+    c = fast.constants_array()
+    v, v_lead, gap = random_states(15, 45.0)
+    assert (gap < HARD_MIN_GAP).any() and ((gap > HARD_MIN_GAP) & (gap < MIN_SAFE_GAP)).any()
+    kernel = np.array([fast.safe_speed(gap[i], v[i], v_lead[i], dt, c) for i in range(len(v))])
+    np.testing.assert_allclose(kernel, safe_speed(gap, v, v_lead, dt), **AGREE)

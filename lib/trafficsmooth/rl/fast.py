@@ -131,8 +131,9 @@ def pairwise_sum(buf, n):
 
 @_njit
 def idm_accel(v, v_lead, gap, free_road, idm):
-    """IDM acceleration (m/s^2) of one follower, in the operation order of ``Simulator.step``, given its
-    free-road term ``(v / v0) ** delta``."""
+    """Copy of :func:`trafficsmooth.sim.idm.idm_accel` (the reference, which ``Simulator.step`` calls) for one
+    follower (m/s^2), in its operation order, given the free-road term ``(v / v0) ** delta``. Checked against
+    it by tests/test_idm.py::test_kernel_idm_agrees_with_the_reference."""
     s_star = v * idm[1] + v * (v - v_lead) * idm[2]
     if s_star < 0.0:
         s_star = 0.0
@@ -144,7 +145,8 @@ def idm_accel(v, v_lead, gap, free_road, idm):
 
 @_njit
 def safe_speed(gap, v, v_lead, dt, c):
-    """:func:`trafficsmooth.sim.safety.safe_speed` for one follower (m/s); ``c`` from :func:`constants_array`."""
+    """Copy of :func:`trafficsmooth.sim.safety.safe_speed` (the reference) for one follower (m/s); ``c`` from
+    :func:`constants_array`. Checked by tests/test_idm.py::test_kernel_safe_speed_agrees_with_the_reference."""
     bdt = c[C_SAFE_DECEL] * dt
     room = max(gap - c[C_MIN_SAFE_GAP], 0.0)
     stopping = np.sqrt(bdt * bdt + v_lead * v_lead + 2.0 * c[C_SAFE_DECEL] * room) - bdt
@@ -154,19 +156,22 @@ def safe_speed(gap, v, v_lead, dt, c):
 
 @_njit
 def failsafe_threshold(v, v_lead, c):
-    """h_min (m), as :func:`trafficsmooth.sim.safety.failsafe_threshold`."""
+    """h_min (m): copy of :func:`trafficsmooth.sim.safety.failsafe_threshold` (the reference). Checked by
+    tests/test_idm.py::test_kernel_gap_rules_agree_with_the_reference."""
     return c[C_TTC] * (v * c[C_TTC_FACTOR] + c[C_TTC_MARGIN] - v_lead)
 
 
 @_njit
 def gap_closing_threshold(v, c):
-    """h_max (m), as :func:`trafficsmooth.sim.safety.gap_closing_threshold`."""
+    """h_max (m): copy of :func:`trafficsmooth.sim.safety.gap_closing_threshold` (the reference), g and τ
+    from ``c``. Checked by tests/test_idm.py::test_kernel_gap_rules_agree_with_the_reference."""
     return max(c[C_CLOSE_MIN], c[C_CLOSE_TIME] * v)
 
 
 @_njit
 def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel, c):
-    """:func:`trafficsmooth.sim.safety.av_wrapped_accel` for one AV (m/s^2)."""
+    """Copy of :func:`trafficsmooth.sim.safety.av_wrapped_accel` (the reference) for one AV (m/s^2). Checked
+    by tests/test_idm.py::test_kernel_av_wrapper_agrees_with_the_reference."""
     a = min(max(a_cmd, c[C_MAX_DECEL]), c[C_MAX_ACCEL])
     if gap >= gap_closing_threshold(v, c):
         a = gap_closing_accel

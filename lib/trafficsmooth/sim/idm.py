@@ -67,10 +67,16 @@ def free_road_term(v, p: IDMParams):
 
 
 def idm_accel(v, v_lead, gap, p: IDMParams):
-    """IDM acceleration (m/s^2) for arrays of speeds (m/s) and space gaps (m), broadcast together."""
+    """IDM acceleration (m/s^2) for arrays of speeds (m/s) and space gaps (m), broadcast together.
+
+    The one definition of the formula above: :meth:`trafficsmooth.sim.simulator.Simulator.step` calls it,
+    and the numba kernel's copy (:func:`trafficsmooth.rl.fast.idm_accel`) repeats its operations in this
+    order, ``a - a ((v / v0)^delta + (s* / s)^2)``, so that both agree bit for bit (tests/test_idm.py).
+    """
     v = np.asarray(v, dtype=float)
-    s_star = p.s0 + np.maximum(0.0, v * p.T + v * (v - v_lead) * (0.5 / np.sqrt(p.a * p.b)))
-    return p.a * (1.0 - (v / p.v0) ** p.delta - (s_star / gap) ** 2)
+    s_star = np.maximum(v * p.T + v * (v - v_lead) * (0.5 / np.sqrt(p.a * p.b)), 0.0)
+    s_star = (s_star + p.s0) / gap
+    return p.a - p.a * (free_road_term(v, p) + s_star * s_star)
 
 
 def equilibrium_gap(v, p: IDMParams):

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..data.drives import DT, Drive
-from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, free_road_term, idm_params
+from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, idm_accel, idm_params
 from .safety import AV_MAX_SPEED, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, av_wrapped_accel, safe_speed
 
 LEADER, HUMAN, AV, EMPTY = 0, 1, 2, -1
@@ -280,12 +280,7 @@ class Simulator:
         xf, vf, vl = x[:, 1:], v[:, 1:], v[:, :-1]
         gap = x[:, :-1] - xf - VEHICLE_LENGTH
         # IDM for every follower; AV slots are overwritten below.
-        s_star = np.maximum(vf * p.T + vf * (vf - vl) * (0.5 / np.sqrt(p.a * p.b)), 0.0)
-        s_star += p.s0
-        s_star /= gap
-        acc = free_road_term(vf, p)
-        acc += s_star * s_star
-        acc = p.a - p.a * acc
+        acc = idm_accel(vf, vl, gap, p)
         v_cap = safe_speed(gap, vf, vl, dt)
         if self.n_avs:
             r, c = self.av_rows, self.av_cols - 1

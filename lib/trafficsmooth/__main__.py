@@ -1,0 +1,80 @@
+"""Command line ``trafficsmooth <command> ...`` (also ``python -m trafficsmooth <command> ...``): one command for
+every ``python -m trafficsmooth.<command>``, which keep working. ``trafficsmooth evaluate ARGS`` calls the same
+``main(ARGS)`` as ``python -m trafficsmooth.evaluate ARGS``, through :func:`trafficsmooth.common.cli.run`: bad
+input is one line ``error: <message>`` on stderr and exit status 2.
+
+A command's module is imported only when it runs, so ``--version`` and ``--help`` are quick.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+
+from .common import cli
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "evaluate": ("trafficsmooth.evaluate", "whole-drive evaluation of a controller (idm, rl, fs, pi, onnx)"),
+    "train": ("trafficsmooth.train", "PPO training of the policy, resumable"),
+    "export": ("trafficsmooth.export", "ONNX export of a trained policy"),
+    "grid": ("trafficsmooth.grid", "training grids (TOML): train, status, evaluate"),
+    "sweep": ("trafficsmooth.sweep", "sweeps of trainings on Ray Tune"),
+    "stress": ("trafficsmooth.stress", "fuzzed leader profiles through the simulator and its failsafes"),
+    "data": ("trafficsmooth.data.__main__", "I-24 data utilities: check, catalogue"),
+}
+"""Each subcommand: the entry module whose ``main(argv)`` it calls, and its line in ``--help``."""
+
+PROG = "trafficsmooth"
+
+
+def version() -> str:
+    """The installed distribution's version (importlib.metadata); the package's ``__version__`` outside an install."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("trafficsmooth")
+    except metadata.PackageNotFoundError:
+        from . import __version__
+
+        return __version__
+
+
+def help_text() -> str:
+    width = max(map(len, COMMANDS))
+    lines = [f"usage: {PROG} [--version] [--help] <command> [<args>]", "",
+             "Traffic-smoothing controllers learned with deep RL on I-24 trajectories.", "",
+             "commands:"]
+    lines += [f"  {name:<{width}}  {line}" for name, (_, line) in COMMANDS.items()]
+    lines += ["", "options:",
+              "  -h, --help  show this message and exit",
+              "  --version   show the package version and exit", "",
+              f"'{PROG} <command> --help' shows a command's flags;",
+              f"'{PROG} <command> ARGS' runs 'python -m trafficsmooth.<command> ARGS'."]
+    return "\n".join(lines)
+
+
+def command_main(name: str) -> Callable[[list[str] | None], int]:
+    """The ``main`` of subcommand ``name`` (imports its module)."""
+    return importlib.import_module(COMMANDS[name][0]).main
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help"):
+        print(help_text(), file=sys.stdout if args else sys.stderr)
+        return 0 if args else 2
+    first, rest = args[0], args[1:]
+    if first == "--version":
+        print(f"{PROG} {version()}")
+        return 0
+    if first not in COMMANDS:
+        what = "option" if first.startswith("-") else "command"
+        print(f"error: unknown {what} {first!r}; the commands are {', '.join(COMMANDS)} "
+              f"(see '{PROG} --help')", file=sys.stderr)
+        return 2
+    return cli.run(command_main(first), rest)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

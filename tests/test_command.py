@@ -1,0 +1,123 @@
+"""The one command ``trafficsmooth <command> ...`` (lib/trafficsmooth/__main__.py, the console script of
+pyproject.toml): the same ``main(argv)`` as ``python -m trafficsmooth.<command>``, under the same conventions."""
+
+import importlib
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import trafficsmooth
+from trafficsmooth import __main__ as command
+
+ROOT = Path(__file__).resolve().parents[1]
+ENTRY_MODULES = ["evaluate", "train", "export", "grid", "sweep", "stress", "data"]
+
+
+def test_every_entry_module_is_a_subcommand():
+    assert list(command.COMMANDS) == ENTRY_MODULES
+    for name, (module, _) in command.COMMANDS.items():
+        entry = f"trafficsmooth.{name}" + (".__main__" if name == "data" else "")
+        assert module == entry
+
+
+def test_the_console_script_is_the_dispatcher():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["scripts"] == {"trafficsmooth": "trafficsmooth.__main__:main"}
+    assert project["version"] == trafficsmooth.__version__
+
+
+def test_version(capsys):
+    assert command.main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"trafficsmooth {trafficsmooth.__version__}"
+
+
+def test_help_lists_every_subcommand_with_one_line(capsys):
+    assert command.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    listed = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ") and not
+              line.lstrip().startswith("-")}
+    assert list(listed) == ENTRY_MODULES
+    for name, (_, text) in command.COMMANDS.items():
+        assert text in listed[name]
+
+
+def test_no_command_shows_the_help_and_status_2(capsys):
+    assert command.main([]) == 2
+    assert "evaluate" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("word", ["evalute", "--verbose"])
+def test_an_unknown_command_is_one_error_line(capsys, word):
+    assert command.main([word]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: unknown ") and repr(word) in err[0], err
+
+
+BAD_CALLS = [
+    (["evaluate", "--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),
+    (["train", "--out", "/tmp/never-written", "--iterations", "0"], "(--iterations) must be an integer >= 1"),
+    (["grid", "status", "/no/grid.toml"], "no grid file"),
+    (["data", "--root", "/no/data/folder", "check"], "zenodo"),
+]
+
+
+@pytest.mark.parametrize(("argv", "words"), BAD_CALLS, ids=[" ".join(a) for a, _ in BAD_CALLS])
+def test_bad_input_through_the_dispatcher_is_one_error_line_and_status_2(capsys, argv, words):
+    assert command.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and words in err[0], err
+
+
+def test_debug_reaches_the_subcommand():
+    with pytest.raises(ValueError, match="evaluation drive index"):
+        command.main(["evaluate", "--eval-index", "9", "--debug"])
+
+
+@pytest.mark.parametrize("name", ENTRY_MODULES)
+def test_every_subcommand_has_help(name, capsys):
+    with pytest.raises(SystemExit) as done:
+        command.main([name, "--help"])
+    assert done.value.code == 0
+    assert f"usage: python -m trafficsmooth.{name}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ENTRY_MODULES)
+def test_a_subcommand_calls_the_entry_modules_main(monkeypatch, name):
+    """The dispatcher runs the very function ``python -m trafficsmooth.<name>`` runs, with the rest of argv."""
+    seen = []
+    entry = importlib.import_module(command.COMMANDS[name][0])
+    monkeypatch.setattr(entry, "main", lambda argv: seen.append(argv) or 0)
+    assert command.main([name, "--x", "y"]) == 0
+    assert seen == [["--x", "y"]]
+
+
+def test_python_dash_m_trafficsmooth():
+    out = subprocess.run([sys.executable, "-m", "trafficsmooth", "--version"], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == f"trafficsmooth {trafficsmooth.__version__}", out
+
+
+def test_the_readmes_trafficsmooth_examples_parse(monkeypatch):
+    """Each ``.venv/bin/trafficsmooth ...`` line of the README parses with its subcommand's real parser."""
+    import argparse
+    import re
+    import shlex
+
+    readme = (ROOT / "README.md").read_text()
+    lines = [shlex.split(m) for m in re.findall(r"\.venv/bin/trafficsmooth ([^`\n]+)", readme)]
+    assert {argv[0] for argv in lines} >= {"evaluate", "train"}
+    original = argparse.ArgumentParser.parse_args
+
+    class Parsed(Exception):
+        pass
+
+    def parse_then_stop(self, args=None, namespace=None):
+        raise Parsed(original(self, args, namespace))
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    for argv in lines:
+        with pytest.raises(Parsed):
+            command.main(argv)

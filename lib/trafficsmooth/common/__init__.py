@@ -1,1 +1,1 @@
-"""Bottom layer: repository paths, atomic writes and provenance sidecars, command-line conventions."""
+"""Bottom layer: repository paths, atomic writes and provenance sidecars, command-line conventions, bounded caches."""

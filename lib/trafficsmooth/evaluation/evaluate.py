@@ -26,6 +26,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..common import cli
+from ..common.caches import BoundedCache
 from ..common.outputs import atomic_path
 from ..controllers.base import Controller, IDMController
 from ..controllers.classic import FollowerStopperController, PISaturationController
@@ -204,20 +205,27 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     return RunResult(drive.name, metrics, rec, (int(cuts[0]), int(cuts[1])))
 
 
-_BASELINES: dict[tuple, RunResult] = {}
+BASELINE_CACHE_SIZE = 256
+"""Most all-IDM runs :func:`baseline_metrics` keeps (least recently used dropped). An entry is a run's metrics
+only (no recorder), a few kB, so the cache stays near 1 MB; 256 exceeds the distinct baselines of every study
+here (evaluation drives x platoon sizes x run settings), so none is simulated twice within a study."""
+_BASELINES: BoundedCache[RunResult] = BoundedCache(BASELINE_CACHE_SIZE)
 BASELINE_NEUTRAL_ARGUMENTS = frozenset({"progress", "gap_closing_min", "gap_closing_time"})
 """Arguments of :func:`simulate` that cannot change an all-IDM run (no AV is commanded, so no gap closing):
 left out of the baseline cache's key, so that a study of gap-closing thresholds simulates each baseline once."""
 
 
 def baseline_metrics(drive: Drive, n_vehicles: int, **kwargs) -> RunResult:
-    """The all-IDM run of ``n_vehicles`` behind ``drive`` (metrics only; memoised, it is deterministic)."""
+    """The all-IDM run of ``n_vehicles`` behind ``drive`` (metrics only; memoised in a cache of at most
+    :data:`BASELINE_CACHE_SIZE` runs, it is deterministic)."""
     key = (drive.sha256, n_vehicles,
            tuple(sorted((k, v) for k, v in kwargs.items() if k not in BASELINE_NEUTRAL_ARGUMENTS)))
-    if key not in _BASELINES:
+
+    def run_baseline() -> RunResult:
         run = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kwargs)
-        _BASELINES[key] = RunResult(run.drive, run.metrics, None, run.lane_change_counts)
-    return _BASELINES[key]
+        return RunResult(run.drive, run.metrics, None, run.lane_change_counts)
+
+    return _BASELINES.get_or_make(key, run_baseline)
 
 
 def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller, **kwargs) -> dict:

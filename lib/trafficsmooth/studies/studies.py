@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from ..common.caches import BoundedCache
 from ..data.drives import catalogue, eval_drive, load_drive
 from ..evaluation.bounds import captured_share, physical_bound
 from ..evaluation.evaluate import compare, gap_closing_of, make_controller
@@ -88,14 +89,17 @@ def classic_specs(names: Iterable[str] = ("fs", "pi")) -> list[ControllerSpec]:
 # ---------------------------------------------------------------------------------------------------------------
 # Running jobs
 
-_CONTROLLERS: dict = {}
+CONTROLLER_CACHE_SIZE = 32
+"""Most controllers a process keeps loaded (least recently used dropped): a study uses a handful (the classic
+controllers and one RL policy per model seed), and a policy with its torch modules is a few MB. A controller
+is reset at the start of every run (:func:`~trafficsmooth.evaluation.evaluate.simulate`), so a reloaded one
+gives the same numbers."""
+_CONTROLLERS: BoundedCache = BoundedCache(CONTROLLER_CACHE_SIZE)
 
 
 def _controller(spec: ControllerSpec, data_root: str | None):
-    key = (spec, data_root)
-    if key not in _CONTROLLERS:
-        _CONTROLLERS[key] = make_controller(spec.name, spec.model, data_root=data_root)
-    return _CONTROLLERS[key]
+    return _CONTROLLERS.get_or_make((spec, data_root),
+                                    lambda: make_controller(spec.name, spec.model, data_root=data_root))
 
 
 def run_job(job: Job) -> dict:

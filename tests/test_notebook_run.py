@@ -364,3 +364,10 @@ def test_papermill_inject_paths_are_not_unknown_parameters():
 
     namespace = {"PAPERMILL_INPUT_PATH": "a.ipynb", "PAPERMILL_OUTPUT_PATH": "b.ipynb", "vmax": 30, "smoke": False}
     assert unknown_parameters(namespace, {"smoke": False}) == ["vmax"]
+
+
+def test_an_explicit_data_root_needs_no_valid_default(monkeypatch, tmp_path):
+    """$I24_DATA naming no folder and data_root given (as the smoke tests do): no error, and a variant."""
+    monkeypatch.setenv("I24_DATA", str(tmp_path / "no-such-folder"))
+    nb = _run("data_overview", data_root=str(tmp_path))
+    assert nb.out_dir.parent == FIGURES / "variants" / "data_overview"

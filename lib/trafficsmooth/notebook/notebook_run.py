@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from ..common import paths
-from ..data.drives import data_root as default_data_root
+from ..data.drives import DATA_ENV
 from .params import CommonParameters, ParameterError, check_common
 
 LOCATION = ("smoke", "out_dir", "models_dir", "data_root")
@@ -263,7 +263,8 @@ class NotebookRun:
         out = {}
         if models_dir is not None and models_dir != paths.MODELS_DIR.resolve():
             out["models_dir"] = _shown(models_dir)
-        if data_root is not None and data_root != Path(default_data_root()).resolve():
+        default_data = Path(os.environ.get(DATA_ENV, paths.DEFAULT_DATA_ROOT))  # as data_root(None) looks it up
+        if data_root is not None and data_root != default_data.resolve():
             out["data_root"] = _shown(data_root)
         return out
 

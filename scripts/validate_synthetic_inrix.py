@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 
 from trafficsmooth.common.outputs import provenance, save_table
-from trafficsmooth.data.drives import REPO_ROOT, data_root, load_drive
+from trafficsmooth.common.paths import REPO_ROOT
+from trafficsmooth.data.drives import data_root, load_drive
 from trafficsmooth.data.inrix import INRIX_DIR, has_inrix, load_inrix
 from trafficsmooth.data.synthetic_inrix import (
     KMH,

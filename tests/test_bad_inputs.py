@@ -9,8 +9,9 @@ import pytest
 from stable_baselines3 import PPO
 
 from trafficsmooth.common import cli
+from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.controllers.base import IDMController
-from trafficsmooth.data.drives import REPO_ROOT, DataNotFoundError, DriveFormatError, load_drive
+from trafficsmooth.data.drives import DataNotFoundError, DriveFormatError, load_drive
 from trafficsmooth.evaluation import evaluate
 from trafficsmooth.rl.policy import PolicyController
 

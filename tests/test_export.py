@@ -5,7 +5,8 @@ import pytest
 import torch as th
 
 from trafficsmooth.common import cli
-from trafficsmooth.data.drives import REPO_ROOT, eval_drive, load_drive
+from trafficsmooth.common.paths import REPO_ROOT
+from trafficsmooth.data.drives import eval_drive, load_drive
 from trafficsmooth.evaluation.evaluate import compare, make_controller
 from trafficsmooth.rl import export
 from trafficsmooth.rl.env import N_POLICY_OBS

@@ -149,7 +149,7 @@ def test_bad_grid_files_name_the_problem(tmp_path, body, message):
 
 
 def test_the_committed_fidelity_grid_loads():
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
 
     g = load_grid(REPO_ROOT / "grids" / "fidelity.toml")
     assert {"control", "spawn_authors"} <= {c.name for c in g.configs}

@@ -18,7 +18,7 @@ def test_packaged_coefficients_are_the_shared_reference():
     """The copy shipped in the package against ../shared/reference (skipped where that folder is absent)."""
     import json
 
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
     from trafficsmooth.sim.fuel import MODEL_FILE
 
     ref = REPO_ROOT.parent / "shared" / "reference" / "rav4_2019_fuel_model.json"

@@ -416,7 +416,7 @@ def test_smoke_limits_are_one_table():
 
 
 def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
     from trafficsmooth.notebook import experiments as ex
 
     assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=True) == tmp_path.resolve() / "smoke_models"
@@ -429,7 +429,7 @@ def test_paper_table1_constant_matches_the_paper_source():
     """PAPER_TABLE1 against Table I of ../shared/paper/paper.tex (skipped where the paper is absent)."""
     import re
 
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
     from trafficsmooth.notebook import experiments as ex
 
     tex = REPO_ROOT.parent / "shared" / "paper" / "paper.tex"
@@ -555,7 +555,7 @@ def test_plot_helpers_label_every_axis():
 
 def test_committed_outputs_hold_no_absolute_paths_of_this_machine():
     """Sidecars and tables in figures/ and models/ name paths relative to the repository or the data."""
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
 
     if not (REPO_ROOT / "figures").is_dir():
         pytest.skip("no figures folder")

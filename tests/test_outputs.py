@@ -94,7 +94,7 @@ def test_a_notebook_run_killed_anywhere_leaves_whole_files_and_a_rerun_completes
     import subprocess
     import sys
 
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
 
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "papermill", "--cwd", str(REPO_ROOT / "notebooks"), "--no-progress-bar", "-k",

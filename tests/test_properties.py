@@ -74,7 +74,7 @@ def _drive_from(v: np.ndarray, x: np.ndarray) -> Drive:
 @given(seed=st.integers(0, 2**32 - 1), lane_changes=st.sampled_from([None, "paper"]))
 def test_a_committed_policy_behind_fuzzed_leaders(seed, lane_changes):
     """AVs driven by a trained policy (planner on synthetic INRIX) through a whole fuzzed drive."""
-    from trafficsmooth.data.drives import REPO_ROOT
+    from trafficsmooth.common.paths import REPO_ROOT
     from trafficsmooth.evaluation.evaluate import make_controller, simulate
     from trafficsmooth.sim.simulator import Platoon
 

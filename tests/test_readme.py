@@ -12,7 +12,7 @@ import sys
 import nbformat
 import pytest
 
-from trafficsmooth.data.drives import REPO_ROOT
+from trafficsmooth.common.paths import REPO_ROOT
 
 README = (REPO_ROOT / "README.md").read_text()
 

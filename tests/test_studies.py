@@ -8,7 +8,7 @@ import pytest
 
 from tests.test_classic import constant_drive
 from trafficsmooth.common import cli
-from trafficsmooth.data.drives import REPO_ROOT
+from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.evaluation import evaluate
 from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share
 from trafficsmooth.rl.env import GAP_SCALE, observe_av

@@ -22,7 +22,7 @@ import pandas as pd
 
 from ..common import cli
 from ..common.outputs import atomic_path
-from ..common.paths import CHECKSUMS_FILE, DEFAULT_DATA_ROOT, REPO_ROOT, SPLITS_FILE  # noqa: F401 (re-exported)
+from ..common.paths import CHECKSUMS_FILE, DEFAULT_DATA_ROOT, SPLITS_FILE
 
 DT = 0.1
 """Sampling period of the drives and time step of the simulator (s)."""

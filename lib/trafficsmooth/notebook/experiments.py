@@ -28,7 +28,6 @@ from ..studies.table1 import (  # noqa: F401
     PAPER_THROUGHPUT_DRIVE6_4PCT_LC,
     PENETRATIONS,
     RUN_COLUMNS,
-    _pct,
     check_comparable_runs,
     config_label,
     lane_change_label,
@@ -51,7 +50,6 @@ from .notebook_run import (  # noqa: F401
 )
 from .params import (  # noqa: F401
     ParameterError,
-    _fail,
     check_bool,
     check_choice,
     check_choice_list,
@@ -69,7 +67,6 @@ from .params import (  # noqa: F401
     notebook_dir,
 )
 from .records import (  # noqa: F401
-    _plain,
     drive_checksums,
     file_sha256,
     record,

@@ -83,7 +83,6 @@ from . import fast as fast_kernel
 
 ACTION_REPEAT = 10
 HORIZON = 50
-CHUNK_STEPS = ACTION_REPEAT * HORIZON
 HISTORY = 5
 """Past AV speeds observed: the last 0.5 s at 0.1 s."""
 PLANNER_OFFSETS = OBSERVATION_OFFSETS

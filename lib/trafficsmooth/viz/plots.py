@@ -77,10 +77,6 @@ def paper_style() -> contextlib.AbstractContextManager:
     })
 
 
-def _as_sequence(values) -> list:
-    return list(values) if isinstance(values, Sequence | np.ndarray) else [values]
-
-
 # --------------------------------------------------------------------------------------------------------------
 # Time-space diagram (Fig. 4)
 

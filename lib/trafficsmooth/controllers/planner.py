@@ -1,6 +1,7 @@
 """The speed planner: downstream target speeds from INRIX segment speeds (paper §II-B).
 
-After Fu et al. (2023) as their simulator implemented it (see ``shared/reference/NOTES.md``):
+After Fu et al. (2023, the paper's reference for the planner), as the paper authors' public simulator code
+implements it:
 
 1. **Latest broadcast.** At simulation time ``t`` the planner uses the update with the largest update
    time ``u_k <= t`` (INRIX's delay is already in the data). Before the first update, or without data,
@@ -73,7 +74,7 @@ TIME_EPS = 1e-9
 
 @dataclass(frozen=True)
 class PlannerParams:
-    """Parameters of the speed planner (defaults: the authors' choices, NOTES.md "Speed planner").
+    """Parameters of the speed planner (defaults: the values of the paper authors' public code).
 
     Attributes:
         window: length of the downstream averaging window (m).

@@ -10,7 +10,7 @@ System MPG = Σ distance / Σ fuel, in two named definitions (:data:`MPG_DEFINIT
   simulation, divided by the sum of their energy consumptions"): every vehicle, the trajectory leader
   included, every sample from the first step, as the authors' code counts it.
 - ``x_ge_0``: the followers only, and only their samples at a position >= 0, i.e. after the warm-up
-  during which AVs drive as humans (this project's first convention; reported beside the paper's).
+  during which AVs drive as humans (the controlled part of the run only; reported beside the paper's).
 
 Each sample k >= 1 contributes distance ``v_k dt`` and fuel ``f(v_k, a_k) dt`` with ``a_k`` the
 acceleration applied to reach ``v_k``.

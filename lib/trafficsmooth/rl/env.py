@@ -140,7 +140,8 @@ class EpisodeSettings:
     """IDM set of the humans (idm.IDM_SETS)."""
     spawn: str = "authors"
     """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
-    or equilibrium (the IDM equilibrium gap, the first models' setting) (sim.SPAWN_RULES)."""
+    or equilibrium (the IDM equilibrium gap; the setting of a model whose sidecar names none,
+    sidecars.LEGACY_DEFAULTS) (sim.SPAWN_RULES)."""
     gap_closing_accel: float = GAP_CLOSING_ACCEL
     """Acceleration the AV wrapper forces at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors'
     code."""

@@ -90,8 +90,8 @@ def stored_policy_module(path: str | Path) -> str | None:
 def load_ppo(path: str | Path, env=None, device: str = "cpu", **kwargs) -> PPO:
     """``PPO.load`` of a model saved by :mod:`trafficsmooth.rl.train`; the only way the package loads a model.
 
-    A model stores its policy class by the import path it had when it was trained (the committed ones:
-    ``trafficsmooth.policy.AugmentedValuePolicy``, a module that no longer exists): one whose class comes from
+    A model stores its policy class by the import path it had when it was trained (the committed ones store
+    ``trafficsmooth.policy.AugmentedValuePolicy``, a module this package does not have): one whose class comes from
     this package gets :class:`AugmentedValuePolicy` instead of unpickling it; any other keeps its own class (and
     :func:`check_policy` then says why it is not a policy of ours). ``env`` and ``kwargs`` go to ``PPO.load``."""
     module = stored_policy_module(path)

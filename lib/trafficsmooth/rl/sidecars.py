@@ -21,12 +21,13 @@ if TYPE_CHECKING:
 
 LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
                    "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME}
-"""Values of settings added after the first models were trained, as those models implicitly had them."""
+"""Settings a sidecar may lack (one written by a version of the package without them), with the value a model
+whose sidecar lacks them was trained with."""
 
 
 def upgrade_parameters(params: dict) -> dict:
-    """A sidecar's ``parameters`` in today's :class:`TrainSettings` form: settings added later get the
-    value older runs implicitly used, and ``horizon_is_terminal`` becomes ``episode_end``."""
+    """A sidecar's ``parameters`` in the form of :class:`TrainSettings`: a setting it lacks gets its value of
+    :data:`LEGACY_DEFAULTS`, and a ``horizon_is_terminal`` flag becomes ``episode_end``."""
     out = dict(params)
     if "horizon_is_terminal" in out:
         out["episode_end"] = "terminal" if out.pop("horizon_is_terminal") else "time_limit"

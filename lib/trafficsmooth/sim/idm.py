@@ -5,15 +5,15 @@ Acceleration of a follower at speed ``v`` (m/s), space gap ``s`` (m) behind a le
     s*(v, dv) = s0 + max(0, v T + v (v - v_lead) / (2 sqrt(a b)))
     dv/dt     = a (1 - (v / v0)^delta - (s* / s)^2)
 
-Two named parameter sets (select with :func:`idm_params`):
+Three named parameter sets, :data:`IDM_SETS` (select with :func:`idm_params`):
 
-==========  =====  =====  ===  =====  ====  =============================================
+==========  =====  =====  ===  =====  ====  ====================================================================
 name        a      b      δ    v0     T     string-unstable below (linear criterion)
-==========  =====  =====  ===  =====  ====  =============================================
-authors     1.3    2.0    4    45     1.0   27.1 m/s (the authors' code, see NOTES.md)
+==========  =====  =====  ===  =====  ====  ====================================================================
+authors     1.3    2.0    4    45     1.0   27.1 m/s (the authors' public code, 2021 and from May 2023)
 paper18     1.3    1.3343 4    45     1.0   18.0 m/s (the paper's claim, §II-D)
-itsc        1.3    2.0    4    35     1.24  20.0 m/s (the authors' default at their ITSC commit)
-==========  =====  =====  ===  =====  ====  =============================================
+itsc        1.3    2.0    4    35     1.24  20.0 m/s (the authors' public code, its ITSC commit of May 2023)
+==========  =====  =====  ===  =====  ====  ====================================================================
 
 ``s0`` = 2 m for all. The paper says its IDM is unstable below 18 m/s; the authors' set is not (its
 boundary is 27.1 m/s), so ``paper18`` lowers the comfortable deceleration b to put the boundary at 18 m/s,

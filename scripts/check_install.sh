@@ -10,13 +10,21 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO=$(pwd)
-VENV=${1:-$(mktemp -d /tmp/ts-check-install.XXXXXX)/venv}
+SCRATCH=$(mktemp -d /tmp/ts-check-install.XXXXXX)
+VENV=${1:-$SCRATCH/venv}
 PY=$VENV/bin/python
+# a copy of the package's files in the working tree (tracked and untracked, not ignored): setuptools builds in
+# the source folder (build/), which must not appear in the checkout
+SRC=$SCRATCH/src
+mkdir -p "$SRC"
+git ls-files -z --cached --others --exclude-standard -- pyproject.toml lib | while IFS= read -r -d '' f; do
+    if [[ -e $f ]]; then cp --parents -- "$f" "$SRC/"; fi
+done
 "${PYTHON_BASE:-python3}" -m venv "$VENV"
 cd /tmp  # import the installed copy, never the working tree's
 
-echo "== 1. $REPO with its [project] dependencies into $VENV"
-"$PY" -m pip install --quiet -c "$REPO/environment.lock" "$REPO"
+echo "== 1. $REPO (copied to $SRC) with its [project] dependencies into $VENV"
+"$PY" -m pip install --quiet -c "$REPO/environment.lock" "$SRC"
 "$PY" - <<'PY'
 import importlib
 for name in ["trafficsmooth", "trafficsmooth.__main__", "trafficsmooth.evaluate", "trafficsmooth.train",
@@ -31,7 +39,7 @@ for cmd in evaluate train export grid sweep stress data; do
 done
 
 echo "== 2. $REPO[all] into $VENV"
-"$PY" -m pip install --quiet -c "$REPO/environment.lock" "$REPO[all]"
+"$PY" -m pip install --quiet -c "$REPO/environment.lock" "$SRC[all]"
 "$PY" -m pip check
 "$PY" - <<'PY'
 import importlib
@@ -44,4 +52,4 @@ for name in names:
     importlib.import_module(name)
 print(f"all {len(names)} modules import with every extra")
 PY
-echo "check_install: ok ($VENV)"
+echo "check_install: ok ($VENV; remove $SCRATCH when done)"

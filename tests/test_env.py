@@ -6,17 +6,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from trafficsmooth.controllers.planner import DEFAULT_TARGET_SPEED
-from trafficsmooth.rl.env import (
-    HORIZON,
-    N_POLICY_OBS,
-    N_VALUE_ONLY_OBS,
-    EnvConfig,
-    RewardWeights,
-    TrafficSmoothingEnv,
-    TrafficSmoothingVecEnv,
-    observe_av,
-    reward_terms,
-)
+from trafficsmooth.rl.env import HORIZON, EnvConfig, TrafficSmoothingEnv, TrafficSmoothingVecEnv
+from trafficsmooth.rl.observation import N_POLICY_OBS, N_VALUE_ONLY_OBS, observe_av
+from trafficsmooth.rl.reward import RewardWeights, reward_terms
 
 CFG = EnvConfig(speed_planner=False)
 

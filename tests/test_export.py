@@ -9,7 +9,7 @@ from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.data.drives import eval_drive, load_drive
 from trafficsmooth.evaluation.evaluate import compare, make_controller
 from trafficsmooth.rl import export
-from trafficsmooth.rl.env import N_POLICY_OBS
+from trafficsmooth.rl.observation import N_POLICY_OBS
 from trafficsmooth.rl.policy import PolicyController
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from trafficsmooth.rl import fast
-from trafficsmooth.rl.env import REWARD_TERMS, EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv, per_env_infos
+from trafficsmooth.rl.env import EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv, per_env_infos
+from trafficsmooth.rl.reward import REWARD_TERMS
 from trafficsmooth.sim.idm import IDM_SETS, IDMParams
 from trafficsmooth.sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, failsafe_threshold, gap_closing_threshold
 

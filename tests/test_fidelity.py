@@ -11,7 +11,8 @@ import pytest
 
 from trafficsmooth.evaluation.metrics import Recorder
 from trafficsmooth.notebook.experiments import PAPER_TABLE1, paper_value
-from trafficsmooth.rl.env import REWARD_SETS, EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.rl.reward import REWARD_SETS
 from trafficsmooth.rl.sidecars import cached_model, upgrade_parameters
 from trafficsmooth.rl.train import TrainSettings
 from trafficsmooth.sim.idm import idm_params, instability_boundary

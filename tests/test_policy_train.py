@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch as th
 
-from trafficsmooth.rl.env import N_POLICY_OBS, EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
+from trafficsmooth.rl.observation import N_POLICY_OBS
 from trafficsmooth.rl.policy import load_ppo
 from trafficsmooth.rl.sidecars import cached_model
 from trafficsmooth.rl.train import TrainSettings, build_model, latest_checkpoint, train
@@ -58,7 +59,9 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     from dataclasses import fields
 
     from trafficsmooth.common.cli import field_docs
-    from trafficsmooth.rl.env import N_POLICY_OBS, REWARD_SETS, EnvConfig, EpisodeSettings
+    from trafficsmooth.rl.env import EnvConfig, EpisodeSettings
+    from trafficsmooth.rl.observation import N_POLICY_OBS
+    from trafficsmooth.rl.reward import REWARD_SETS
 
     for cls in (TrainSettings, EnvConfig):
         docs = field_docs(cls)

@@ -11,7 +11,7 @@ from trafficsmooth.common import cli
 from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.evaluation import evaluate
 from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share
-from trafficsmooth.rl.env import GAP_SCALE, observe_av
+from trafficsmooth.rl.observation import GAP_SCALE, observe_av
 from trafficsmooth.sim.safety import av_wrapped_accel, gap_closing_threshold
 from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
 from trafficsmooth.studies import studies

@@ -5,47 +5,10 @@ for ``ACTION_REPEAT`` = 10 simulation steps, so an episode has ``HORIZON`` = 50 
 core :class:`PlatoonBatch` steps many platoons in one array call; :class:`TrafficSmoothingVecEnv`
 exposes it as a Stable-Baselines3 ``VecEnv`` and :class:`TrafficSmoothingEnv` as one gymnasium ``Env``.
 
-Observation (all entries divided by their scale and clipped to [-1, 1]):
-
-====  ==========================================  ======  =======
-idx   entry                                       unit    scale
-====  ==========================================  ======  =======
-0     AV speed v_av                               m/s     40
-1     leader speed v_lead                         m/s     40
-2     space gap h                                 m       200
-3     failsafe threshold h_min = 6 v_diff         m       200
-4     gap-closing threshold h_max = max(120,6v)   m       200
-5-9   AV speed 0.1, 0.2, ... 0.5 s ago            m/s     40
-10    planner target at the AV                    m/s     40
-11    planner target 200 m downstream             m/s     40
-12    planner target 500 m downstream             m/s     40
-13    planner target 1 km downstream              m/s     40
-====  ==========================================  ======  =======
-
-With ``augmented_value=True`` (training), value-function-only entries follow (hidden from the policy, §III-B):
-
-====  ==========================================  ========
-idx   entry                                       scale
-====  ==========================================  ========
-14    time in the chunk / horizon                 1
-15    horizon (actions)                           100
-16    chunk identifier: drive index               n_drives
-17    chunk identifier: chunk start / drive rows  1
-18    AV progress in space in the chunk           chunk length driven by the leader
-19    cumulative miles, mean over the platoon     1 mile
-20    cumulative gallons, mean over the platoon   0.02 gal
-21    leader speed minus AV speed                 40 m/s
-====  ==========================================  ========
+The observation is :mod:`trafficsmooth.rl.observation`'s (its table of entries and scales), the reward
+:mod:`trafficsmooth.rl.reward`'s (§III-A.3).
 
 Action: commanded acceleration in [-3, 1.5] m/s^2, then the gap-closing and failsafe wrappers.
-
-Reward (§III-A.3), per action, averaged over its 10 simulation steps::
-
-    r = - c1 mean_i E_i - c2 a_out^2 - c3 1[h not in [h_min, h_max]] - c4 (h / v_av) 1[h > 10 and v_av > 1]
-
-with E_i the fuel rate of the AV and its 24 followers in gallons per hour (the unit of the authors' code),
-a_out the AV's applied acceleration (m/s^2) and c = (0.06, 0.02, 0.6, 0.005) (the set "paper" of
-:data:`REWARD_SETS`; "authors_itsc" is the scale of the authors' code at their ITSC commit).
 
 Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see the fidelity grid):
 ``spawn`` (start gaps, :func:`trafficsmooth.sim.simulator.spawn_gaps`), ``idm`` (the humans' parameter set),
@@ -65,7 +28,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ..controllers.planner import OBSERVATION_OFFSETS, make_planner_stack
+from ..controllers.planner import make_planner_stack
 from ..data.drives import load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.idm import DEFAULT_IDM, free_road_term
@@ -75,42 +38,14 @@ from ..sim.safety import (
     GAP_CLOSING_ACCEL,
     GAP_CLOSING_MIN,
     GAP_CLOSING_TIME,
-    failsafe_threshold,
-    gap_closing_threshold,
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
+from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
+from .reward import REWARD_TERMS, RewardWeights, reward_terms
 
 ACTION_REPEAT = 10
 HORIZON = 50
-HISTORY = 5
-"""Past AV speeds observed: the last 0.5 s at 0.1 s."""
-PLANNER_OFFSETS = OBSERVATION_OFFSETS
-"""Positions ahead of the AV (m) of the observed planner targets (the speed planner's)."""
-SPEED_SCALE = 40.0
-GAP_SCALE = 200.0
-N_POLICY_OBS = 5 + HISTORY + len(PLANNER_OFFSETS)
-N_VALUE_ONLY_OBS = 8
-REWARD_TERMS = fast_kernel.TERM_NAMES
-"""Names of the four reward terms (the keys of :func:`reward_terms`), in the kernel's order."""
-
-
-@dataclass(frozen=True)
-class RewardWeights:
-    """c1..c4 of §III-A.3 (c1 multiplies fuel in gal/h)."""
-
-    c1: float = 0.06
-    c2: float = 0.02
-    c3: float = 0.6
-    c4: float = 0.005
-
-
-REWARD_SETS: dict[str, RewardWeights] = {
-    "paper": RewardWeights(),
-    # The authors' code at the ITSC commit: energy / 10 and the whole reward / 10 (0.01 per gal/h),
-    # acceleration 0.2 a^2 / 10, no time-gap term; the paper's c3 is kept (their code gives no value here).
-    "authors_itsc": RewardWeights(c1=0.01, c2=0.02, c3=0.6, c4=0.0),
-}
 EPISODE_ENDS = ("terminal", "time_limit", "continuing")
 """What the horizon is to the learner. ``terminal``: a true end, no value bootstrap (the paper's
 finite-horizon POMDP). ``time_limit``: a truncation (SB3 bootstraps V(s_T)). ``continuing``: not signalled
@@ -175,42 +110,6 @@ class EnvConfig(EpisodeSettings):
 
     def drive_names(self) -> tuple[str, ...]:
         return self.drives or tuple(load_splits()["train"])
-
-
-def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,
-               gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME) -> np.ndarray:
-    """The policy observation (n_avs, N_POLICY_OBS) from AV speeds, leader speeds, gaps (n_avs,),
-    speed history (n_avs, HISTORY) most recent first, and planner targets (n_avs, 4); see module docstring.
-    ``out`` (n_avs, N_POLICY_OBS), float64, receives it when given. Entry 4 is the h_max in force
-    (g = ``gap_closing_min``, τ = ``gap_closing_time``; the paper's in training)."""
-    obs = np.empty((len(v), N_POLICY_OBS)) if out is None else out
-    obs[:, 0] = v / SPEED_SCALE
-    obs[:, 1] = v_lead / SPEED_SCALE
-    obs[:, 2] = gap / GAP_SCALE
-    obs[:, 3] = failsafe_threshold(v, v_lead) / GAP_SCALE
-    obs[:, 4] = gap_closing_threshold(v, gap_closing_min, gap_closing_time) / GAP_SCALE
-    obs[:, 5:5 + HISTORY] = history / SPEED_SCALE
-    obs[:, 5 + HISTORY:] = targets / SPEED_SCALE
-    return np.clip(obs, -1.0, 1.0, out=obs)
-
-
-def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights, gap_closing_min: float = GAP_CLOSING_MIN,
-                 gap_closing_time: float = GAP_CLOSING_TIME) -> dict[str, np.ndarray]:
-    """The four penalty terms of §III-A.3 (positive numbers, subtracted from the reward), each (n_envs,).
-
-    ``energy_gph`` is (n_envs, n) fuel rates in gal/h of the AV and its followers; the band is
-    [h_min, h_max] with h_max = max(``gap_closing_min``, ``gap_closing_time`` v).
-    """
-    h_min, h_max = failsafe_threshold(v, v_lead), gap_closing_threshold(v, gap_closing_min, gap_closing_time)
-    out_of_band = (gap < h_min) | (gap > h_max)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        time_gap = np.where((gap > 10.0) & (v > 1.0), gap / np.maximum(v, 1.0), 0.0)
-    return {  # keys in the order of REWARD_TERMS
-        "energy": w.c1 * energy_gph.mean(axis=1),
-        "accel": w.c2 * a_out**2,
-        "gap_band": w.c3 * out_of_band,
-        "time_gap": w.c4 * time_gap,
-    }
 
 
 class PlatoonBatch:

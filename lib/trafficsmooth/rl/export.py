@@ -30,7 +30,8 @@ from ..common import cli
 from ..common.outputs import atomic_path, blocking_file
 from ..data.drives import file_sha256
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
-from .env import ACTION_REPEAT, GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
+from .env import ACTION_REPEAT
+from .observation import GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from .policy import PolicyController
 from .sidecars import read_sidecar
 

@@ -5,8 +5,9 @@
 IDM of the humans, the safe-speed bound of every follower, the AV wrappers, the ballistic update, the
 trajectory leader's next row, the fuel rate of every follower, the four reward terms, the cumulative miles
 and gallons and the AV's speed. ``PlatoonBatch`` calls it ``action_repeat`` times per action. It repeats
-the numpy reference path (:meth:`trafficsmooth.sim.simulator.Simulator.step`, :func:`trafficsmooth.rl.env.reward_terms`,
-:meth:`trafficsmooth.sim.fuel.FuelModel.gallons_per_hour`) operation by operation, in the same order, and sums
+the numpy reference path (:meth:`trafficsmooth.sim.simulator.Simulator.step`,
+:func:`trafficsmooth.rl.reward.reward_terms`, :meth:`trafficsmooth.sim.fuel.FuelModel.gallons_per_hour`) operation
+by operation, in the same order, and sums
 means in numpy's pairwise order, so both paths agree bit for bit.
 
 The one operation left to numpy is the IDM free-road term ``(v / v0) ** delta``

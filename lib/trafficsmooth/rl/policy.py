@@ -24,7 +24,8 @@ from torch import nn
 from ..controllers.planner import make_planner
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import Simulator
-from .env import ACTION_REPEAT, HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
+from .env import ACTION_REPEAT
+from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
 from .sidecars import read_sidecar
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
@@ -102,7 +103,7 @@ def load_ppo(path: str | Path, env=None, device: str = "cpu", **kwargs) -> PPO:
 
 def check_policy(policy, path: str | Path) -> None:
     """Raise ValueError naming ``path`` unless ``policy`` can drive an AV: a Box observation of at least the
-    :data:`~trafficsmooth.rl.env.N_POLICY_OBS` policy entries and one continuous action (m/s^2)."""
+    :data:`~trafficsmooth.rl.observation.N_POLICY_OBS` policy entries and one continuous action (m/s^2)."""
     from gymnasium import spaces
 
     obs, act = policy.observation_space, policy.action_space

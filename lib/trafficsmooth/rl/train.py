@@ -45,16 +45,10 @@ from ..common.outputs import atomic_path, json_text, provenance, write_json
 from ..data.drives import file_sha256
 from ..sim.idm import IDM_SETS
 from ..sim.simulator import SPAWN_RULES
-from .env import (
-    EPISODE_ENDS,
-    N_POLICY_OBS,
-    REWARD_SETS,
-    REWARD_TERMS,
-    EnvConfig,
-    EpisodeSettings,
-    TrafficSmoothingVecEnv,
-)
+from .env import EPISODE_ENDS, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
+from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo
+from .reward import REWARD_SETS, REWARD_TERMS
 from .sidecars import cached_model, data_checksums, model_differences, setting_differences, upgrade_parameters
 
 
@@ -84,7 +78,7 @@ class TrainSettings(EpisodeSettings):
     gae_lambda: float = 0.99
     """GAE lambda (the paper's 0.99)."""
     reward: str = "paper"
-    """Reward weight set (env.REWARD_SETS)."""
+    """Reward weight set (rl.reward.REWARD_SETS)."""
     checkpoint_every: int = 100
     """Save a checkpoint every N iterations (a killed run resumes from the last one)."""
     torch_threads: int = 1

@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..sim.simulator import Simulator
+from .base import Controller, register
 from .planner import OBSERVATION_OFFSETS, make_planner
 
 FS_GAP0 = (4.5, 5.25, 6.0)
@@ -67,19 +68,19 @@ def follower_stopper_command(v, v_lead, gap, desired):
     return np.select([gap <= dx1, gap <= dx2, gap <= dx3], [0.0, ramp_stop, ramp_free], default=desired)
 
 
-class FollowerStopperController:
-    """FollowerStopper on every AV (module docstring).
+@register("fs")
+class FollowerStopperController(Controller):
+    """FollowerStopper on every AV (module docstring), with the paper's gap closing.
 
     Args:
         desired_speed: U (m/s); None (the default) takes the speed planner's target at each AV.
         data_root: I-24 data folder, where the planner reads the drive's INRIX speeds.
     """
 
-    name = "fs"
-
     def __init__(self, desired_speed: float | None = None, data_root: str | None = None):
         if desired_speed is not None and not desired_speed > 0:
             raise ValueError(f"desired_speed must be > 0 m/s, got {desired_speed}")
+        super().__init__()
         self.desired_speed = desired_speed
         self.data_root = data_root
 
@@ -101,10 +102,16 @@ class FollowerStopperController:
         return (follower_stopper_command(v, v_lead, gap, self.desired(sim, x)) - v) / sim.dt
 
 
-class PISaturationController:
-    """PI with saturation on every AV (module docstring); its state is the speed history and the last command."""
+@register("pi")
+class PISaturationController(Controller):
+    """PI with saturation on every AV (module docstring), with the paper's gap closing; its state is the speed
+    history and the last command."""
 
-    name = "pi"
+    @classmethod
+    def make(cls, model: str | None = None, **kwargs) -> PISaturationController:
+        """As :meth:`Controller.make`; a data folder (``data_root``) is ignored: the PI reads no planner."""
+        kwargs.pop("data_root", None)
+        return cls(**kwargs)
 
     def reset(self, sim: Simulator, drive=None) -> None:
         v = sim.av_view()[0]

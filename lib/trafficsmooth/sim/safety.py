@@ -18,6 +18,8 @@ moves backwards, so this alone rules out a collision).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 AV_MAX_ACCEL = 1.5
@@ -37,6 +39,18 @@ MIN_SAFE_GAP = 2.5
 """Gap the safe-speed bound keeps after a full stop (m), as in the authors' code."""
 HARD_MIN_GAP = 0.5
 """Gap no step may cross (m)."""
+
+
+@dataclass(frozen=True)
+class GapClosing:
+    """The gap-closing wrapper's settings: ``accel`` (m/s^2) forced at or beyond h_max = max(``min_gap``,
+    ``time_gap`` v), ``min_gap`` g (m), ``time_gap`` τ (s); the paper's (1.5 m/s^2, 120 m, 6 s) by default.
+    Every controller holds one (:attr:`trafficsmooth.controllers.base.Controller.gap_closing`): a policy's are
+    those it was trained with (its sidecar)."""
+
+    accel: float = GAP_CLOSING_ACCEL
+    min_gap: float = GAP_CLOSING_MIN
+    time_gap: float = GAP_CLOSING_TIME
 
 
 def failsafe_threshold(v, v_lead):

@@ -28,14 +28,13 @@ from tqdm.auto import tqdm
 from ..common import cli
 from ..common.caches import BoundedCache
 from ..common.outputs import atomic_path
+from ..controllers import base as controllers
+from ..controllers import classic  # noqa: F401 (registers "fs" and "pi")
 from ..controllers.base import Controller, IDMController
-from ..controllers.classic import FollowerStopperController, PISaturationController
 from ..data.drives import Drive, eval_drive, load_drive, load_splits
-from ..rl.export import OnnxController
-from ..rl.policy import PolicyController
+from ..rl import export, policy  # noqa: F401 (register "onnx" and "rl")
 from ..sim.idm import DEFAULT_IDM, IDM_SETS
 from ..sim.lanes import LaneChanger
-from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 
@@ -48,31 +47,15 @@ class RunResult:
     lane_change_counts: tuple[int, int] = (0, 0)
 
 
-CONTROLLERS = ("idm", "rl", "onnx", "fs", "pi")
-"""Controller names: all-human IDM, a trained policy (SB3 ``.zip``, or its ONNX export), the FollowerStopper
-and the PI controller with saturation (:mod:`trafficsmooth.controllers.classic`)."""
-
-
 def make_controller(name: str, model: str | None = None, **kwargs) -> Controller:
-    """Controller by name (:data:`CONTROLLERS`); "rl" and "onnx" need ``model``, the policy file.
+    """Controller by its registered name (:func:`trafficsmooth.controllers.base.register`): all-human "idm", a
+    trained policy "rl" (SB3 ``.zip``) or its ONNX export "onnx", which need ``model``, the policy file, the
+    FollowerStopper "fs" and the PI controller with saturation "pi" (:mod:`trafficsmooth.controllers.classic`).
 
-    ``kwargs`` go to the controller: ``data_root`` (where the speed planner reads INRIX) for rl, onnx and fs.
+    ``kwargs`` go to the controller's ``make``: ``data_root`` (where the speed planner reads INRIX) for rl, onnx
+    and fs; idm and pi ignore it.
     """
-    if name == "idm":
-        return IDMController()
-    if name in ("rl", "onnx"):
-        if model is None:
-            kind = "a policy saved by trafficsmooth.train" if name == "rl" else "an ONNX export (trafficsmooth.export)"
-            raise ValueError(f"--controller {name} needs --model PATH ({kind})")
-        if name == "rl":
-            return PolicyController.load(model, **kwargs)
-        return OnnxController(model, **kwargs)
-    if name == "fs":
-        return FollowerStopperController(**kwargs)
-    if name == "pi":
-        kwargs.pop("data_root", None)
-        return PISaturationController(**kwargs)
-    raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
+    return controllers.make(name, model, **kwargs)
 
 
 MAX_VEHICLES = 2000
@@ -154,9 +137,8 @@ def gap_closing_of(controller: Controller, gap_closing_min: float | None = None,
                    gap_closing_time: float | None = None) -> tuple[float, float]:
     """(g m, τ s) of the h_max = max(g, τ v) a run uses: the given values, else the controller's own (a
     policy's training values), else the paper's 120 m and 6 s."""
-    g = gap_closing_min if gap_closing_min is not None else getattr(controller, "gap_closing_min", GAP_CLOSING_MIN)
-    tau = (gap_closing_time if gap_closing_time is not None
-           else getattr(controller, "gap_closing_time", GAP_CLOSING_TIME))
+    g = gap_closing_min if gap_closing_min is not None else controller.gap_closing.min_gap
+    tau = gap_closing_time if gap_closing_time is not None else controller.gap_closing.time_gap
     return float(g), float(tau)
 
 
@@ -181,7 +163,7 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     if lane_changes is not None:
         capacity = lane_change_capacity(len(platoon.kinds))
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
-                    gap_closing_accel=getattr(controller, "gap_closing_accel", GAP_CLOSING_ACCEL),
+                    gap_closing_accel=controller.gap_closing.accel,
                     gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time)
     if lane_changes is not None:
         changer = LaneChanger.for_simulator(sim, lane_changes, seed)
@@ -368,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"followers behind the trajectory leader (1..{MAX_VEHICLES})")
     ap.add_argument("--av-every", type=cli.int_arg(1), default=25,
                     help="one AV every N vehicles (25 = 4%%, 10 = 10%%)")
-    ap.add_argument("--controller", default="idm", choices=CONTROLLERS,
+    ap.add_argument("--controller", default="idm", choices=controllers.names(),
                     help="idm (all humans), rl (trained policy), onnx (exported policy), fs (FollowerStopper), "
                          "pi (PI with saturation)")
     ap.add_argument("--model", default=None, help="policy file: .zip for --controller rl, .onnx for onnx")

@@ -28,11 +28,12 @@ import torch as th
 
 from ..common import cli
 from ..common.outputs import atomic_path, blocking_file
+from ..controllers.base import register
 from ..data.drives import file_sha256
-from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, GapClosing
 from .env import ACTION_REPEAT
 from .observation import GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
-from .policy import PolicyController
+from .policy import BasePolicyController, PolicyController
 from .sidecars import read_sidecar
 
 OPSET = 17
@@ -87,8 +88,8 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
             observation_layout=observation_layout(), n_obs=n_obs, n_policy_obs=actor.n_policy_obs,
             action=dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
                         wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL]),
-            speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing_accel,
-            gap_closing_min=controller.gap_closing_min, gap_closing_time=controller.gap_closing_time,
+            speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing.accel,
+            gap_closing_min=controller.gap_closing.min_gap, gap_closing_time=controller.gap_closing.time_gap,
             action_repeat=ACTION_REPEAT, source_model=Path(model_path).name,
             source_model_sha256=file_sha256(model_path), training_parameters=record.get("parameters", {}),
         )
@@ -114,28 +115,40 @@ def read_metadata(path: str | Path) -> dict:
     return {k: json.loads(v) for k, v in raw.items()}
 
 
-class OnnxController(PolicyController):
-    """:class:`~trafficsmooth.rl.policy.PolicyController` that runs an exported policy with ONNX Runtime."""
+def metadata_gap_closing(meta: dict) -> GapClosing:
+    """The gap closing an exported policy was trained with, from its metadata (the paper's where it says none)."""
+    return GapClosing(accel=float(meta.get("gap_closing_accel", GAP_CLOSING_ACCEL)),
+                      min_gap=float(meta.get("gap_closing_min", GAP_CLOSING_MIN)),
+                      time_gap=float(meta.get("gap_closing_time", GAP_CLOSING_TIME)))
 
-    name = "onnx"
 
-    def __init__(self, path: str | Path, data_root: str | None = None, **kwargs):
+@register("onnx")
+class OnnxController(BasePolicyController):
+    """Runs an exported policy (``path``, .onnx) with ONNX Runtime, as
+    :class:`~trafficsmooth.rl.policy.PolicyController` runs the SB3 one; ``speed_planner``, ``action_repeat`` and
+    ``gap_closing`` default to its metadata's."""
+
+    def __init__(self, path: str | Path, data_root: str | None = None, *, speed_planner: bool | None = None,
+                 action_repeat: int | None = None, gap_closing: GapClosing | None = None):
         import onnxruntime as ort
 
         meta = read_metadata(path)
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1
         self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        self.speed_planner = bool(kwargs.pop("speed_planner", meta.get("speed_planner", True)))
-        self.gap_closing_accel = float(kwargs.pop("gap_closing_accel",
-                                                  meta.get("gap_closing_accel", GAP_CLOSING_ACCEL)))
-        self.action_repeat = int(kwargs.pop("action_repeat", meta.get("action_repeat", ACTION_REPEAT)))
-        self.gap_closing_min = float(kwargs.pop("gap_closing_min", meta.get("gap_closing_min", GAP_CLOSING_MIN)))
-        self.gap_closing_time = float(kwargs.pop("gap_closing_time", meta.get("gap_closing_time", GAP_CLOSING_TIME)))
-        if kwargs:
-            raise TypeError(f"unexpected arguments {sorted(kwargs)}")
-        self.data_root = data_root
-        self.n_obs = int(meta.get("n_obs", self.session.get_inputs()[0].shape[1]))
+        super().__init__(
+            n_obs=int(meta.get("n_obs", self.session.get_inputs()[0].shape[1])),
+            speed_planner=bool(meta.get("speed_planner", True) if speed_planner is None else speed_planner),
+            action_repeat=int(meta.get("action_repeat", ACTION_REPEAT) if action_repeat is None else action_repeat),
+            data_root=data_root,
+            gap_closing=metadata_gap_closing(meta) if gap_closing is None else gap_closing)
+
+    @classmethod
+    def make(cls, model: str | None = None, **kwargs) -> OnnxController:
+        """``--controller onnx --model PATH``: the controller of ``model``, which it needs."""
+        if model is None:
+            raise ValueError(f"--controller {cls.name} needs --model PATH (an ONNX export (trafficsmooth.export))")
+        return cls(model, **kwargs)
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
         return self.session.run(None, {INPUT_NAME: obs})[0].reshape(-1).astype(float)

@@ -5,7 +5,8 @@
 entries plus the value-only ones of :mod:`trafficsmooth.rl.env`). Both are 4 hidden layers of 64, tanh.
 
 :class:`PolicyController` runs a trained policy on every AV of an evaluation platoon, all AVs in one
-batched forward pass, holding each action for ``action_repeat`` steps as in training.
+batched forward pass, holding each action for ``action_repeat`` steps as in training (what it shares with the
+ONNX controller of :mod:`trafficsmooth.rl.export` is :class:`BasePolicyController`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import json
 import pickle
 import zipfile
+from abc import abstractmethod
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +23,9 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
+from ..controllers.base import Controller, register
 from ..controllers.planner import make_planner
-from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
 from .env import ACTION_REPEAT
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
@@ -114,63 +117,31 @@ def check_policy(policy, path: str | Path) -> None:
         raise ValueError(f"{path}: the policy acts in {act}; an AV policy gives one acceleration, Box shape (1,)")
 
 
-class PolicyController:
-    """Drives every AV of a simulator with a trained policy (deterministic: the mean action).
+class BasePolicyController(Controller):
+    """Drives every AV of a simulator with a policy that maps observations to actions (:meth:`actions`), all AVs
+    in one batch, each action held for ``action_repeat`` steps: the trained policy and its ONNX export.
 
     Args:
-        policy: the trained SB3 policy.
+        n_obs: entries of the observation the policy reads (the policy entries first, then any value-only ones,
+            left at 0).
         speed_planner: whether the policy was trained with the planner (else it sees 33 m/s targets).
         action_repeat: simulation steps per decision (10, as in training).
+        data_root: I-24 data folder, where the planner reads the drive's INRIX speeds.
+        gap_closing: the gap closing the policy was trained with (the simulator applies its acceleration; its
+            h_max = max(g, τ v) is the evaluation's default); the paper's by default.
     """
 
-    name = "rl"
-
-    def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
-                 data_root: str | None = None, gap_closing_accel: float = GAP_CLOSING_ACCEL,
-                 gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME):
-        self.policy = policy.eval()
+    def __init__(self, n_obs: int, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
+                 data_root: str | None = None, gap_closing: GapClosing | None = None):
+        super().__init__(gap_closing)
+        self.n_obs = n_obs
         self.speed_planner = speed_planner
         self.action_repeat = action_repeat
         self.data_root = data_root
-        self.gap_closing_accel = gap_closing_accel
-        """The AV wrapper's forced acceleration at h_max the policy was trained with (the simulator applies it)."""
-        self.gap_closing_min = gap_closing_min
-        self.gap_closing_time = gap_closing_time
-        """g and τ of the h_max = max(g, τ v) the policy was trained with (the evaluation's default h_max)."""
-        self.n_obs = int(np.prod(policy.observation_space.shape))
 
-    @classmethod
-    def load(cls, path: str | Path, **kwargs) -> PolicyController:
-        """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch
-        and the gap-closing acceleration and threshold."""
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
-        record = read_sidecar(path)
-        try:
-            model = load_ppo(path)
-        except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as e:
-            cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
-            raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
-                             "a model.zip saved by python -m trafficsmooth.train") from None
-        check_policy(model.policy, path)
-        if record:
-            params = record["parameters"]
-            n_obs = int(np.prod(model.policy.observation_space.shape))
-            expected = N_POLICY_OBS + (N_VALUE_ONLY_OBS if params.get("augmented_value", True) else 0)
-            if n_obs != expected:
-                raise ValueError(f"{path.with_suffix('.json')}: the sidecar describes a model with {expected} "
-                                 f"observations (augmented_value={params.get('augmented_value', True)}), but "
-                                 f"{path.name} has {n_obs}: the sidecar belongs to another model")
-            kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
-            for key in ("gap_closing_accel", "gap_closing_min", "gap_closing_time"):
-                kwargs.setdefault(key, float(params[key]))
-        elif "speed_planner" not in kwargs:
-            import warnings
-
-            warnings.warn(f"{path}: no sidecar {path.with_suffix('.json').name}; assuming the policy was trained "
-                          "with the speed planner (pass speed_planner=False otherwise)", stacklevel=2)
-        return cls(model.policy, **kwargs)
+    @abstractmethod
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        """Mean actions (m/s^2), (n_avs,), of the policy for observations (n_avs, n_obs) float32."""
 
     def reset(self, sim: Simulator, drive=None) -> None:
         """Start a run on ``sim`` behind ``drive``. A policy trained with the speed planner needs the drive (the
@@ -193,11 +164,6 @@ class PolicyController:
                                            gap_closing_min=sim.gap_closing_min, gap_closing_time=sim.gap_closing_time)
         return obs
 
-    def actions(self, obs: np.ndarray) -> np.ndarray:
-        """Mean actions (m/s^2), (n_avs,), of the policy for observations (n_avs, n_obs) float32."""
-        with th.no_grad():
-            return self.policy._predict(th.as_tensor(obs), deterministic=True).numpy().reshape(-1).astype(float)
-
     def act(self, sim: Simulator) -> np.ndarray:
         v = sim.state.v[sim.av_rows, sim.av_cols]
         if self.steps > 0:
@@ -207,3 +173,63 @@ class PolicyController:
         self.steps += 1
         return self.action
 
+
+@register("rl")
+class PolicyController(BasePolicyController):
+    """Drives every AV of a simulator with a trained SB3 policy (deterministic: the mean action).
+
+    Args:
+        policy: the trained SB3 policy.
+        speed_planner, action_repeat, data_root, gap_closing: as :class:`BasePolicyController`.
+    """
+
+    def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
+                 data_root: str | None = None, gap_closing: GapClosing | None = None):
+        self.policy = policy.eval()
+        super().__init__(int(np.prod(policy.observation_space.shape)), speed_planner, action_repeat, data_root,
+                         gap_closing)
+
+    @classmethod
+    def make(cls, model: str | None = None, **kwargs) -> PolicyController:
+        """``--controller rl --model PATH``: :meth:`load` of ``model``, which it needs."""
+        if model is None:
+            raise ValueError(f"--controller {cls.name} needs --model PATH (a policy saved by trafficsmooth.train)")
+        return cls.load(model, **kwargs)
+
+    @classmethod
+    def load(cls, path: str | Path, **kwargs) -> PolicyController:
+        """Load ``path`` (a model saved by :mod:`trafficsmooth.train`); its sidecar sets the planner switch
+        and the gap closing (acceleration and threshold)."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
+        record = read_sidecar(path)
+        try:
+            model = load_ppo(path)
+        except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as e:
+            cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
+            raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
+                             "a model.zip saved by python -m trafficsmooth.train") from None
+        check_policy(model.policy, path)
+        if record:
+            params = record["parameters"]
+            n_obs = int(np.prod(model.policy.observation_space.shape))
+            expected = N_POLICY_OBS + (N_VALUE_ONLY_OBS if params.get("augmented_value", True) else 0)
+            if n_obs != expected:
+                raise ValueError(f"{path.with_suffix('.json')}: the sidecar describes a model with {expected} "
+                                 f"observations (augmented_value={params.get('augmented_value', True)}), but "
+                                 f"{path.name} has {n_obs}: the sidecar belongs to another model")
+            kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
+            kwargs.setdefault("gap_closing", GapClosing(accel=float(params["gap_closing_accel"]),
+                                                        min_gap=float(params["gap_closing_min"]),
+                                                        time_gap=float(params["gap_closing_time"])))
+        elif "speed_planner" not in kwargs:
+            import warnings
+
+            warnings.warn(f"{path}: no sidecar {path.with_suffix('.json').name}; assuming the policy was trained "
+                          "with the speed planner (pass speed_planner=False otherwise)", stacklevel=2)
+        return cls(model.policy, **kwargs)
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        with th.no_grad():
+            return self.policy._predict(th.as_tensor(obs), deterministic=True).numpy().reshape(-1).astype(float)

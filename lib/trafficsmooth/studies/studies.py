@@ -46,7 +46,9 @@ RUN_METRICS = ("mpg_gain_pct", "mpg_gain_pct_x_ge_0", "system_mpg", "baseline_sy
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """What drives the AVs of a run: ``name`` "rl", "fs" or "pi"; ``model`` for "rl"."""
+    """What drives the AVs of a run: ``name`` a registered controller (:mod:`trafficsmooth.controllers.base`:
+    "rl", "fs", "pi", ...), built by :func:`~trafficsmooth.evaluation.evaluate.make_controller`; ``model`` for
+    "rl"."""
 
     name: str
     model: str | None = None

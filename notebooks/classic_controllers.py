@@ -74,7 +74,7 @@ import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
@@ -102,7 +102,7 @@ display(summary[["drive_index", "penetration_pct", "controller", "mpg_gain_pct_m
 bound = summary.groupby("drive_index")["bound_gain_pct"].first().to_dict()
 with plots.figure(plots.DOUBLE_COLUMN, 2.4, ncols=len(av_every), squeeze=False, sharey=True) as (fig, axes):
     for ax, k in zip(axes[0], av_every, strict=True):
-        plots.controller_bars(ax, summary, k, bound)
+        study_plots.controller_bars(ax, summary, k, bound)
         ax.set_title(f"{100 / k:.0f} % AVs, no lane changes", loc="left")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)

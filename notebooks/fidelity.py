@@ -84,7 +84,7 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import load_splits
@@ -122,7 +122,7 @@ with plots.figure(plots.DOUBLE_COLUMN, 1.35 * len(names) + 0.9, nrows=len(names)
     for ax, name in zip(axes[:, 0], names, strict=True):
         row = summary[summary["configuration"] == name].iloc[0]
         labels, values, paper = fidelity.dot_plot_data(runs[runs["configuration"] == name])
-        plots.table1_dots(ax, labels, values, paper, title=f"{name}: mean |ours − paper| "
+        study_plots.table1_dots(ax, labels, values, paper, title=f"{name}: mean |ours − paper| "
                           f"{row['mean_abs_diff_pp']:.1f} pp, {row['within_1std_or_3pp']}/{row['cells']} cells "
                           f"within max(1 std, 3 pp)")
     axes[0, 0].legend(loc="upper left", ncol=3, frameon=False)

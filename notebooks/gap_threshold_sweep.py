@@ -86,7 +86,7 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
@@ -119,7 +119,7 @@ else:
 
 # %%
 with plots.figure(plots.SINGLE_COLUMN, 3.4) as (fig, ax):
-    plots.threshold_tradeoff(ax, runs, retrained=RETRAINED)
+    study_plots.threshold_tradeoff(ax, runs, retrained=RETRAINED)
     ax.set_title(f"{100 / av_every:.0f} % AVs, {len(RUN.seeds)} seed(s); paper's threshold in red", loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"gap_threshold_sweep{suffix}", REC)

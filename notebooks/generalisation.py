@@ -66,7 +66,7 @@ import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.studies import studies
@@ -90,7 +90,7 @@ display(weakest.round(3))
 
 # %%
 with plots.figure(plots.SINGLE_COLUMN, 2.8) as (fig, ax):
-    plots.generalisation_scatter(ax, runs)
+    study_plots.generalisation_scatter(ax, runs)
     ax.set_title(f"{runs['drive'].nunique()} drives x {len(RUN.seeds)} seed(s), {100 / av_every:.0f} % AVs"
                  + ("" if speed_planner else ", no planner"), loc="left")
     fig.tight_layout()

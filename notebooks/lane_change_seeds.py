@@ -69,7 +69,7 @@ from IPython.display import display
 
 from trafficsmooth.common import outputs
 from trafficsmooth.data.drives import eval_drive
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
@@ -96,7 +96,7 @@ print(f"{len(wider)} of {len(summary)} cells vary more across lane-change seeds 
 # %%
 labels, values, paper = ex.lane_change_seed_dots(runs)
 with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
-    plots.table1_dots(ax, labels, values, paper, dot_label="lane-change seeds (mean over model seeds)",
+    study_plots.table1_dots(ax, labels, values, paper, dot_label="lane-change seeds (mean over model seeds)",
                       mean_label="mean ± std over lane-change seeds",
                       title=f"Table I with lane changes ('{lane_changes}'), {len(LC_SEEDS)} lane-change seeds, "
                             f"{len(SEEDS)} model seed(s)")

@@ -67,7 +67,7 @@ import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
@@ -89,7 +89,7 @@ display(summary.round(3))
 
 # %%
 with plots.figure(plots.DOUBLE_COLUMN, 2.5, ncols=2) as (fig, (ax_gain, ax_tradeoff)):
-    plots.penetration_curves(ax_gain, ax_tradeoff, runs)
+    study_plots.penetration_curves(ax_gain, ax_tradeoff, runs)
     ax_gain.set_title(f"Drives {', '.join(map(str, RUN.drives))}, mean", loc="left")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"penetration_sweep{suffix}", REC)

@@ -62,7 +62,7 @@ import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
@@ -89,7 +89,7 @@ D = 6 if 6 in drives else drives[-1]
 with plots.figure(plots.DOUBLE_COLUMN, 2.3, ncols=3) as (fig, axes):
     for j, (ax, metric) in enumerate(zip(axes, fidelity.SMOOTHING_METRICS, strict=True)):
         profiles, av_slots = fidelity.smoothing_profiles(smoothing, D, metric)
-        plots.smoothing_profile(ax, profiles, av_slots, metric, legend=(j == 0))
+        study_plots.smoothing_profile(ax, profiles, av_slots, metric, legend=(j == 0))
     fig.suptitle(f"Drive {D}, {N_VEHICLES} vehicles, {len(SEEDS)} seed(s), mean ± std over seeds")
     fig.tight_layout()
     outputs.save_figure(fig, out_dir / f"smoothing_drive6{suffix}", REC)
@@ -104,7 +104,7 @@ with plots.figure(plots.DOUBLE_COLUMN, 2.0 * nrows + 0.3, nrows=nrows, ncols=3, 
                   sharex=True) as (fig, axes):
     for ax, i in zip(axes.flat, drives, strict=False):
         profiles, av_slots = fidelity.smoothing_profiles(smoothing, i, "wave_std_m_s")
-        plots.smoothing_profile(ax, profiles, av_slots, "wave_std_m_s", legend=(i == drives[0]))
+        study_plots.smoothing_profile(ax, profiles, av_slots, "wave_std_m_s", legend=(i == drives[0]))
         ax.set_title(f"Drive {i}", loc="left")
     for ax in axes.flat[len(drives):]:
         ax.set_visible(False)

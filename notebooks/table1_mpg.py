@@ -155,12 +155,12 @@ if len(d6):
 # %%
 import matplotlib.pyplot as plt
 
-from trafficsmooth.viz import plots
+from trafficsmooth.viz import plots, study_plots
 
 labels, values, paper = fidelity.dot_plot_data(runs)
 scored = summary[summary["paper_mpg_gain_pct"].notna()]
 with plots.figure(plots.DOUBLE_COLUMN, 3.0) as (fig, ax):
-    plots.table1_dots(ax, labels, values, paper,
+    study_plots.table1_dots(ax, labels, values, paper,
                       title=f"Table I, {len(SEEDS)} seed(s) per cell: the paper beyond 1 std of ours in "
                             f"{int(scored['beyond_1std'].sum())} of {len(scored)} cells")
     ax.legend(loc="upper left", ncol=3, frameon=False)

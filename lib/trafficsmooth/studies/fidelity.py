@@ -339,7 +339,7 @@ def smoothing_profiles(smoothing: pd.DataFrame, drive_index: int, metric: str = 
                        av_every: Sequence[int] = (25, 10)) -> tuple[dict, dict]:
     """Per platoon slot, ``metric`` mean and std over model seeds for all-IDM and each AV spacing on one drive.
 
-    Returns (profiles, av_slots) for :func:`trafficsmooth.viz.plots.smoothing_profile`: ``{label: (slot, mean,
+    Returns (profiles, av_slots) for :func:`trafficsmooth.viz.study_plots.smoothing_profile`: ``{label: (slot, mean,
     std)}`` with labels "all IDM", "4 %", "10 %", and ``{label: AV slots}``.
     """
     s = smoothing[smoothing["drive_index"] == drive_index]
@@ -378,7 +378,7 @@ def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) 
 
 def dot_plot_data(runs: pd.DataFrame, definition: str = "paper") -> tuple[list[str], dict, dict]:
     """Cells of Table I in the paper's order as labels ("6 · 4% w/o LC"), the per-seed gains of each cell
-    (by ``definition``) and the paper's value, for :func:`trafficsmooth.viz.plots.table1_dots`."""
+    (by ``definition``) and the paper's value, for :func:`trafficsmooth.viz.study_plots.table1_dots`."""
     col = f"mpg_gain_pct_{definition}"
     labels, values, paper = [], {}, {}
     for config in PAPER_TABLE1:

@@ -237,7 +237,7 @@ def lane_change_seed_spread(runs: pd.DataFrame, default_lc_seed: int = 0) -> pd.
 
 def lane_change_seed_dots(runs: pd.DataFrame) -> tuple[list[str], dict, dict]:
     """Cells as labels ("6 · 4% w/ LC"), per cell the mean gain of each lane-change seed over model seeds,
-    and the paper's value: the inputs of :func:`trafficsmooth.viz.plots.table1_dots`."""
+    and the paper's value: the inputs of :func:`trafficsmooth.viz.study_plots.table1_dots`."""
     labels, values, paper = [], {}, {}
     for (i, _k, config), cell in runs.groupby(["drive_index", "av_every", "config"], sort=True):
         label = f"{i} · {config}"

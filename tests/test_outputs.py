@@ -150,3 +150,28 @@ def test_write_json_if_changed_leaves_a_file_with_the_same_content_alone(tmp_pat
     assert write_json_if_changed(path, {"c": [1.0, 2.0000000000000004], "n": 1, "provenance": {}})
     path.write_text("{not json")
     assert write_json_if_changed(path, {"c": [1.0]}) and json.loads(path.read_text()) == {"c": [1.0]}
+
+
+def test_records_name_the_cpu_and_the_kernels_libraries_chose(monkeypatch):
+    """Vendor, model, AVX2/FMA/AVX-512, the BLAS of numpy and torch, torch's CPU capability and threads, numba's
+    target CPU, and the environment variables that pick kernels (issue 25's list)."""
+    import torch  # noqa: F401 - loaded, so its kernels are recorded
+
+    from trafficsmooth.common.outputs import platform_info
+
+    monkeypatch.setenv("MKL_CBWR", "AVX2")
+    info = platform_info()
+    assert set(info["cpu"]) >= {"vendor", "model"} and info["numpy_blas"] != "unknown"
+    assert isinstance(info["torch_cpu_capability"], str) and info["torch_cpu_capability"]
+    assert isinstance(info["torch_threads"], int) and info["torch_threads"] >= 1
+    assert info["kernel_env"]["MKL_CBWR"] == "AVX2"
+
+
+def test_the_cpu_model_is_read_from_cpuinfo(tmp_path):
+    from trafficsmooth.common.outputs import cpu_model
+
+    (tmp_path / "cpuinfo").write_text("processor\t: 0\nvendor_id\t: GenuineIntel\nmodel name\t: Xeon X\n"
+                                      "flags\t\t: fpu sse2 avx2 fma avx512f\n\nprocessor\t: 1\nvendor_id\t: other\n")
+    assert cpu_model(tmp_path / "cpuinfo") == {"vendor": "GenuineIntel", "model": "Xeon X", "avx2": True,
+                                               "fma": True, "avx512f": True}
+    assert cpu_model(tmp_path / "none")["vendor"] == "unknown"

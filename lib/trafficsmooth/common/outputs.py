@@ -13,6 +13,7 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import tempfile
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
@@ -145,10 +146,18 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+KERNEL_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_CBWR",
+              "ATEN_CPU_CAPABILITY", "ONEDNN_MAX_CPU_ISA", "NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME",
+              "NUMBA_CPU_FEATURES", "OPENBLAS_CORETYPE", "TRAFFICSMOOTH_FAST")
+"""Environment variables that choose thread counts or the kernels numpy, torch, MKL, OpenBLAS and numba run."""
+
+
 def platform_info() -> dict[str, Any]:
-    """The machine's part in a result: Python, the CPU architecture and the SIMD levels numpy dispatches to.
-    numpy's vectorised math differs in the last bits between SIMD levels (e.g. AVX2 and AVX-512), which can flip
-    a discrete count such as a throughput line crossing: outputs are bit-identical only on the same level."""
+    """The machine's part in a result: Python, the CPU (vendor, model, whether it has AVX2, FMA and AVX-512), the
+    SIMD levels numpy dispatches to, the BLAS behind numpy and torch, torch's CPU capability and threads, the CPU
+    numba compiles for, and the environment variables that choose kernels or threads (:data:`KERNEL_ENV`).
+    Vectorised math differs in the last bits between kernels (e.g. AVX2 and AVX-512), which can flip a discrete
+    count such as a throughput line crossing: outputs are bit-identical only where the kernels are the same."""
     info: dict[str, Any] = {"python": platform.python_version(), "machine": platform.machine()}
     try:
         from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
@@ -156,7 +165,56 @@ def platform_info() -> dict[str, Any]:
         info["numpy_simd"] = list(__cpu_baseline__) + [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
     except ImportError:  # numpy's private module moved: record what is known
         info["numpy_simd"] = "unknown"
+    info["cpu"] = cpu_model()
+    info.update(_library_kernels())
+    info["kernel_env"] = {k: os.environ[k] for k in KERNEL_ENV if k in os.environ}
     return info
+
+
+def cpu_model(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> dict[str, Any]:
+    """Vendor and model of the first CPU and whether it has AVX2, FMA and AVX-512F (Linux's /proc/cpuinfo; only
+    the processor name elsewhere)."""
+    try:
+        text = Path(cpuinfo).read_text(errors="replace")
+    except OSError:
+        return {"vendor": "unknown", "model": platform.processor() or "unknown"}
+    fields: dict[str, str] = {}
+    for line in text.split("\n\n")[0].splitlines():
+        key, _, value = line.partition(":")
+        fields[key.strip()] = value.strip()
+    flags = set(fields.get("flags", "").split())
+    return {"vendor": fields.get("vendor_id", "unknown"), "model": fields.get("model name", "unknown"),
+            "avx2": "avx2" in flags, "fma": "fma" in flags, "avx512f": "avx512f" in flags}
+
+
+def _library_kernels() -> dict[str, Any]:
+    """numpy's BLAS; torch's BLAS, CPU capability and threads and numba's target CPU where this process loaded
+    them ("not loaded" otherwise)."""
+    import numpy as np
+
+    out: dict[str, Any] = {}
+    try:
+        blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+        out["numpy_blas"] = f"{blas.get('name')} {blas.get('version')}"
+    except (KeyError, TypeError, ValueError):
+        out["numpy_blas"] = "unknown"
+    torch = sys.modules.get("torch")  # a library this process never loaded ran none of its kernels
+    if torch is None:
+        out["torch"] = "not loaded"
+    else:
+        config = torch.__config__.show()
+        found = [part.split("=", 1)[1] for part in config.replace(",", " ").split() if part.startswith("BLAS_INFO=")]
+        out.update(torch_blas=found[0] if found else "unknown",
+                   torch_cpu_capability=torch.backends.cpu.get_cpu_capability(),
+                   torch_threads=torch.get_num_threads())
+    numba = sys.modules.get("numba")
+    if numba is None:
+        out["numba"] = "not loaded"
+    else:
+        import llvmlite.binding as llvm
+
+        out["numba_cpu_name"] = numba.config.CPU_NAME or llvm.get_host_cpu_name()
+    return out
 
 
 def portable_path(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> str:

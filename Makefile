@@ -25,7 +25,7 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m ipykernel install --sys-prefix --name python3 >/dev/null
 	touch $(STAMP)
 
-test: $(STAMP)            ## lint (ruff, the layer contracts) and all tests (about 9 min on 2 cores)
+test: $(STAMP)            ## lint (ruff, the layer contracts) and all tests (about 11 min on 2 cores)
 	$(PY) -m ruff check lib tests scripts notebooks
 	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -q

@@ -5,8 +5,7 @@ import pytest
 
 from trafficsmooth.common.caches import BoundedCache
 from trafficsmooth.data.drives import load_drive
-from trafficsmooth.evaluation import evaluate
-from trafficsmooth.studies import studies
+from trafficsmooth.evaluation import evaluate, jobs
 
 
 def test_bounded_cache_drops_the_least_recently_used_entry():
@@ -32,7 +31,7 @@ def test_bounded_cache_drops_the_least_recently_used_entry():
 
 def test_the_module_caches_state_their_bound():
     assert evaluate._BASELINES.maxsize == evaluate.BASELINE_CACHE_SIZE >= 1
-    assert studies._CONTROLLERS.maxsize == studies.CONTROLLER_CACHE_SIZE >= 1
+    assert jobs._CONTROLLERS.maxsize == jobs.CONTROLLER_CACHE_SIZE >= 1
 
 
 def test_the_baseline_cache_holds_its_bound_and_recomputes_the_same_numbers(monkeypatch):
@@ -48,13 +47,13 @@ def test_the_baseline_cache_holds_its_bound_and_recomputes_the_same_numbers(monk
 
 
 def test_the_controller_cache_holds_its_bound(monkeypatch):
-    monkeypatch.setattr(studies, "_CONTROLLERS", BoundedCache(2))
+    monkeypatch.setattr(jobs, "_CONTROLLERS", BoundedCache(2))
     made = []
-    monkeypatch.setattr(studies, "make_controller", lambda name, model, data_root=None: made.append(name) or object())
-    specs = [studies.ControllerSpec(n) for n in ("fs", "pi", "idm")]
-    a = studies._controller(specs[0], None)
-    assert studies._controller(specs[0], None) is a and made == ["fs"]
+    monkeypatch.setattr(jobs, "make_controller", lambda name, model, data_root=None: made.append(name) or object())
+    specs = [jobs.ControllerSpec(n) for n in ("fs", "pi", "idm")]
+    a = jobs.controller_of(specs[0], None)
+    assert jobs.controller_of(specs[0], None) is a and made == ["fs"]
     for spec in specs[1:]:
-        studies._controller(spec, None)
-        assert len(studies._CONTROLLERS) <= 2
-    assert (specs[0], None) not in studies._CONTROLLERS and made == ["fs", "pi", "idm"]
+        jobs.controller_of(spec, None)
+        assert len(jobs._CONTROLLERS) <= 2
+    assert (specs[0], None) not in jobs._CONTROLLERS and made == ["fs", "pi", "idm"]

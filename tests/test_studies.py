@@ -69,8 +69,8 @@ def test_study_runs_are_the_same_in_worker_processes():
     jobs = [studies.Job(name, spec, 10, 30, 400, tags=(("i", i),))
             for i, name in enumerate(["2021-04-22-12-47-13_2T3MWRFVXLW056972_masterArray_0_7050"])
             for spec in [studies.ControllerSpec("rl", str(MODEL), 0), studies.ControllerSpec("fs")]]
-    serial = studies.run_jobs(jobs, workers=1, progress=False)
-    parallel = studies.run_jobs(jobs, workers=2, progress=False)
+    serial = studies.study_runs(jobs, workers=1, progress=False)
+    parallel = studies.study_runs(jobs, workers=2, progress=False)
     assert list(serial["controller"]) == ["rl", "fs"]
     cols = ["mpg_gain_pct", "throughput_change_pct", "av_failsafe_share"]
     np.testing.assert_array_equal(serial[cols].to_numpy(), parallel[cols].to_numpy())

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -27,12 +28,12 @@ from tqdm.auto import tqdm
 from ..common.outputs import atomic_path, write_json
 from ..controllers.base import IDMController
 from ..data.drives import eval_drive, file_sha256, load_drive
-from ..evaluation.evaluate import baseline_metrics, compare_runs, make_controller, simulate
+from ..evaluation.evaluate import simulate
+from ..evaluation.jobs import keep_record, models_idm_set, run_jobs
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
-from ..rl.sidecars import read_sidecar
-from ..sim.idm import DEFAULT_IDM, idm_params
+from ..sim.idm import idm_params
 from ..sim.simulator import AV, Platoon
-from .table1 import PAPER_TABLE1, RUN_COLUMNS, config_label, paper_value, penetration_label
+from .table1 import PAPER_TABLE1, RUN_COLUMNS, table1_jobs, table1_row
 
 WAVE_TREND_S = 120.0
 """Length (s) of the moving average removed from a speed trace before its wave amplitude is measured."""
@@ -110,37 +111,27 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     equilibrium, or the authors' rule for an IDM set without equilibrium at some drive's first speed;
     column ``spawn``).
     """
-    if idm is None:
-        sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
-        if len(sets) != 1:
-            raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
-        idm = sets.pop()
-    drive_objs = {i: load_drive(eval_drive(i), data_root) for i in drives}
+    idm = models_idm_set(models) if idm is None else idm
     if spawn is None:
-        spawn = "equilibrium" if all(d.v[0] < idm_params(idm).v0 for d in drive_objs.values()) else "authors"
-    kw = dict(idm=idm, seed=lc_seed, n_steps=n_steps, spawn=spawn)
-    controllers = {s: make_controller("rl", str(p), data_root=data_root) for s, p in models.items()}
-    jobs = [(s, k, lc) for k in av_every for lc in lane_changes for s in models]
+        first_speeds = [load_drive(eval_drive(i), data_root).v[0] for i in drives]
+        spawn = "equilibrium" if all(v < idm_params(idm).v0 for v in first_speeds) else "authors"
+    bar = tqdm(total=len(models) * len(av_every) * len(lane_changes) * len(drives), desc="fidelity runs", unit="run",
+               disable=not progress)
     rows, smooth = [], []
-    bar = tqdm(total=len(jobs) * len(drives), desc="fidelity runs", unit="run", disable=not progress)
     for i in drives:  # one drive at a time, so that only its records are held for the smoothing metrics
-        d = drive_objs[i]
+        jobs = [replace(job, record_hook=keep_record if job.lane_changes is None else None)
+                for k in av_every for lc in lane_changes
+                for job in table1_jobs(models, [i], [k], [lc], n_vehicles, n_steps, lc_seed, idm, spawn, data_root)]
         rl_recs: dict[tuple[int, int], Recorder] = {}
-        for s, k, lc in jobs:
-            base = baseline_metrics(d, n_vehicles, lane_changes=lc, **kw)
-            run = simulate(d, Platoon.build(n_vehicles, av_every=k), controllers[s], lane_changes=lc, **kw)
-            m = compare_runs(base.metrics, run)
-            row = dict(model_seed=s, drive_index=i, drive=d.name, av_every=k, penetration=penetration_label(k),
-                       lane_changes=lc or "none", config=config_label(k, lc),
-                       paper_mpg_gain_pct=paper_value(i, k, lc), n_vehicles=n_vehicles, n_steps=run.recorder.n - 1,
-                       lc_seed=lc_seed, idm=idm, spawn=spawn, note="")
-            row.update({c: m.get(c) for c in RUN_COLUMNS if c in m})
-            rows.append(row)
-            if lc is None:
-                rl_recs[(s, k)] = run.recorder
+        for r in run_jobs(jobs, progress=False):
+            # these runs tables count the distinct followers scored (cut-ins included) in n_vehicles
+            rows.append(table1_row(r.job, r.drive, r.n_steps, r.metrics) | {"n_vehicles": r.metrics["n_vehicles"]})
+            if r.extra is not None:
+                rl_recs[(r.job.controller.model_seed, r.job.av_every)] = r.extra
             bar.update(1)
         if rl_recs:
-            smooth.extend(_drive_smoothing(d, i, rl_recs, n_vehicles, kw))
+            smooth.extend(_drive_smoothing(load_drive(eval_drive(i), data_root), i, rl_recs, n_vehicles,
+                                           dict(idm=idm, seed=lc_seed, n_steps=n_steps, spawn=spawn)))
     bar.close()
     runs = pd.DataFrame(rows, columns=[*RUN_COLUMNS])
     smoothing = pd.concat(smooth, ignore_index=True) if smooth else pd.DataFrame()

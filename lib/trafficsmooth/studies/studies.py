@@ -13,8 +13,9 @@ changes. A controller is a :class:`ControllerSpec`: "rl" (a trained policy, ``mo
 * :func:`generalisation_runs` - the policies on every drive they were not trained on, both directions;
   :func:`weakest_drives` - the drives where they gain least.
 
-:func:`run_jobs` runs any list of :class:`Job` on ``workers`` processes (one torch thread each), with a
-progress bar; the results come back in the order of the jobs.
+:func:`study_runs` runs any list of :class:`~trafficsmooth.evaluation.jobs.Job` through the evaluation engine
+(:func:`trafficsmooth.evaluation.jobs.run_jobs`: ``workers`` processes, one torch thread each, a progress bar)
+and gives one row per job, in the order of the jobs.
 """
 
 from __future__ import annotations
@@ -22,17 +23,13 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
 
-from ..common.caches import BoundedCache
 from ..data.drives import catalogue, eval_drive, load_drive
 from ..evaluation.bounds import captured_share, physical_bound
-from ..evaluation.evaluate import compare, gap_closing_of, make_controller
+from ..evaluation.jobs import ControllerSpec, Job, JobResult, rl_specs, run_jobs
 from .grid import load_grid
 
 PENETRATIONS_PCT = (1, 2, 4, 7, 10, 15, 20, 100)
@@ -44,34 +41,6 @@ RUN_METRICS = ("mpg_gain_pct", "mpg_gain_pct_x_ge_0", "system_mpg", "baseline_sy
                "distance_change_pct", "collisions", "min_gap_m", "av_failsafe_share", "n_avs")
 
 
-@dataclass(frozen=True)
-class ControllerSpec:
-    """What drives the AVs of a run: ``name`` a registered controller (:mod:`trafficsmooth.controllers.base`:
-    "rl", "fs", "pi", ...), built by :func:`~trafficsmooth.evaluation.evaluate.make_controller`; ``model`` for
-    "rl"."""
-
-    name: str
-    model: str | None = None
-    model_seed: int = -1
-
-
-@dataclass(frozen=True)
-class Job:
-    """One whole-drive comparison; ``tags`` are copied into the result row as they are."""
-
-    drive: str
-    controller: ControllerSpec
-    av_every: int
-    n_vehicles: int = 200
-    n_steps: int | None = None
-    gap_closing_min: float | None = None
-    """g of h_max (m); None: the controller's own (a policy's training value), else the paper's."""
-    gap_closing_time: float | None = None
-    """τ of h_max (s); None as for ``gap_closing_min``."""
-    data_root: str | None = None
-    tags: tuple = field(default_factory=tuple)
-
-
 def penetration_av_every(pct: float) -> int:
     """One AV every N followers for a penetration of ``pct`` % (N = round(100 / pct))."""
     if not 0 < pct <= 100:
@@ -79,79 +48,26 @@ def penetration_av_every(pct: float) -> int:
     return max(1, int(round(100.0 / pct)))
 
 
-def rl_specs(models: Mapping[int, str | os.PathLike]) -> list[ControllerSpec]:
-    """One "rl" spec per model seed."""
-    return [ControllerSpec("rl", str(p), int(s)) for s, p in models.items()]
-
-
 def classic_specs(names: Iterable[str] = ("fs", "pi")) -> list[ControllerSpec]:
     return [ControllerSpec(n) for n in names]
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# Running jobs
-
-CONTROLLER_CACHE_SIZE = 32
-"""Most controllers a process keeps loaded (least recently used dropped): a study uses a handful (the classic
-controllers and one RL policy per model seed), and a policy with its torch modules is a few MB. A controller
-is reset at the start of every run (:func:`~trafficsmooth.evaluation.evaluate.simulate`), so a reloaded one
-gives the same numbers."""
-_CONTROLLERS: BoundedCache = BoundedCache(CONTROLLER_CACHE_SIZE)
-
-
-def _controller(spec: ControllerSpec, data_root: str | None):
-    return _CONTROLLERS.get_or_make((spec, data_root),
-                                    lambda: make_controller(spec.name, spec.model, data_root=data_root))
-
-
-def run_job(job: Job) -> dict:
+def study_row(result: JobResult) -> dict:
     """The metrics row of one job: its tags, drive, controller, AV spacing, h_max and :data:`RUN_METRICS`."""
-    drive = load_drive(job.drive, job.data_root)
-    controller = _controller(job.controller, job.data_root)
-    g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
-    m = compare(drive, job.n_vehicles, job.av_every, controller, n_steps=job.n_steps, gap_closing_min=g,
-                gap_closing_time=tau)
+    job, m = result.job, result.metrics
     n_avs = len(range(0, job.n_vehicles, job.av_every))
-    m["n_avs"] = n_avs
     row = dict(job.tags)
-    row.update(drive=drive.name, controller=job.controller.name, model_seed=job.controller.model_seed,
-               av_every=job.av_every, penetration_pct=100.0 * n_avs / job.n_vehicles, n_vehicles=job.n_vehicles,
-               n_steps=job.n_steps if job.n_steps is not None else drive.n_steps - 1,
-               gap_closing_min_m=g, gap_closing_time_s=tau)
-    row.update({k: m.get(k) for k in RUN_METRICS})
+    row.update(drive=result.drive, controller=job.controller.name,
+               model_seed=job.controller.model_seed, av_every=job.av_every,
+               penetration_pct=100.0 * n_avs / job.n_vehicles, n_vehicles=job.n_vehicles, n_steps=result.n_steps,
+               gap_closing_min_m=result.gap_closing[0], gap_closing_time_s=result.gap_closing[1])
+    row.update({k: m.get(k) for k in RUN_METRICS if k != "n_avs"}, n_avs=n_avs)
     return row
 
 
-def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)
-
-
-def run_jobs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc: str = "runs") -> pd.DataFrame:
-    """Run ``jobs`` (in ``workers`` processes when > 1) and return one row per job, in order.
-
-    The processes are started with "spawn": a script that calls this with ``workers > 1`` needs the usual
-    ``if __name__ == "__main__":`` guard (notebooks do not).
-    """
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress)
-    rows: list[dict] = []
-    if workers == 1 or len(jobs) < 2:
-        for job in jobs:
-            rows.append(run_job(job))
-            bar.update()
-    else:
-        import multiprocessing as mp
-
-        # jobs of one drive together, so that each process reuses its all-IDM baselines
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as pool:
-            for row in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))):
-                rows.append(row)
-                bar.update()
-    bar.close()
-    return pd.DataFrame(rows)
+def study_runs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc: str = "runs") -> pd.DataFrame:
+    """:func:`~trafficsmooth.evaluation.jobs.run_jobs`, one :func:`study_row` per job, in order."""
+    return pd.DataFrame([study_row(r) for r in run_jobs(jobs, workers, progress, desc)])
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -171,7 +87,7 @@ def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     specs = rl_specs(models) + classic_specs(classic)
     jobs = [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, tags=(("drive_index", i),))
             for i in drives for k in av_every for spec in specs]
-    runs = run_jobs(jobs, workers, progress, desc="controllers")
+    runs = study_runs(jobs, workers, progress, desc="controllers")
     bounds = {i: physical_bound(load_drive(eval_drive(i), data_root), n_vehicles,
                                 n_steps)["followers_constant_speed_mpg"] for i in drives}
     runs["bound_mpg"] = runs["drive_index"].map(bounds)
@@ -222,7 +138,7 @@ def penetration_runs(models: Mapping[int, str | os.PathLike], penetrations: Sequ
     jobs = [Job(eval_drive(i), spec, penetration_av_every(p), n_vehicles, n_steps, data_root=data_root,
                 tags=(("drive_index", i), ("target_pct", float(p))))
             for i in drives for p in penetrations for spec in specs]
-    return run_jobs(jobs, workers, progress, desc="penetrations")
+    return study_runs(jobs, workers, progress, desc="penetrations")
 
 
 def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
@@ -238,7 +154,7 @@ def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
     jobs = [Job(eval_drive(i), spec, av_every, n_vehicles, n_steps, float(g), float(tau), data_root,
                 tags=(("drive_index", i),))
             for i in drives for g, tau in thresholds for spec in rl_specs(models)]
-    return run_jobs(jobs, workers, progress, desc="gap thresholds")
+    return study_runs(jobs, workers, progress, desc="gap thresholds")
 
 
 def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
@@ -251,7 +167,7 @@ def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int]
     jobs = [Job(eval_drive(i), ControllerSpec("rl", str(path), seed), av_every, n_vehicles, n_steps,
                 data_root=data_root, tags=(("drive_index", i), ("trained_for", cfg.name)))
             for cfg in grid.configs for seed, path in cfg.finished_models(data_root).items() for i in drives]
-    return run_jobs(jobs, workers, progress, desc="retrained") if jobs else pd.DataFrame()
+    return study_runs(jobs, workers, progress, desc="retrained") if jobs else pd.DataFrame()
 
 
 def generalisation_drives(directions: Sequence[str] = ("west", "east"), data_root: str | None = None,
@@ -276,7 +192,7 @@ def generalisation_runs(models: Mapping[int, str | os.PathLike], drives: pd.Data
                       ("mean_speed_m_s", float(info.at[name, "mean_speed_m_s"])),
                       ("has_inrix", bool(info.at[name, "has_inrix"]))))
             for name in drives["drive"] for spec in rl_specs(models)]
-    return run_jobs(jobs, workers, progress, desc="drives")
+    return study_runs(jobs, workers, progress, desc="drives")
 
 
 def weakest_drives(runs: pd.DataFrame, n: int = 5) -> pd.DataFrame:

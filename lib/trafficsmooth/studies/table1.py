@@ -1,6 +1,6 @@
 """Table I (§IV): the paper's numbers (:data:`PAPER_TABLE1`, :data:`PAPER_PLANNER_ABLATION`), the runs behind
-every cell (:func:`table1`: each (model seed, drive, penetration, lane-change set) through
-:func:`trafficsmooth.evaluation.evaluate.compare`), and their shapes: :func:`summarize_table1`, :func:`paper_layout`,
+every cell (:func:`table1`: each (model seed, drive, penetration, lane-change set) a job of the evaluation engine,
+:mod:`trafficsmooth.evaluation.jobs`), and their shapes: :func:`summarize_table1`, :func:`paper_layout`,
 :func:`mpg_by_seed`, :func:`planner_ablation`, :func:`planner_ablation_by_seed` (of two runs tables read by
 :func:`read_runs`)."""
 
@@ -17,8 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..data.drives import eval_drive, load_drive
-from ..evaluation.evaluate import compare, make_controller
-from ..rl.sidecars import read_sidecar
+from ..evaluation.jobs import ControllerSpec, Job, models_idm_set, run_jobs
 from ..sim.idm import DEFAULT_IDM
 from ..sim.lanes import load_lane_change_params
 
@@ -74,58 +73,84 @@ RUN_COLUMNS = ("model_seed", "drive_index", "drive", "av_every", "penetration", 
                "n_vehicles", "n_steps", "lc_seed", "idm", "spawn", "note")
 
 
+TABLE1_METRICS = ("system_mpg", "baseline_system_mpg", "mpg_gain_pct", "mpg_gain_pct_paper", "mpg_gain_pct_x_ge_0",
+                  "system_mpg_x_ge_0", "baseline_system_mpg_x_ge_0", "throughput_veh_per_h", "throughput_change_pct",
+                  "collisions", "baseline_collisions", "min_gap_m", "cut_ins", "cut_outs")
+"""Columns of :data:`RUN_COLUMNS` that come from a run's metrics."""
+
+
+def table1_jobs(models: Mapping[int, str | os.PathLike], drives: Sequence[int], av_every: Sequence[int],
+                lane_changes: Sequence[str | None], n_vehicles: int = 200, n_steps: int | None = None,
+                lc_seed: int = 0, idm: str = DEFAULT_IDM, spawn: str = "equilibrium", data_root: str | None = None,
+                record_hook=None) -> list[Job]:
+    """One :class:`~trafficsmooth.evaluation.jobs.Job` per (model seed, drive index, AV spacing, lane-change set),
+    in that order; the drive index is the job's tag ``drive_index``."""
+    return [Job(eval_drive(i), ControllerSpec("rl", str(p), int(s)), k, n_vehicles, n_steps, data_root=data_root,
+                tags=(("drive_index", i),), lane_changes=lc, lc_seed=lc_seed, idm=idm, spawn=spawn,
+                record_hook=record_hook)
+            for s, p in models.items() for i in drives for k in av_every for lc in lane_changes]
+
+
+def table1_row(job: Job, drive: str, n_steps: int, metrics: Mapping[str, Any] | None = None, note: str = "") -> dict:
+    """A row of :data:`RUN_COLUMNS` for ``job`` (made by :func:`table1_jobs`) on the drive named ``drive``
+    over ``n_steps`` steps; its metric columns from ``metrics`` (None: a run that could not be made, NaN, with
+    the reason in ``note``)."""
+    i, k, lc = dict(job.tags)["drive_index"], job.av_every, job.lane_changes
+    row = dict(model_seed=job.controller.model_seed, drive_index=i, drive=drive, av_every=k,
+               penetration=penetration_label(k), lane_changes=lc or "none", config=config_label(k, lc),
+               paper_mpg_gain_pct=paper_value(i, k, lc), n_vehicles=job.n_vehicles, n_steps=n_steps,
+               lc_seed=job.lc_seed, idm=job.idm, spawn=job.spawn, note=note)
+    if metrics is not None:
+        row.update({c: metrics.get(c) for c in TABLE1_METRICS})
+    return row
+
+
+def unavailable_lane_changes(lane_changes: Sequence[str | None]) -> dict[str | None, str]:
+    """Why each lane-change set of ``lane_changes`` that cannot be loaded (e.g. "calibrated" before its
+    calibration has been run) is unavailable, by set (warned too); the loadable ones are absent."""
+    out: dict[str | None, str] = {}
+    for lc in lane_changes:
+        if lc is None:
+            continue
+        try:
+            load_lane_change_params(lc)
+        except (ImportError, ValueError, OSError) as e:
+            out[lc] = f"lane-change set {lc!r} unavailable: {e}"
+            warnings.warn(out[lc], stacklevel=3)
+    return out
+
+
 def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
            av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper", "calibrated"),
            n_vehicles: int = 200, n_steps: int | None = None, seed: int = 0, data_root: str | None = None,
-           progress: bool = True, idm: str | None = None, spawn: str = "equilibrium") -> pd.DataFrame:
+           progress: bool = True, idm: str | None = None, spawn: str = "equilibrium",
+           workers: int = 1) -> pd.DataFrame:
     """Every run behind Table I: one row per (model seed, drive index, AV spacing, lane-change set).
 
     ``mpg_gain_pct`` is by the paper's MPG definition; ``mpg_gain_pct_x_ge_0`` by the x >= 0 variant (see
     :mod:`trafficsmooth.evaluation.metrics`). The humans follow ``idm`` (default: the IDM set the models were trained
     with, which must then be the same for all of them); ``spawn`` is the start-gap rule of every run.
 
-    ``models`` maps model seed -> ``model.zip``. Each row is :func:`trafficsmooth.evaluation.evaluate.compare` of the
-    RL platoon against the all-IDM one (same drive, same lane-change seed ``seed``), whole drives unless
-    ``n_steps``. A lane-change set that cannot be loaded (e.g. "calibrated" before its calibration has
-    been run) gives rows of NaN with the reason in ``note``. Columns: :data:`RUN_COLUMNS`.
+    ``models`` maps model seed -> ``model.zip``. Each row is a job of the evaluation engine
+    (:func:`trafficsmooth.evaluation.jobs.run_jobs`, in ``workers`` processes): the RL platoon against the all-IDM
+    one (same drive, same lane-change seed ``seed``), whole drives unless ``n_steps``. A lane-change set that
+    cannot be loaded (e.g. "calibrated" before its calibration has been run) gives rows of NaN with the reason
+    in ``note``. Columns: :data:`RUN_COLUMNS`.
     """
-    from tqdm.auto import tqdm
-
-    lane_ok: dict[str | None, str] = {}
-    for lc in lane_changes:
-        if lc is None:
-            lane_ok[lc] = ""
-            continue
-        try:
-            load_lane_change_params(lc)
-            lane_ok[lc] = ""
-        except (ImportError, ValueError, OSError) as e:
-            lane_ok[lc] = f"lane-change set {lc!r} unavailable: {e}"
-            warnings.warn(lane_ok[lc], stacklevel=2)
-    drive_objs = {i: load_drive(eval_drive(i), data_root) for i in drives}
-    if idm is None:
-        sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
-        if len(sets) > 1:
-            raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
-        idm = sets.pop() if sets else DEFAULT_IDM
-    jobs = [(s, i, k, lc) for s in models for i in drives for k in av_every for lc in lane_changes]
+    unavailable = unavailable_lane_changes(lane_changes)
+    idm = models_idm_set(models) if idm is None else idm
+    jobs = table1_jobs(models, drives, av_every, lane_changes, n_vehicles, n_steps, seed, idm, spawn, data_root)
+    results = iter(run_jobs([j for j in jobs if j.lane_changes not in unavailable], workers, progress,
+                            desc="Table I runs"))
     rows = []
-    controllers = {s: make_controller("rl", str(p), data_root=data_root) for s, p in models.items()}
-    for s, i, k, lc in tqdm(jobs, desc="Table I runs", unit="run", disable=not progress):
-        d = drive_objs[i]
-        row = dict(model_seed=s, drive_index=i, drive=d.name, av_every=k, penetration=penetration_label(k),
-                   lane_changes=lc or "none", config=config_label(k, lc), paper_mpg_gain_pct=paper_value(i, k, lc),
-                   n_vehicles=n_vehicles, n_steps=n_steps if n_steps is not None else d.n_steps - 1, lc_seed=seed,
-                   idm=idm, spawn=spawn, note=lane_ok[lc])
-        if not lane_ok[lc]:
-            m = compare(d, n_vehicles, k, controllers[s], lane_changes=lc, seed=seed, n_steps=n_steps, idm=idm,
-                        spawn=spawn)
-            row.update({c: m.get(c) for c in ("system_mpg", "baseline_system_mpg", "mpg_gain_pct",
-                                               "mpg_gain_pct_paper", "mpg_gain_pct_x_ge_0", "system_mpg_x_ge_0",
-                                               "baseline_system_mpg_x_ge_0",
-                                               "throughput_veh_per_h", "throughput_change_pct", "collisions",
-                                               "baseline_collisions", "min_gap_m", "cut_ins", "cut_outs")})
-        rows.append(row)
+    for job in jobs:
+        if job.lane_changes in unavailable:
+            d = load_drive(job.drive, data_root)
+            rows.append(table1_row(job, d.name, n_steps if n_steps is not None else d.n_steps - 1,
+                                   note=unavailable[job.lane_changes]))
+        else:
+            r = next(results)
+            rows.append(table1_row(job, r.drive, r.n_steps, r.metrics))
     return pd.DataFrame(rows, columns=list(RUN_COLUMNS))
 
 

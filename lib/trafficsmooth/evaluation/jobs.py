@@ -1,0 +1,174 @@
+"""The one evaluation engine: a :class:`Job` describes one whole-drive comparison of a controller against the
+all-IDM platoon, :func:`run_job` runs it, :func:`run_jobs` runs a list of them (in worker processes when asked,
+with a progress bar, reusing loaded controllers and all-IDM baselines). Table I
+(:func:`trafficsmooth.studies.table1.table1`), the fidelity runs
+(:func:`trafficsmooth.studies.fidelity.evaluate_models`) and the studies (:mod:`trafficsmooth.studies.studies`)
+are lists of jobs plus the shaping of their tables.
+
+Example::
+
+    jobs = [Job(eval_drive(6), ControllerSpec("fs"), av_every=25), Job(eval_drive(6), ControllerSpec("pi"), 25)]
+    for result in run_jobs(jobs, workers=2):
+        print(result.job.controller.name, result.metrics["mpg_gain_pct"])
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+from tqdm.auto import tqdm
+
+from ..common.caches import BoundedCache
+from ..controllers.base import Controller
+from ..data.drives import load_drive
+from ..rl.sidecars import read_sidecar
+from ..sim.idm import DEFAULT_IDM
+from ..sim.simulator import Platoon
+from .evaluate import baseline_metrics, compare_runs, gap_closing_of, make_controller, simulate
+from .metrics import Recorder
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """What drives the AVs of a run: ``name`` a registered controller (:mod:`trafficsmooth.controllers.base`:
+    "rl", "onnx", "fs", "pi", "idm"), built by :func:`~trafficsmooth.evaluation.evaluate.make_controller`;
+    ``model`` the policy file of "rl" and "onnx"; ``model_seed`` the seed it was trained with (-1: none)."""
+
+    name: str
+    model: str | None = None
+    model_seed: int = -1
+
+
+@dataclass(frozen=True)
+class Job:
+    """One whole-drive comparison: ``controller`` driving an AV every ``av_every`` of ``n_vehicles`` followers
+    behind the trajectory leader of ``drive`` (a drive name or file), against the all-IDM platoon of the same
+    size under the same settings. ``tags`` are copied into the result row as they are."""
+
+    drive: str
+    controller: ControllerSpec
+    av_every: int
+    n_vehicles: int = 200
+    n_steps: int | None = None
+    """Steps of 0.1 s to simulate; None: the whole drive."""
+    gap_closing_min: float | None = None
+    """g of the AV wrapper's h_max = max(g, τ v) (m); None: the controller's own (a policy's training value),
+    else the paper's 120 m."""
+    gap_closing_time: float | None = None
+    """τ of h_max (s); None as for ``gap_closing_min`` (the paper's 6 s)."""
+    data_root: str | None = None
+    tags: tuple = field(default_factory=tuple)
+    lane_changes: str | None = None
+    """Lane-change parameter set (:func:`trafficsmooth.sim.lanes.load_lane_change_params`); None: one lane, none."""
+    lc_seed: int = 0
+    """Seed of the lane-change draws, the same in the controlled and the all-IDM run."""
+    idm: str = DEFAULT_IDM
+    """IDM parameter set of the humans (:data:`trafficsmooth.sim.idm.IDM_SETS`)."""
+    spawn: str = "equilibrium"
+    """Start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`)."""
+    record_hook: Callable[[Recorder], Any] | None = None
+    """Called with the controlled run's :class:`~trafficsmooth.evaluation.metrics.Recorder`; what it returns is the
+    result's ``extra`` (None: no hook, the record is dropped). In worker processes it must be picklable (a
+    module-level function) and so must what it returns."""
+
+
+@dataclass
+class JobResult:
+    """What one job gave: the metrics of the controlled run with the changes against the all-IDM run
+    (:func:`~trafficsmooth.evaluation.evaluate.compare_runs`), the drive's name, the h_max it used (g m, τ s),
+    how many steps were simulated, and what the job's ``record_hook`` returned."""
+
+    job: Job
+    drive: str
+    """The drive's name."""
+    metrics: dict
+    gap_closing: tuple[float, float]
+    n_steps: int
+    extra: Any = None
+
+
+CONTROLLER_CACHE_SIZE = 32
+"""Most controllers a process keeps loaded (least recently used dropped): a study uses a handful (the classic
+controllers and one RL policy per model seed), and a policy with its torch modules is a few MB. A controller
+is reset at the start of every run (:func:`~trafficsmooth.evaluation.evaluate.simulate`), so a reloaded one
+gives the same numbers."""
+_CONTROLLERS: BoundedCache[Controller] = BoundedCache(CONTROLLER_CACHE_SIZE)
+
+
+def controller_of(spec: ControllerSpec, data_root: str | None) -> Controller:
+    """The controller of ``spec`` (loaded once per process, :data:`CONTROLLER_CACHE_SIZE` at most)."""
+    return _CONTROLLERS.get_or_make((spec, data_root),
+                                    lambda: make_controller(spec.name, spec.model, data_root=data_root))
+
+
+def run_job(job: Job) -> JobResult:
+    """Simulate ``job``'s controlled platoon and its all-IDM baseline (memoised,
+    :func:`~trafficsmooth.evaluation.evaluate.baseline_metrics`) and compare them."""
+    drive = load_drive(job.drive, job.data_root)
+    controller = controller_of(job.controller, job.data_root)
+    g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
+    kw: dict[str, Any] = dict(lane_changes=job.lane_changes, seed=job.lc_seed, n_steps=job.n_steps, idm=job.idm,
+                              spawn=job.spawn, gap_closing_min=g, gap_closing_time=tau)
+    base = baseline_metrics(drive, job.n_vehicles, **kw)
+    run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
+    metrics = compare_runs(base.metrics, run)
+    extra = job.record_hook(run.recorder) if job.record_hook is not None else None
+    return JobResult(job, drive.name, metrics, (g, tau), run.recorder.n - 1, extra)
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_jobs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc: str = "runs") -> list[JobResult]:
+    """Run ``jobs`` (in ``workers`` processes when > 1, one torch thread each) and return their results in the
+    order of ``jobs``.
+
+    The processes are started with "spawn": a script that calls this with ``workers > 1`` needs the usual
+    ``if __name__ == "__main__":`` guard (notebooks do not). List the jobs of one drive together: each process
+    then reuses its all-IDM baselines.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress)
+    results: list[JobResult] = []
+    if workers == 1 or len(jobs) < 2:
+        for job in jobs:
+            results.append(run_job(job))
+            bar.update()
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as pool:
+            for result in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))):
+                results.append(result)
+                bar.update()
+    bar.close()
+    return results
+
+
+def keep_record(rec: Recorder) -> Recorder:
+    """A ``record_hook`` that keeps the whole record (memory: see
+    :data:`~trafficsmooth.evaluation.evaluate.RUN_BYTES_PER_SAMPLE`)."""
+    return rec
+
+
+def models_idm_set(models: Mapping[Any, str | os.PathLike]) -> str:
+    """The IDM set the policies ``models`` (``{seed: model.zip}``) were trained with, from their sidecars: the
+    one set they share; :data:`~trafficsmooth.sim.idm.DEFAULT_IDM` for no models (or sidecars that name none).
+    ValueError when they were trained with different sets (pass the humans' set explicitly then)."""
+    sets = {read_sidecar(p).get("parameters", {}).get("idm", DEFAULT_IDM) for p in models.values()}
+    if len(sets) > 1:
+        raise ValueError(f"the models were trained with different IDM sets {sorted(sets)}; pass idm=")
+    return sets.pop() if sets else DEFAULT_IDM
+
+
+def rl_specs(models: Mapping[int, str | os.PathLike]) -> list[ControllerSpec]:
+    """One "rl" spec per model seed of ``{seed: model.zip}``."""
+    return [ControllerSpec("rl", str(p), int(s)) for s, p in models.items()]

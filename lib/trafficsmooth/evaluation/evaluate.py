@@ -28,8 +28,8 @@ from tqdm.auto import tqdm
 from ..common import cli
 from ..common.caches import BoundedCache
 from ..common.outputs import atomic_path
+from ..controllers import acc, classic  # noqa: F401 (register "acc", "fs" and "pi")
 from ..controllers import base as controllers
-from ..controllers import classic  # noqa: F401 (registers "fs" and "pi")
 from ..controllers.base import Controller, IDMController
 from ..data.drives import Drive, eval_drive, load_drive, load_splits
 from ..rl import export, policy  # noqa: F401 (register "onnx" and "rl")
@@ -317,6 +317,17 @@ def _eval_index(text: str) -> int | str:
         raise argparse.ArgumentTypeError(f"expected an evaluation drive 1..{n} or 'all', got {text!r}") from None
 
 
+def _set_speed(text: str) -> str | float:
+    """argparse type of ``--set-speed``: 'limit', 'planner' or a speed (m/s) the ACC accepts."""
+    if text in ("limit", "planner"):
+        return text
+    try:
+        return float(acc.check_set_speed(float(text)))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'limit', 'planner' or a speed in [0, {acc.MAX_SET_SPEED}] m/s, "
+                                         f"got {text!r}") from None
+
+
 def _drives_from_args(args) -> list[str]:
     if args.drive:
         return [args.drive]
@@ -352,8 +363,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="one AV every N vehicles (25 = 4%%, 10 = 10%%)")
     ap.add_argument("--controller", default="idm", choices=controllers.names(),
                     help="idm (all humans), rl (trained policy), onnx (exported policy), fs (FollowerStopper), "
-                         "pi (PI with saturation)")
+                         "pi (PI with saturation), acc (adaptive cruise control as sold)")
     ap.add_argument("--model", default=None, help="policy file: .zip for --controller rl, .onnx for onnx")
+    ap.add_argument("--set-speed", default=None, type=_set_speed,
+                    help=f"--controller acc: its set speed, 'limit' ({acc.SPEED_LIMIT} m/s, the default), 'planner' "
+                         f"(the speed planner's target) or m/s in [0, {acc.MAX_SET_SPEED}]")
+    ap.add_argument("--time-gap", default=None, type=float, choices=acc.TIME_GAP_SETTINGS,
+                    help=f"--controller acc: its gap setting (s), one of {acc.TIME_GAP_SETTINGS} (default "
+                         f"{acc.TIME_GAP_SETTINGS[0]})")
     ap.add_argument("--idm", default=DEFAULT_IDM, choices=sorted(IDM_SETS), help="IDM parameter set of the humans")
     ap.add_argument("--spawn", default="equilibrium", choices=SPAWN_RULES,
                     help="start gaps: equilibrium (the IDM equilibrium gap at the drive's first speed, the default) "
@@ -375,6 +392,11 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError(f"--emissions must end in .parquet or .csv, got {args.emissions}")
     lane = None if args.lane_changes == "none" else args.lane_changes
     extra = {"data_root": args.data_root} if args.controller != "idm" else {}  # the planner reads INRIX there
+    for flag, value, key in (("--set-speed", args.set_speed, "set_speed"), ("--time-gap", args.time_gap, "time_gap")):
+        if value is not None:
+            if args.controller != "acc":
+                ap.error(f"{flag} is a setting of --controller acc, not of {args.controller}")
+            extra[key] = value
     controller = make_controller(args.controller, args.model, **extra)
     drives = [load_drive(name, args.data_root) for name in _drives_from_args(args)]
     for drive in drives:

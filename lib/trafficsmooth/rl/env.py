@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -28,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from ..controllers.acc import TIME_GAP_SETTINGS, check_time_gap
 from ..controllers.planner import make_planner_stack
 from ..data.drives import load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
@@ -41,6 +43,7 @@ from ..sim.safety import (
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
+from .acc_action import ACCActuator, check_action_type
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
 from .reward import REWARD_TERMS, RewardWeights, reward_terms
 
@@ -84,6 +87,11 @@ class EpisodeSettings:
     """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
     gap_closing_time: float = GAP_CLOSING_TIME
     """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
+    action: str = "accel"
+    """What the policy's action is: accel (the paper's acceleration) or acc_set_speed (the set speed of an ACC
+    that drives the AV, rl.acc_action.ACTION_TYPES)."""
+    acc_time_gap: float = TIME_GAP_SETTINGS[0]
+    """The ACC's gap setting (s) under action=acc_set_speed: one of controllers.acc.TIME_GAP_SETTINGS."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +111,8 @@ class EnvConfig(EpisodeSettings):
             raise ValueError(f"episode_end must be one of {EPISODE_ENDS}, got {self.episode_end!r}")
         if self.spawn not in SPAWN_RULES:
             raise ValueError(f"spawn must be one of {SPAWN_RULES}, got {self.spawn!r}")
+        check_action_type(self.action)
+        check_time_gap(self.acc_time_gap, "acc_time_gap")
 
     @property
     def n_obs(self) -> int:
@@ -149,6 +159,7 @@ class PlatoonBatch:
         self._drive_rows = np.array([d.n_steps for d in self.drives])
         self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
         self.sim: Simulator | None = None
+        self.acc: ACCActuator | None = None  # the ACC of action=acc_set_speed (episode state: its set speeds, mode)
         self.t_action = 0
 
     def seed(self, seed: int | None) -> None:
@@ -202,6 +213,10 @@ class PlatoonBatch:
         self.leader_span = leader.x[self._rows, -1] - leader.x[self._rows, 0]
         self._is_av = fast_kernel.is_av_array(self.platoon.kinds)
         self._idm_coeffs = fast_kernel.idm_array(self.sim.idm)
+        if self.config.action != "accel":
+            v, _, gap, _ = self._av_state()
+            self.acc = ACCActuator(self.config.acc_time_gap)
+            self.acc.reset(v, gap)
         return self.observe()
 
     def _av_state(self):
@@ -233,17 +248,19 @@ class PlatoonBatch:
             np.clip(extra, -1.0, 1.0, out=extra)
         return obs.astype(np.float32)
 
-    def _repeat_numpy(self, cmd_rows: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    def _repeat_numpy(self, cmd_rows: np.ndarray | Callable[[], np.ndarray]
+                      ) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """The reference path: ``action_repeat`` simulator steps under the AV commands ``cmd_rows`` (m/s^2,
-        (n_envs,) in simulator-row order). Returns the mean reward terms, each (n_envs,), and the AV speed
-        after each step (m/s, (n_envs, action_repeat)); accumulates the platoon's miles and gallons."""
+        (n_envs,) in simulator-row order; or a function giving them before each step). Returns the mean reward
+        terms, each (n_envs,), and the AV speed after each step (m/s, (n_envs, action_repeat)); accumulates the
+        platoon's miles and gallons."""
         sim, rows, w = self.sim, self._rows, self.config.reward
         terms = {k: np.zeros(self.n_envs) for k in REWARD_TERMS}
         n_rep = self.config.action_repeat
         speeds = np.empty((self.n_envs, n_rep))
         for j in range(n_rep):
             v_before, v_lead_before, gap_before, _ = self._av_state()
-            sim.step(cmd_rows)
+            sim.step(cmd_rows() if callable(cmd_rows) else cmd_rows)
             s = sim.state
             vf, af = s.v[rows, 1:], s.a[rows, 1:]
             energy = self.fuel.gallons_per_hour(vf, af)
@@ -256,7 +273,8 @@ class PlatoonBatch:
             speeds[:, j] = vf[:, 0]
         return terms, speeds
 
-    def _repeat_fast(self, cmd_rows: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    def _repeat_fast(self, cmd_rows: np.ndarray | Callable[[], np.ndarray]
+                     ) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """:meth:`_repeat_numpy` with the fused kernel :func:`trafficsmooth.rl.fast.substep`, one call per step."""
         sim, s, w, n_rep = self.sim, self.sim.state, self.config.reward, self.config.action_repeat
         lead = sim.leader
@@ -266,7 +284,8 @@ class PlatoonBatch:
         gca = float(sim.gap_closing_accel)
         for j in range(n_rep):
             free_road = free_road_term(s.v[:, 1:], sim.idm)
-            fast_kernel.substep(s.x, s.v, s.a, self._is_av, lead.x, lead.v, lead.accel, sim.k, sim.dt, cmd_rows,
+            cmd = cmd_rows() if callable(cmd_rows) else cmd_rows
+            fast_kernel.substep(s.x, s.v, s.a, self._is_av, lead.x, lead.v, lead.accel, sim.k, sim.dt, cmd,
                                 free_road, self._idm_coeffs, gca, self._fuel_coeffs, weights, self._constants, n_rep,
                                 j, self._order, terms, self.cum_miles, self.cum_gallons, speeds, *self._scratch)
             sim.k += 1
@@ -283,10 +302,14 @@ class PlatoonBatch:
         if not np.isfinite(actions).all():
             bad = np.flatnonzero(~np.isfinite(actions))
             raise ValueError(f"the action is not finite: {actions[bad[0]]} for environment {int(bad[0])} "
-                             f"({bad.size} of {self.n_envs}); expected accelerations in m/s^2")
-        cmd = np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL)
-        cmd_rows = cmd[self._order]
-        terms, speeds = (self._repeat_fast if self.fast else self._repeat_numpy)(cmd_rows)
+                             f"({bad.size} of {self.n_envs}); expected "
+                             + ("accelerations in m/s^2" if self.acc is None else "set-speed actions in [-1, 1]"))
+        repeat = self._repeat_fast if self.fast else self._repeat_numpy
+        if self.acc is None:
+            terms, speeds = repeat(np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL)[self._order])
+        else:
+            self.acc.decide(actions, self._av_state()[0])
+            terms, speeds = repeat(lambda: self.acc.accel(*self._av_state()[:3])[self._order])
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
         self.t_action += 1
         reward = -(terms["energy"] + terms["accel"] + terms["gap_band"] + terms["time_gap"])
@@ -303,8 +326,11 @@ def _observation_space(config: EnvConfig) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(config.n_obs,), dtype=np.float32)
 
 
-def _action_space() -> spaces.Box:
-    return spaces.Box(AV_MAX_DECEL, AV_MAX_ACCEL, shape=(1,), dtype=np.float32)
+def _action_space(config: EnvConfig) -> spaces.Box:
+    """The acceleration (m/s^2) within the AV's limits, or the ACC set-speed action in [-1, 1]."""
+    if config.action == "accel":
+        return spaces.Box(AV_MAX_DECEL, AV_MAX_ACCEL, shape=(1,), dtype=np.float32)
+    return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
 
 def per_env_infos(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
@@ -338,7 +364,7 @@ class TrafficSmoothingVecEnv(VecEnv):
     def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
                  fast: bool | None = None, per_env_info: bool = True):
         self.batch = PlatoonBatch(n_envs, config, seed, fast=fast)
-        super().__init__(n_envs, _observation_space(config), _action_space())
+        super().__init__(n_envs, _observation_space(config), _action_space(config))
         self._actions = np.zeros(n_envs)
         self._seed = seed
         self.per_env_info = per_env_info
@@ -422,7 +448,7 @@ class TrafficSmoothingEnv(gym.Env):
         config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
         self.batch = PlatoonBatch(1, config, fast=fast)
         self.observation_space = _observation_space(config)
-        self.action_space = _action_space()
+        self.action_space = _action_space(config)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -23,10 +23,12 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
+from ..controllers.acc import TIME_GAP_SETTINGS, check_time_gap
 from ..controllers.base import Controller, register
 from ..controllers.planner import make_planner
 from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
+from .acc_action import ACCActuator, check_action_type
 from .env import ACTION_REPEAT
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
 from .sidecars import read_sidecar
@@ -129,19 +131,27 @@ class BasePolicyController(Controller):
         data_root: I-24 data folder, where the planner reads the drive's INRIX speeds.
         gap_closing: the gap closing the policy was trained with (the simulator applies its acceleration; its
             h_max = max(g, τ v) is the evaluation's default); the paper's by default.
+        action: what the policy's action is (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`): an acceleration,
+            or the set speed of an ACC (:class:`~trafficsmooth.rl.acc_action.ACCActuator`) with gap setting
+            ``acc_time_gap`` (s), which then drives the AV at every step.
     """
 
     def __init__(self, n_obs: int, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
-                 data_root: str | None = None, gap_closing: GapClosing | None = None):
+                 data_root: str | None = None, gap_closing: GapClosing | None = None, action: str = "accel",
+                 acc_time_gap: float = TIME_GAP_SETTINGS[0]):
         super().__init__(gap_closing)
         self.n_obs = n_obs
         self.speed_planner = speed_planner
         self.action_repeat = action_repeat
         self.data_root = data_root
+        self.action_type = check_action_type(action)
+        self.acc_time_gap = float(check_time_gap(acc_time_gap, "acc_time_gap"))
+        self.acc: ACCActuator | None = None
 
     @abstractmethod
     def actions(self, obs: np.ndarray) -> np.ndarray:
-        """Mean actions (m/s^2), (n_avs,), of the policy for observations (n_avs, n_obs) float32."""
+        """Mean actions, (n_avs,), of the policy for observations (n_avs, n_obs) float32: accelerations (m/s^2),
+        or set-speed actions in [-1, 1] (``action="acc_set_speed"``)."""
 
     def reset(self, sim: Simulator, drive=None) -> None:
         """Start a run on ``sim`` behind ``drive``. A policy trained with the speed planner needs the drive (the
@@ -155,6 +165,11 @@ class BasePolicyController(Controller):
         self.recent = np.repeat(v[:, None], HISTORY + 1, axis=1)
         self.action = np.zeros(sim.n_avs)
         self.steps = 0
+        self.acc = None
+        if self.action_type != "accel":
+            _, _, gap, _ = sim.av_view()
+            self.acc = ACCActuator(self.acc_time_gap)
+            self.acc.reset(v, gap)
 
     def observe(self, sim: Simulator) -> np.ndarray:
         v, v_lead, gap, x = sim.av_view()
@@ -170,7 +185,11 @@ class BasePolicyController(Controller):
             self.recent = np.concatenate([self.recent[:, 1:], v[:, None]], axis=1)
         if self.steps % self.action_repeat == 0:
             self.action = self.actions(self.observe(sim))
+            if self.acc is not None:
+                self.acc.decide(self.action, v)
         self.steps += 1
+        if self.acc is not None:
+            return self.acc.accel(*sim.av_view()[:3])
         return self.action
 
 
@@ -180,14 +199,16 @@ class PolicyController(BasePolicyController):
 
     Args:
         policy: the trained SB3 policy.
-        speed_planner, action_repeat, data_root, gap_closing: as :class:`BasePolicyController`.
+        speed_planner, action_repeat, data_root, gap_closing, action, acc_time_gap: as
+            :class:`BasePolicyController`.
     """
 
     def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
-                 data_root: str | None = None, gap_closing: GapClosing | None = None):
+                 data_root: str | None = None, gap_closing: GapClosing | None = None, action: str = "accel",
+                 acc_time_gap: float = TIME_GAP_SETTINGS[0]):
         self.policy = policy.eval()
         super().__init__(int(np.prod(policy.observation_space.shape)), speed_planner, action_repeat, data_root,
-                         gap_closing)
+                         gap_closing, action, acc_time_gap)
 
     @classmethod
     def make(cls, model: str | None = None, **kwargs) -> PolicyController:
@@ -220,6 +241,8 @@ class PolicyController(BasePolicyController):
                                  f"observations (augmented_value={params.get('augmented_value', True)}), but "
                                  f"{path.name} has {n_obs}: the sidecar belongs to another model")
             kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
+            kwargs.setdefault("action", params["action"])
+            kwargs.setdefault("acc_time_gap", float(params["acc_time_gap"]))
             kwargs.setdefault("gap_closing", GapClosing(accel=float(params["gap_closing_accel"]),
                                                         min_gap=float(params["gap_closing_min"]),
                                                         time_gap=float(params["gap_closing_time"])))

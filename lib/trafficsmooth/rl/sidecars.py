@@ -13,6 +13,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..controllers.acc import TIME_GAP_SETTINGS
 from ..data.drives import file_sha256, load_drive, load_splits
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
 
@@ -20,7 +21,8 @@ if TYPE_CHECKING:
     from .train import TrainSettings
 
 LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
-                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME}
+                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME, "action": "accel",
+                   "acc_time_gap": TIME_GAP_SETTINGS[0]}
 """Settings a sidecar may lack (one written by a version of the package without them), with the value a model
 whose sidecar lacks them was trained with."""
 

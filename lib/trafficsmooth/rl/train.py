@@ -42,9 +42,11 @@ from tqdm.auto import tqdm
 
 from ..common import cli
 from ..common.outputs import atomic_path, json_text, provenance, write_json
+from ..controllers.acc import TIME_GAP_SETTINGS
 from ..data.drives import file_sha256
 from ..sim.idm import IDM_SETS
 from ..sim.simulator import SPAWN_RULES
+from .acc_action import ACTION_TYPES
 from .env import EPISODE_ENDS, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo
@@ -128,7 +130,7 @@ class SettingError(ValueError):
 
 
 SETTING_CHOICES = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "reward": tuple(REWARD_SETS),
-                   "idm": tuple(IDM_SETS)}
+                   "idm": tuple(IDM_SETS), "action": ACTION_TYPES, "acc_time_gap": TIME_GAP_SETTINGS}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
 
 class ProgressLogger(BaseCallback):

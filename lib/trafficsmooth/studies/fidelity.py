@@ -31,6 +31,7 @@ from ..data.drives import eval_drive, file_sha256, load_drive
 from ..evaluation.evaluate import simulate
 from ..evaluation.jobs import keep_record, models_idm_set, run_jobs
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
+from ..evaluation.smoothing import ROAD_COLUMNS, road_smoothing
 from ..sim.idm import idm_params
 from ..sim.simulator import AV, Platoon
 from .table1 import PAPER_TABLE1, RUN_COLUMNS, table1_jobs, table1_row
@@ -68,8 +69,10 @@ def common_window(recs: Sequence[Recorder], slots: Sequence[int]) -> tuple[float
 def slot_smoothing(rec: Recorder, window: tuple[float, float]) -> pd.DataFrame:
     """Smoothing metrics of every slot (0 = trajectory leader) of a run without lane changes, over ``window``.
 
-    Columns: ``slot``, ``kind`` (leader / human / av), ``av_number`` (1, 2, ... for AVs, 0 otherwise) and
-    :data:`SMOOTHING_METRICS`. Empty when the window is empty.
+    Columns: ``slot``, ``kind`` (leader / human / av), ``av_number`` (1, 2, ... for AVs, 0 otherwise),
+    :data:`SMOOTHING_METRICS`, and the same metrics on one stretch of road for every vehicle with the ratios to
+    the vehicle ahead and to the AV ahead (:func:`trafficsmooth.evaluation.smoothing.road_smoothing`,
+    :data:`~trafficsmooth.evaluation.smoothing.ROAD_COLUMNS`). Empty when the window is empty.
     """
     n, dt = rec.n, rec.dt
     t = np.arange(n) * dt
@@ -77,12 +80,12 @@ def slot_smoothing(rec: Recorder, window: tuple[float, float]) -> pd.DataFrame:
     kinds = rec.kind[0]
     cols = np.flatnonzero(kinds >= 0)
     if sel.sum() < 3:
-        return pd.DataFrame(columns=["slot", "kind", "av_number", *SMOOTHING_METRICS])
+        return pd.DataFrame(columns=["slot", "kind", "av_number", *SMOOTHING_METRICS, *ROAD_COLUMNS])
     v = rec.v[:n][:, cols]
     a = rec.a[:n][:, cols]
     trend = pd.DataFrame(v).rolling(int(round(WAVE_TREND_S / dt)), center=True, min_periods=1).mean().to_numpy()
     av_number = np.cumsum(kinds[cols] == AV) * (kinds[cols] == AV)
-    return pd.DataFrame({
+    table = pd.DataFrame({
         "slot": cols,
         "kind": np.array(["leader", "human", "av"])[kinds[cols]],
         "av_number": av_number,
@@ -90,6 +93,7 @@ def slot_smoothing(rec: Recorder, window: tuple[float, float]) -> pd.DataFrame:
         "accel_rms_m_s2": np.sqrt((a[sel] ** 2).mean(axis=0)),
         "wave_std_m_s": (v - trend)[sel].std(axis=0),
     })
+    return pd.concat([table, road_smoothing(rec, window, trend, cols, av_number)], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -351,7 +355,9 @@ def smoothing_profiles(smoothing: pd.DataFrame, drive_index: int, metric: str = 
 
 def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) -> pd.DataFrame:
     """The Fig. 2 table: the trajectory leader and each AV (in platoon order), every smoothing metric as mean
-    and std over model seeds, with the same slot's value in the all-IDM platoon beside it."""
+    and std over model seeds, with the same slot's value in the all-IDM platoon beside it; the metrics on one
+    stretch of road for every vehicle and the ratios to the vehicle ahead and the AV ahead too (where the
+    smoothing table has them: :func:`trafficsmooth.evaluation.smoothing.road_smoothing`)."""
     s = smoothing[(smoothing["drive_index"] == drive_index) & (smoothing["av_every"] == av_every)]
     rl = s[(s["controller"] == "rl") & s["kind"].isin(["leader", "av"])]
     base = s[s["controller"] == "idm"].drop_duplicates("slot").set_index("slot")
@@ -359,7 +365,7 @@ def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) 
     for slot, g in rl.groupby("slot", sort=True):
         n = int(g["av_number"].iloc[0])
         row = {"vehicle": "trajectory leader" if n == 0 else f"AV {n}", "slot": int(slot), "n_seeds": len(g)}
-        for m in SMOOTHING_METRICS:
+        for m in (*SMOOTHING_METRICS, *(c for c in ROAD_COLUMNS[2:] if c in s.columns)):
             row[f"{m}_mean"] = float(g[m].mean())
             row[f"{m}_std"] = float(g[m].std()) if len(g) > 1 else float("nan")
             row[f"{m}_all_idm"] = float(base[m].get(slot, np.nan)) if len(base) else float("nan")

@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint notebooks notebooks-check data-check catalogue baseline bench bench-train train lock stress
+.PHONY: venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-train train lock stress
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -36,6 +36,9 @@ test-fast: $(STAMP)       ## tests without the slow ones
 lint: $(STAMP)            ## ruff, then the package's layer contracts (import-linter, [tool.importlinter] in pyproject.toml)
 	$(PY) -m ruff check lib tests scripts notebooks
 	$(VENV)/bin/lint-imports
+
+typecheck: $(STAMP)       ## mypy over the package ([tool.mypy] in pyproject.toml)
+	$(PY) -m mypy
 
 notebooks: $(STAMP)       ## pair notebooks/X.py and X.ipynb (jupytext: the one edited last updates the other), clear outputs
 	$(PY) -m jupytext --sync $(wildcard notebooks/*.py notebooks/*.ipynb)

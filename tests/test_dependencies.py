@@ -204,6 +204,7 @@ def test_nothing_declared_is_unused():
     """A declared package that no module of lib/ imports is a leftover (as seaborn was), unless it is a tool or a
     notebook's."""
     tools = {"papermill", "jupytext", "jupyterlab", "ipykernel", "pytest", "hypothesis", "ruff", "import-linter",
+             "mypy", "pandas-stubs", "types-tqdm", "types-pyyaml",  # make typecheck: mypy and the stubs it reads
              "pyarrow"}  # pyarrow: pandas' parquet engine (evaluate --emissions x.parquet)
     used = {normalise(DISTRIBUTIONS.get(top, top)) for name in MODULES
             for module, _ in imports(name, top_level_only=False) if (top := third_party(module))}

@@ -19,9 +19,12 @@ from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .paths import DEFAULT_DATA_ROOT, REPO_ROOT
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 TRACKED_PACKAGES = ("numpy", "pandas", "torch", "stable_baselines3", "gymnasium", "matplotlib", "trafficsmooth")
 
@@ -260,7 +263,7 @@ def provenance(parameters: Mapping[str, Any], data_checksums: Mapping[str, str] 
 
 _FIXED_METADATA = {"pdf": {"CreationDate": None, "ModDate": None}, "svg": {"Date": None}}
 """Metadata that would embed the time of writing, removed so that a rerun writes the same bytes."""
-_EMBEDDED_FONTS = {"pdf.fonttype": 42, "ps.fonttype": 42}
+_EMBEDDED_FONTS: dict[RcKeyType, Any] = {"pdf.fonttype": 42, "ps.fonttype": 42}
 """TrueType fonts in PDF and PS (matplotlib's default, Type 3, is refused by IEEE's PDF checks); read at save
 time, so set here rather than only in the style a figure was drawn in."""
 

@@ -94,6 +94,7 @@ class FollowerStopperController(Controller):
     def desired(self, sim: Simulator, x: np.ndarray) -> np.ndarray:
         """U (m/s) of each AV at positions ``x`` (m)."""
         if self.planner is None:
+            assert self.desired_speed is not None, "reset() makes a planner when U is not fixed"
             return np.full(len(x), float(self.desired_speed))
         return self.planner.targets(np.full(len(x), sim.k * sim.dt), x, OBSERVATION_OFFSETS[:1])[:, 0]
 

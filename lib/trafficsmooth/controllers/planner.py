@@ -55,6 +55,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 
@@ -329,6 +330,16 @@ def _check_lead(a: np.ndarray, shape: tuple[int, ...], name: str) -> None:
     """``a`` must be a scalar or have a leading part of ``shape`` as its shape."""
     if a.ndim > len(shape) or a.shape != shape[:a.ndim]:
         raise ValueError(f"{name} has shape {a.shape}; expected a scalar or a leading part of x's shape {shape}")
+
+
+@overload
+def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if_missing: Literal[True] = True,
+                       seed: int = 0) -> SegmentSpeeds: ...
+
+
+@overload
+def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if_missing: bool = True,
+                       seed: int = 0) -> SegmentSpeeds | None: ...
 
 
 def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if_missing: bool = True,

@@ -168,15 +168,15 @@ def read_columns(path: Path, columns: tuple[str, ...], required: tuple[str, ...]
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False)
     except UnicodeDecodeError:
-        raw = Path(path).read_bytes()
+        content = Path(path).read_bytes()
         try:
-            raw.decode("utf-8")
+            content.decode("utf-8")
             start = 0
         except UnicodeDecodeError as e:  # pandas reports offsets within its buffer; find the byte in the file
             start = e.start
-        line = raw[:start].count(b"\n") + 1
+        line = content[:start].count(b"\n") + 1
         raise DriveFormatError(
-            f"{path}: line {line}: not UTF-8 text (byte 0x{raw[start]:02x} at offset {start}); expected a CSV "
+            f"{path}: line {line}: not UTF-8 text (byte 0x{content[start]:02x} at offset {start}); expected a CSV "
             "file of numbers"
         ) from None
     except IsADirectoryError:

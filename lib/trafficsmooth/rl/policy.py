@@ -16,6 +16,7 @@ import pickle
 import zipfile
 from abc import abstractmethod
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch as th
@@ -30,6 +31,9 @@ from ..sim.simulator import Simulator
 from .env import ACTION_REPEAT
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
 from .sidecars import read_sidecar
+
+if TYPE_CHECKING:
+    from gymnasium import spaces
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
 
@@ -74,7 +78,10 @@ class AugmentedValuePolicy(ActorCriticPolicy):
 
     def _build_mlp_extractor(self) -> None:
         arch = self.net_arch if isinstance(self.net_arch, dict) else dict(pi=self.net_arch, vf=self.net_arch)
-        self.mlp_extractor = AugmentedValueExtractor(self.features_dim, self.n_policy_obs, arch, self.activation_fn)
+        # SB3 annotates mlp_extractor as its MlpExtractor; it calls only what AugmentedValueExtractor has too
+        # (forward_actor, forward_critic, latent_dim_pi, latent_dim_vf)
+        extractor = AugmentedValueExtractor(self.features_dim, self.n_policy_obs, arch, self.activation_fn)
+        self.mlp_extractor = extractor  # type: ignore[assignment]
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
@@ -102,6 +109,13 @@ def load_ppo(path: str | Path, env=None, device: str = "cpu", **kwargs) -> PPO:
     if module is not None and (module == "trafficsmooth" or module.startswith("trafficsmooth.")):
         kwargs["custom_objects"] = {"policy_class": AugmentedValuePolicy, **kwargs.get("custom_objects", {})}
     return PPO.load(path, env=env, device=device, **kwargs)
+
+
+def n_observations(space: spaces.Space) -> int:
+    """Entries of a flat observation space (an AV policy's is a Box vector, :func:`check_policy`)."""
+    if space.shape is None:
+        raise ValueError(f"the observation space {space} has no shape; expected a Box vector")
+    return int(np.prod(space.shape))
 
 
 def check_policy(policy, path: str | Path) -> None:
@@ -186,7 +200,7 @@ class PolicyController(BasePolicyController):
     def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
                  data_root: str | None = None, gap_closing: GapClosing | None = None):
         self.policy = policy.eval()
-        super().__init__(int(np.prod(policy.observation_space.shape)), speed_planner, action_repeat, data_root,
+        super().__init__(n_observations(policy.observation_space), speed_planner, action_repeat, data_root,
                          gap_closing)
 
     @classmethod
@@ -213,7 +227,7 @@ class PolicyController(BasePolicyController):
         check_policy(model.policy, path)
         if record:
             params = record["parameters"]
-            n_obs = int(np.prod(model.policy.observation_space.shape))
+            n_obs = n_observations(model.policy.observation_space)
             expected = N_POLICY_OBS + (N_VALUE_ONLY_OBS if params.get("augmented_value", True) else 0)
             if n_obs != expected:
                 raise ValueError(f"{path.with_suffix('.json')}: the sidecar describes a model with {expected} "

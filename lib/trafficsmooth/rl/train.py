@@ -33,10 +33,12 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import torch as th
 from stable_baselines3 import PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
@@ -47,7 +49,7 @@ from ..sim.idm import IDM_SETS
 from ..sim.simulator import SPAWN_RULES
 from .env import EPISODE_ENDS, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
-from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo
+from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
 from .reward import REWARD_SETS, REWARD_TERMS
 from .sidecars import cached_model, data_checksums, model_differences, setting_differences, upgrade_parameters
 
@@ -153,7 +155,7 @@ class ProgressLogger(BaseCallback):
         self.mpg: list[float] = []
 
     def _on_step(self) -> bool:
-        info, rewards = self.training_env.last_info, self.locals["rewards"]
+        info, rewards = cast(TrafficSmoothingVecEnv, self.training_env).last_info, self.locals["rewards"]
         self.sums["reward"] += float(np.sum(rewards))
         for k in REWARD_TERMS:  # Python's sum over the floats, as the per-environment infos were summed
             self.sums[k] += sum(np.asarray(info[k], dtype=float).tolist())
@@ -199,7 +201,13 @@ CHECKPOINT_STATE = "state.pkl"
 """Suffix of a checkpoint's random and episode state (``iter_NNNNN.state.pkl``), beside its ``.zip`` and ``.json``."""
 
 
-def save_checkpoint(model: PPO, out_dir: Path, iteration: int, wall_s: float,
+def _platoons(model: BaseAlgorithm) -> TrafficSmoothingVecEnv:
+    """The :class:`TrafficSmoothingVecEnv` ``model`` trains on (SB3 wraps no vectorised environment of vector
+    observations; it annotates the environment as any ``VecEnv | None``)."""
+    return cast(TrafficSmoothingVecEnv, model.get_env())
+
+
+def save_checkpoint(model: BaseAlgorithm, out_dir: Path, iteration: int, wall_s: float,
                     settings: TrainSettings | None = None) -> Path:
     """``checkpoints/iter_NNNNN.zip`` (SB3's model with its optimiser), ``.state.pkl`` (every random state: Python's,
     numpy's global one, torch's, the environments' generator; the platoons mid-episode and SB3's last
@@ -209,13 +217,13 @@ def save_checkpoint(model: PPO, out_dir: Path, iteration: int, wall_s: float,
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     target = ckpt_dir / f"iter_{iteration:05d}.zip"
     state = {"python_random": random.getstate(), "numpy_random": np.random.get_state(),
-             "torch_random": th.get_rng_state(), "env": model.get_env().episode_state(),
+             "torch_random": th.get_rng_state(), "env": _platoons(model).episode_state(),
              "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts}
     with atomic_path(target.with_suffix("." + CHECKPOINT_STATE)) as tmp:
         tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
     with atomic_path(target) as tmp:
         model.save(tmp)
-    meta = {"iteration": iteration, "timesteps": model.num_timesteps, "wall_s": wall_s}
+    meta: dict[str, Any] = {"iteration": iteration, "timesteps": model.num_timesteps, "wall_s": wall_s}
     if settings is not None:
         meta["parameters"] = asdict(settings)
     write_json(target.with_suffix(".json"), meta)
@@ -227,7 +235,10 @@ def latest_checkpoint(out_dir: Path, at_most: int | None = None) -> tuple[Path, 
     ``(zip path, iteration, wall time in s)``."""
     for last in sorted((out_dir / "checkpoints").glob("iter_*.zip"), reverse=True):
         meta = last.with_suffix(".json")
-        it = int(re.search(r"iter_(\d+)", last.name)[1])
+        number = re.search(r"iter_(\d+)", last.name)
+        if number is None:
+            continue  # iter_*.zip but not a checkpoint's name
+        it = int(number[1])
         if not meta.is_file() or (at_most is not None and it > at_most):
             continue  # killed while writing it, or past the iterations asked for
         return last, it, json.loads(meta.read_text())["wall_s"]
@@ -244,7 +255,7 @@ def restore_checkpoint_state(model: PPO, checkpoint: Path) -> bool:
     random.setstate(state["python_random"])
     np.random.set_state(state["numpy_random"])
     th.set_rng_state(state["torch_random"])
-    model.get_env().restore_episode_state(state["env"])
+    _platoons(model).restore_episode_state(state["env"])
     model._last_obs = state["last_obs"]
     model._last_episode_starts = state["last_episode_starts"]
     return True
@@ -305,8 +316,8 @@ def build_model(settings: TrainSettings, env: TrafficSmoothingVecEnv) -> PPO:
         AugmentedValuePolicy, env, learning_rate=settings.learning_rate, n_steps=settings.n_steps,
         batch_size=settings.batch_size, n_epochs=settings.n_epochs, gamma=settings.gamma,
         gae_lambda=settings.gae_lambda, seed=settings.seed, device="cpu", verbose=0,
-        policy_kwargs=dict(net_arch=NET_ARCH, activation_fn=th.nn.Tanh,
-                           n_policy_obs=N_POLICY_OBS if settings.augmented_value else env.observation_space.shape[0]),
+        policy_kwargs=dict(net_arch=NET_ARCH, activation_fn=th.nn.Tanh, n_policy_obs=N_POLICY_OBS
+                           if settings.augmented_value else n_observations(env.observation_space)),
     )
 
 

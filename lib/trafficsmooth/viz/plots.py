@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
@@ -23,6 +24,9 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.ticker import MaxNLocator
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 SINGLE_COLUMN = 3.5
 """Width of one IEEE column (in)."""
@@ -129,8 +133,9 @@ def time_space(ax, t: np.ndarray, x: np.ndarray, v: np.ndarray, *, throughput: M
     n_cells = max(int(np.isfinite(x).sum()), 1)
     stride = max(1, int(np.ceil(n_cells / max_segments)))
     segs, colour = _segments(t, x * scale, v, stride)
-    lc = LineCollection(segs, cmap=SPEED_CMAP, norm=Normalize(0.0, vmax), linewidths=linewidth, rasterized=True,
-                        zorder=2)
+    # matplotlib takes the (n, 2, 2) array as it is; its annotation names only a sequence of (2, 2) arrays
+    lc = LineCollection(segs, cmap=SPEED_CMAP, norm=Normalize(0.0, vmax),  # type: ignore[arg-type]
+                        linewidths=linewidth, rasterized=True, zorder=2)
     lc.set_array(colour)
     ax.add_collection(lc)
     finite = x[np.isfinite(x)] * scale
@@ -246,7 +251,7 @@ def gap_plot(ax, t: np.ndarray, gap: np.ndarray, h_min: np.ndarray, h_max: np.nd
         w = np.asarray(warmup, dtype=bool)
         edges = np.diff(np.concatenate([[0], w.astype(int), [0]]))
         for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
-            ax.axvspan(t[s], t[min(e, len(t) - 1)], color=WARMUP_COLOR, alpha=0.6, lw=0, zorder=0)
+            ax.axvspan(t[s], t[min(int(e), len(t) - 1)], color=WARMUP_COLOR, alpha=0.6, lw=0, zorder=0)
         if w.mean() >= 0.01:  # a warm-up of a second or two is not visible: no legend entry for it
             ax.fill_between([], [], color=WARMUP_COLOR, alpha=0.6, label="warm-up (drives as IDM)")
     ax.set_xlabel("Time (s)")
@@ -314,7 +319,7 @@ TRAINING_PANELS = (
 """Columns of ``progress.csv`` drawn by :func:`training_curves`, with their axis labels."""
 
 
-def training_curves(axes, progress: Mapping[str, object], smooth: int | None = None) -> None:
+def training_curves(axes, progress: Mapping[str, pd.DataFrame], smooth: int | None = None) -> None:
     """One line per run (label -> ``progress.csv`` DataFrame) in each panel of :data:`TRAINING_PANELS`.
 
     The raw values are drawn faintly, a centred rolling mean over ``smooth`` iterations on top (default:
@@ -366,7 +371,7 @@ def fuel_map(ax, fuel, v_max: float = 35.0, a_range: tuple[float, float] = (-3.5
         top = float(rate[aa <= amax[None, :]].max())
     else:
         top = float(rate.max())
-    levels = MaxNLocator(nbins=12).tick_values(0.0, top)
+    levels = np.asarray(MaxNLocator(nbins=12).tick_values(0.0, top))  # an array already; annotated as a sequence
     levels = levels[levels <= top + 1e-9]
     if levels[-1] < top:
         levels = np.append(levels, levels[-1] + (levels[1] - levels[0]))

@@ -203,7 +203,7 @@ def main(argv=None) -> int:
             print(f"  {row['drive']}: held-out {sc:.3f} m/s with {describe(p)}", flush=True)
         total["rmse_loo"] = rmse(np.concatenate(held))
 
-    frame = pd.DataFrame(rows + [total])
+    frame = pd.DataFrame([*rows, total])
     short = frame.assign(drive=[d if d.startswith("ALL") else d[:19] + "_" + d.split("_")[-2] + "_" + d.split("_")[-1]
                                 for d in frame["drive"]])
     cols = ["drive", "n_cells"] + [c for c in frame.columns if c.startswith("rmse_")] + ["bias_synthetic"]

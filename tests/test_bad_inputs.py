@@ -2,6 +2,7 @@
 that names the file (and row or line) and what was expected, and nothing written."""
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -44,10 +45,10 @@ def test_drive_defects_name_the_file_and_place(tmp_path, name, content, error, w
 
 
 def test_a_folder_where_a_drive_file_is_expected(tmp_path):
-    with pytest.raises(DataNotFoundError, match="no trajectory.csv in the folder"):
+    with pytest.raises(DataNotFoundError, match=re.escape("no trajectory.csv in the folder")):
         load_drive(tmp_path)
     (tmp_path / "trajectory.csv").mkdir()  # a folder named like the file
-    with pytest.raises(DataNotFoundError, match="no trajectory.csv in the folder .*trajectory.csv"):
+    with pytest.raises(DataNotFoundError, match=r"no trajectory\.csv in the folder .*trajectory\.csv"):
         load_drive(tmp_path / "trajectory.csv")
 
 
@@ -105,7 +106,7 @@ def test_a_sidecar_that_belongs_to_another_model(tmp_path):
     with pytest.raises(ValueError, match="the sidecar belongs to another model"):
         PolicyController.load(model)
     model.with_suffix(".json").write_text("{not json")
-    with pytest.raises(ValueError, match="model.json: not a model sidecar"):
+    with pytest.raises(ValueError, match=re.escape("model.json: not a model sidecar")):
         PolicyController.load(model)
 
 

@@ -14,7 +14,7 @@ from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
 
 
 def constant_drive(speed: float, seconds: float) -> Drive:
-    n = int(round(seconds / 0.1)) + 1
+    n = round(seconds / 0.1) + 1
     t = np.arange(n) * 0.1
     v = np.full(n, speed)
     return Drive(name="constant", path=None, t=t, v=v, x=speed * t, accel=np.zeros(n), accel_reported=np.zeros(n),
@@ -102,7 +102,7 @@ def test_a_policy_trained_with_the_planner_needs_the_drive_as_the_follower_stopp
     policy = build_model(settings, TrafficSmoothingVecEnv(1, EnvConfig(speed_planner=False), seed=0)).policy
 
     sim = _one_av_sim(40.0)
-    with pytest.raises(ValueError, match="trained with the speed planner.*pass the drive"):
+    with pytest.raises(ValueError, match=r"trained with the speed planner.*pass the drive"):
         PolicyController(policy, speed_planner=True).reset(sim)
     without = PolicyController(policy, speed_planner=False)
     without.reset(sim)

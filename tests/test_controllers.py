@@ -2,6 +2,7 @@
 in by registering; a policy's gap closing is its sidecar's; the ONNX controller runs the base initialisation."""
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -65,7 +66,7 @@ def test_gap_closing_is_frozen_and_the_papers_by_default():
 def test_a_controller_is_abstract_and_a_name_belongs_to_one_class(registry):
     with pytest.raises(TypeError):
         Controller()
-    with pytest.raises(ValueError, match="'idm' is taken by trafficsmooth.controllers.base.IDMController"):
+    with pytest.raises(ValueError, match=re.escape("'idm' is taken by trafficsmooth.controllers.base.IDMController")):
         register("idm")(type("OtherIDM", (IDMController,), {}))
     with pytest.raises(TypeError, match="not a Controller subclass"):
         register("plain")(object)

@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -94,7 +96,7 @@ def test_speed_out_of_range(write_csv):
 
 
 def test_missing_data_folder_says_where_to_download(tmp_path):
-    with pytest.raises(DataNotFoundError, match="doi.org/10.5281/zenodo.6456348"):
+    with pytest.raises(DataNotFoundError, match=re.escape("doi.org/10.5281/zenodo.6456348")):
         data_root(tmp_path / "nowhere")
 
 
@@ -121,7 +123,7 @@ def test_checksums_of_the_shared_data():
 
 
 def test_one_row_is_too_short_to_simulate(write_csv):
-    with pytest.raises(DriveFormatError, match="1 data row.*at least 2 rows"):
+    with pytest.raises(DriveFormatError, match=r"1 data row.*at least 2 rows"):
         load_drive(write_csv("Time,Velocity", ["1000.0,36"]))
 
 
@@ -129,5 +131,5 @@ def test_one_row_is_too_short_to_simulate(write_csv):
 def test_missing_file_by_path_is_named(tmp_path, monkeypatch, relative):
     monkeypatch.chdir(tmp_path)
     path = "no/such/trajectory.csv" if relative else str(tmp_path / "no" / "such" / "trajectory.csv")
-    with pytest.raises(DataNotFoundError, match="no such file or folder: .*no/such/trajectory.csv"):
+    with pytest.raises(DataNotFoundError, match=r"no such file or folder: .*no/such/trajectory\.csv"):
         load_drive(path)

@@ -4,6 +4,7 @@ file, the smoothing metrics and the distance to the paper."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -39,7 +40,7 @@ def test_authors_spawn_rule_by_hand():
 
 def test_equilibrium_spawn_needs_a_speed_below_v0():
     platoon = Platoon.build(3)
-    with pytest.raises(ValueError, match="v0 = 35.0"):
+    with pytest.raises(ValueError, match=re.escape("v0 = 35.0")):
         spawn_gaps(platoon, np.array([35.08]), idm_params("itsc"), "equilibrium")
     assert np.isfinite(spawn_gaps(platoon, np.array([35.08]), idm_params("itsc"), "authors")).all()
     with pytest.raises(ValueError, match="unknown spawn rule"):

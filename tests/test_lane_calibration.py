@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -101,7 +103,7 @@ def test_detector_respects_validity_and_persistence():
     no_rv.rel_v[:] = np.nan
     det = detect_lane_changes(no_rv)
     assert det.skipped == "no RelativeVelocity values" and det.n_exposure == 0
-    with pytest.raises(ValueError, match="DetectorConfig.jump_min"):
+    with pytest.raises(ValueError, match=re.escape("DetectorConfig.jump_min")):
         DetectorConfig(jump_min=0.0)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -47,13 +48,13 @@ def test_unknown_and_malformed_params(tmp_path):
         load_lane_change_params("nope")
     bad = tmp_path / "bad.json"
     bad.write_text('{"cut_in": ')
-    with pytest.raises(LaneChangeParamsError, match="bad.json: not valid JSON"):
+    with pytest.raises(LaneChangeParamsError, match=re.escape("bad.json: not valid JSON")):
         load_lane_change_params(bad)
     raw = json.loads(PARAM_FILES["paper"].read_text())
     del raw["cut_out"]["divide_by"]
     missing = tmp_path / "missing.json"
     missing.write_text(json.dumps(raw))
-    with pytest.raises(LaneChangeParamsError, match="missing field 'cut_out.divide_by'"):
+    with pytest.raises(LaneChangeParamsError, match=re.escape("missing field 'cut_out.divide_by'")):
         load_lane_change_params(missing)
     raw = json.loads(PARAM_FILES["paper"].read_text())
     raw["cut_in"]["pieces"][1]["when"] = "v_lead > 20"

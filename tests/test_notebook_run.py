@@ -85,16 +85,16 @@ def test_every_validation_cell_begins_with_the_helper(monkeypatch, capsys, name)
     assert "NB.check_common(" in cells[1].source and "ex.check_common(" not in cells[1].source
     for passed, out_dir in (({}, FIGURES), ({"smoke": True}, SMOKE / name)):
         ns: dict = {}
-        exec(cells[0].source, ns)  # noqa: S102 - the notebook's own cells
+        exec(cells[0].source, ns)  # the notebook's own cells
         ns.update(passed)
-        exec(cells[1].source, ns)  # noqa: S102
+        exec(cells[1].source, ns)
         assert ns["NB"].out_dir == out_dir and ns["out_dir"] == out_dir
         assert ns["NB"].is_default is (not passed)
     ns = {}
-    exec(cells[0].source, ns)  # noqa: S102
+    exec(cells[0].source, ns)
     ns["vmax"] = 30
     with pytest.raises(ex.ParameterError, match="'vmax'"):
-        exec(cells[1].source, ns)  # noqa: S102
+        exec(cells[1].source, ns)
 
 
 # --------------------------------------------------------------------------------------------------------------

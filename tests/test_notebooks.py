@@ -75,7 +75,7 @@ TABLE1_RUNS = {"runs_with": {}, "runs_without": {"speed_planner": False}}
 """The planner ablation's inputs: the parameter naming each runs table, and the table1_mpg run that writes it."""
 ABLATION = [
     ("train", {"speed_planner": False},
-     _files("training_curves_noplanner", FIG) + ["models/noplanner_seed0/model.zip"]),
+     [*_files("training_curves_noplanner", FIG), "models/noplanner_seed0/model.zip"]),
     ("table1_mpg", {"speed_planner": False},
      _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB)),
     ("planner_ablation", {}, _files("planner_ablation", TAB) + _files("planner_ablation_by_seed", TAB)),
@@ -107,7 +107,7 @@ def _parameter_defaults(name: str) -> dict:
     """The default values of a notebook's parameters (its parameters cell, executed)."""
     code = next(c for c in _read(name).cells if c.cell_type == "code")
     ns: dict = {}
-    exec(code.source, ns)  # noqa: S102 - the notebook's own parameters cell
+    exec(code.source, ns)  # the notebook's own parameters cell
     return {k: ns[k] for k in _parameter_names(code.source)}
 
 
@@ -511,7 +511,7 @@ def test_lane_change_seed_spread_by_hand():
 def test_planner_ablation_inputs_are_checked(tmp_path):
     from trafficsmooth.notebook import experiments as ex
 
-    with pytest.raises(FileNotFoundError, match="runs_with: no runs table .*table1_mpg.ipynb"):
+    with pytest.raises(FileNotFoundError, match=r"runs_with: no runs table .*table1_mpg\.ipynb"):
         ex.read_runs(tmp_path / "table1_runs.csv", "runs_with")
     (tmp_path / "other.csv").write_text("drive_index,mpg_gain_pct\n6,1.0\n")
     with pytest.raises(ValueError, match=r"runs_without: .*other.csv is not a Table I runs table .*model_seed"):
@@ -590,7 +590,7 @@ for _nb in NOTEBOOKS:
     _cells = [c for c in _read(_nb).cells if c.cell_type == "code"]
     _i = next(i for i, c in enumerate(_cells) if "parameters" in c.metadata.get("tags", []))
     _ns: dict = {}
-    exec(_cells[_i].source, _ns)  # noqa: S102 - the notebook's own parameters cell
+    exec(_cells[_i].source, _ns)  # the notebook's own parameters cell
     for _name in _parameter_names(_cells[_i].source):
         for _value in _wrong_values(_ns[_name]):
             PARAMETER_CASES.append((_nb, _name, _value))
@@ -606,7 +606,7 @@ def test_every_parameter_of_a_wrong_type_is_named_by_the_validation_cell(monkeyp
     cells = [c for c in _read(name).cells if c.cell_type == "code"]
     i = next(k for k, c in enumerate(cells) if "parameters" in c.metadata.get("tags", []))
     ns: dict = {}
-    exec(cells[i].source, ns)  # noqa: S102
+    exec(cells[i].source, ns)
     ns[parameter] = value
     with pytest.raises(ValueError, match=parameter):
-        exec(cells[i + 1].source, ns)  # noqa: S102
+        exec(cells[i + 1].source, ns)

@@ -7,10 +7,10 @@ import time
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pytest  # noqa: E402
+import matplotlib.pyplot as plt
+import pytest
 
-from trafficsmooth.common.outputs import save_figure, save_table  # noqa: E402
+from trafficsmooth.common.outputs import save_figure, save_table
 
 
 def _digest(path) -> str:

@@ -109,13 +109,13 @@ def test_delay_and_averaging_window():
     seg = synthetic_inrix(drive, params=point, segment_starts=starts, road_end=end, update_times=u)
     ends = np.append(starts[1:], end)
     xq = starts[:, None] + (ends - starts)[:, None] * ((np.arange(P.n_x) + 0.5) / P.n_x)
-    sub = int(round(P.sample_dt / DT))
+    sub = round(P.sample_dt / DT)
     field = adaptive_smoothing(drive.t[::sub], drive.x[::sub], drive.v[::sub], (u - 180.0)[:, None, None],
                                xq[None], point)
     np.testing.assert_allclose(seg.speeds, field.mean(axis=2))
     # The averaging window reaches back `averaging` seconds before u - delay.
     avg = synthetic_inrix(drive, params=RAW, segment_starts=starts, road_end=end, update_times=u)
-    n_t = int(round(P.averaging / P.dt_avg))
+    n_t = round(P.averaging / P.dt_avg)
     tq = (u - P.delay)[:, None] - P.averaging * (1 - (np.arange(n_t) + 0.5) / n_t)
     fld = adaptive_smoothing(drive.t[::sub], drive.x[::sub], drive.v[::sub], tq[:, None, :, None],
                              xq[None, :, None, :], RAW)

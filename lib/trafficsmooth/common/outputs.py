@@ -228,7 +228,7 @@ def portable_path(path: str | os.PathLike, data_root: str | os.PathLike | None =
     roots = [(REPO_ROOT.resolve(), "")]
     data = [str(data_root)] if data_root is not None else []
     data += [os.environ["I24_DATA"]] if os.environ.get("I24_DATA") else []
-    roots += [(Path(r).resolve(), "<data>/") for r in data + [str(DEFAULT_DATA_ROOT)]]
+    roots += [(Path(r).resolve(), "<data>/") for r in [*data, str(DEFAULT_DATA_ROOT)]]
     for root, prefix in roots:
         if p == root or root in p.parents:
             rel = p.relative_to(root).as_posix()

@@ -116,7 +116,7 @@ class PISaturationController(Controller):
 
     def reset(self, sim: Simulator, drive=None) -> None:
         v = sim.av_view()[0]
-        self.window = max(1, int(round(PI_WINDOW_S / sim.dt)))
+        self.window = max(1, round(PI_WINDOW_S / sim.dt))
         self.history = np.zeros((self.window, len(v)))
         self.history[0] = v
         self.count = 1

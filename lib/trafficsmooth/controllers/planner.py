@@ -297,7 +297,7 @@ class SpeedPlanner:
         off = np.asarray(offsets, dtype=float).reshape(-1)
         n_env = t_e.size
         if x.size == 0:
-            return np.empty(shape + (off.size,))
+            return np.empty((*shape, off.size))
         f = (x.reshape(n_env, -1, 1) + off - origin[:, None, None]) / step[:, None, None]
         np.maximum(f, 0.0, out=f)
         np.minimum(f, n_pts - 1.0, out=f)
@@ -310,7 +310,7 @@ class SpeedPlanner:
         val = lo + (flat.take(base + 1) - lo) * f
         if not have.all():
             val[~have] = self.params.default_speed
-        return val.reshape(shape + (off.size,))
+        return val.reshape((*shape, off.size))
 
     def target_profile(self, k: int, positions, drive: int = 0) -> np.ndarray:
         """Targets (m/s) of update ``k`` of drive ``drive`` at ``positions`` (m), without any shift."""

@@ -286,11 +286,11 @@ def _load_drive_cached(path: Path, _mtime_ns: int) -> Drive:
         raise DriveFormatError(f"{path}: {len(time)} data row(s); a drive needs at least {MIN_DRIVE_ROWS} rows "
                                f"({MIN_DRIVE_ROWS - 1} step(s) of {DT} s) to be simulated")
     t_rel = time - time[0]
-    n = int(round(t_rel[-1] / DT)) + 1
+    n = round(t_rel[-1] / DT) + 1
     grid = np.arange(n) * DT
     if n != len(time):
         holes = np.flatnonzero(np.round(steps) > 1)
-        where = ", ".join(f"{int(round(steps[k])) - 1} after {_line(int(k))}" for k in holes[:10])
+        where = ", ".join(f"{round(steps[k]) - 1} after {_line(int(k))}" for k in holes[:10])
         where += f" and {len(holes) - 10} more hole(s)" if len(holes) > 10 else ""
         repairs.append(f"column 'Time': {n - len(time)} missing 0.1 s step(s) filled by linear interpolation "
                        f"({where})")

@@ -240,10 +240,10 @@ def segment_field(drive: Drive, starts: np.ndarray, end: float, times: np.ndarra
     starts = np.asarray(starts, dtype=float)
     times = np.asarray(times, dtype=float)
     ends = np.append(starts[1:], end)
-    sub = max(1, int(round(params.sample_dt / (drive.t[1] - drive.t[0])))) if drive.n_steps > 1 else 1
+    sub = max(1, round(params.sample_dt / (drive.t[1] - drive.t[0]))) if drive.n_steps > 1 else 1
     t_s, x_s, v_s = drive.t[::sub], drive.x[::sub], drive.v[::sub]
     fx = (np.arange(params.n_x) + 0.5) / params.n_x
-    n_t = max(1, int(round(params.averaging / params.dt_avg)))
+    n_t = max(1, round(params.averaging / params.dt_avg))
     ft = (np.arange(n_t) + 0.5) / n_t
     xq = starts[:, None] + (ends - starts)[:, None] * fx[None, :]                  # (S, n_x)
     tq = times[:, None] - params.delay - params.averaging * (1.0 - ft[None, :])   # (U, n_t)

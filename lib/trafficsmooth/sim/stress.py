@@ -193,7 +193,7 @@ def report_lines(r: BatchResult) -> list[str]:
         last = "nan"
         lines.append("hardest follower braking without lane changes (the last field): "
                      + _braking(r.min_follower_accel, r.profiles - r.profiles_lc, "without lane changes"))
-    return lines + [f"stress {r.profiles} {r.collisions} {r.min_gap_m:.3f} {last}"]
+    return [*lines, f"stress {r.profiles} {r.collisions} {r.min_gap_m:.3f} {last}"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -83,7 +83,7 @@ def _drive_column(axes, pd_: PlannerDrive, first: bool):
     heat map and a one-line summary."""
     ax_v, ax_h, ax_p = axes
     drive, seg = pd_.drive, pd_.segments
-    step = int(round(PLOT_DT / (drive.t[1] - drive.t[0])))
+    step = round(PLOT_DT / (drive.t[1] - drive.t[0]))
     t, x, v = drive.t[::step], drive.x[::step], drive.v[::step]
     target = pd_.planner.targets(t, x, offsets=TARGET_OFFSETS)  # (n, 2) m/s
     x_lim = track_limits(drive)

@@ -82,4 +82,23 @@ def test_every_command_has_help(module, capsys):
     main = importlib.import_module(entry).main
     with pytest.raises(SystemExit) as done:
         main(["--help"])
-    assert done.value.code == 0 and "usage: python -m trafficsmooth." in capsys.readouterr().out
+    assert done.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: python -m trafficsmooth.{module} [")
+
+
+@pytest.mark.parametrize("fails", [False, True])
+def test_the_invoked_name_holds_only_while_run_runs(fails, capsys):
+    seen = []
+
+    def main(argv):
+        seen.append(cli.prog_name("trafficsmooth.x"))
+        if fails:
+            raise ValueError("bad input")
+        return 0
+
+    assert cli.prog_name("trafficsmooth.x") == "python -m trafficsmooth.x"
+    assert cli.run(main, [], invoked_as="trafficsmooth x") == (2 if fails else 0)
+    assert seen == ["trafficsmooth x"]
+    assert cli.prog_name("trafficsmooth.x") == "python -m trafficsmooth.x"
+    assert cli.run(main, []) == (2 if fails else 0)
+    assert seen == ["trafficsmooth x", "python -m trafficsmooth.x"]

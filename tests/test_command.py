@@ -76,12 +76,62 @@ def test_debug_reaches_the_subcommand():
         command.main(["evaluate", "--eval-index", "9", "--debug"])
 
 
+def _usage(capsys, argv: list[str], **kwargs) -> str:
+    """The usage line ``command.main(argv, **kwargs)`` prints for a ``--help`` in argv (it exits 0)."""
+    with pytest.raises(SystemExit) as done:
+        command.main(argv, **kwargs)
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: "), out
+    return out.splitlines()[0]
+
+
 @pytest.mark.parametrize("name", ENTRY_MODULES)
 def test_every_subcommand_has_help(name, capsys):
-    with pytest.raises(SystemExit) as done:
-        command.main([name, "--help"])
-    assert done.value.code == 0
-    assert f"usage: python -m trafficsmooth.{name}" in capsys.readouterr().out
+    assert name in _usage(capsys, [name, "--help"])
+
+
+PROG_IN_PHASE_2 = {"evaluate", "grid", "sweep"}
+"""Subcommands whose parsers still name themselves ``python -m trafficsmooth.<name>`` whatever the invocation
+(their modules were being edited elsewhere): their parser's ``prog`` becomes ``cli.prog_name(...)`` in phase 2."""
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(name, marks=pytest.mark.xfail(name in PROG_IN_PHASE_2, strict=True,
+                                               reason="phase 2: the parser's prog is still fixed"))
+    for name in ENTRY_MODULES])
+def test_a_subcommands_usage_names_it_as_it_was_invoked(name, capsys):
+    """``trafficsmooth train --help`` says ``usage: trafficsmooth train``, ``python -m trafficsmooth train --help``
+    says ``usage: python -m trafficsmooth train``, and afterwards the entry module says its own name again."""
+    assert _usage(capsys, [name, "--help"]).startswith(f"usage: trafficsmooth {name} [")
+    assert _usage(capsys, [name, "--help"], prog="python -m trafficsmooth").startswith(
+        f"usage: python -m trafficsmooth {name} [")
+    entry = importlib.import_module(command.COMMANDS[name][0])
+    with pytest.raises(SystemExit):
+        entry.main(["--help"])
+    module = "trafficsmooth.data" if name == "data" else command.COMMANDS[name][0]
+    assert capsys.readouterr().out.startswith(f"usage: python -m {module} [")
+
+
+def test_a_data_subcommands_usage_names_the_whole_invocation(capsys):
+    assert _usage(capsys, ["data", "check", "--help"]).startswith("usage: trafficsmooth data check [")
+
+
+SCRIPT = Path(sys.executable).with_name("trafficsmooth")
+"""The console script, beside the venv's python."""
+INVOCATIONS = {"trafficsmooth stress": [str(SCRIPT), "stress"],
+               "python -m trafficsmooth stress": [sys.executable, "-m", "trafficsmooth", "stress"],
+               "python -m trafficsmooth.stress": [sys.executable, "-m", "trafficsmooth.stress"]}
+
+
+@pytest.mark.parametrize("typed", list(INVOCATIONS))
+def test_the_usage_line_from_the_shell(typed):
+    """The three ways to run a command, as separate processes: each usage line is the command line typed."""
+    if typed.startswith("trafficsmooth") and not SCRIPT.is_file():
+        pytest.skip(f"no console script at {SCRIPT} (pip install -e . installs it)")
+    out = subprocess.run([*INVOCATIONS[typed], "--help"], capture_output=True, text=True, timeout=120)
+    expected = f"usage: {typed} ["
+    assert out.returncode == 0 and out.stdout.startswith(expected), out
 
 
 @pytest.mark.parametrize("name", ENTRY_MODULES)

@@ -1,7 +1,9 @@
 """Command line ``trafficsmooth <command> ...`` (also ``python -m trafficsmooth <command> ...``): one command for
 every ``python -m trafficsmooth.<command>``, which keep working. ``trafficsmooth evaluate ARGS`` calls the same
 ``main(ARGS)`` as ``python -m trafficsmooth.evaluate ARGS``, through :func:`trafficsmooth.common.cli.run`: bad
-input is one line ``error: <message>`` on stderr and exit status 2.
+input is one line ``error: <message>`` on stderr and exit status 2. Usage lines name the command as it was
+invoked: ``trafficsmooth evaluate`` from the console script, ``python -m trafficsmooth evaluate`` from
+``python -m trafficsmooth``.
 
 A command's module is imported only when it runs, so ``--version`` and ``--help`` are quick.
 """
@@ -26,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 """Each subcommand: the entry module whose ``main(argv)`` it calls, and its line in ``--help``."""
 
 PROG = "trafficsmooth"
+"""The console script's name; ``python -m trafficsmooth`` passes its own to :func:`main`."""
 
 
 def version() -> str:
@@ -40,17 +43,17 @@ def version() -> str:
         return __version__
 
 
-def help_text() -> str:
+def help_text(prog: str = PROG) -> str:
     width = max(map(len, COMMANDS))
-    lines = [f"usage: {PROG} [--version] [--help] <command> [<args>]", "",
+    lines = [f"usage: {prog} [--version] [--help] <command> [<args>]", "",
              "Traffic-smoothing controllers learned with deep RL on I-24 trajectories.", "",
              "commands:"]
     lines += [f"  {name:<{width}}  {line}" for name, (_, line) in COMMANDS.items()]
     lines += ["", "options:",
               "  -h, --help  show this message and exit",
               "  --version   show the package version and exit", "",
-              f"'{PROG} <command> --help' shows a command's flags;",
-              f"'{PROG} <command> ARGS' runs 'python -m trafficsmooth.<command> ARGS'."]
+              f"'{prog} <command> --help' shows a command's flags;",
+              f"'{prog} <command> ARGS' runs 'python -m trafficsmooth.<command> ARGS'."]
     return "\n".join(lines)
 
 
@@ -59,10 +62,12 @@ def command_main(name: str) -> Callable[[list[str] | None], int]:
     return importlib.import_module(COMMANDS[name][0]).main
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
+    """Run ``argv`` (default ``sys.argv[1:]``): ``<command> ARGS``, ``--help`` or ``--version``; ``prog`` is the
+    name the command line was invoked by."""
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):
-        print(help_text(), file=sys.stdout if args else sys.stderr)
+        print(help_text(prog), file=sys.stdout if args else sys.stderr)
         return 0 if args else 2
     first, rest = args[0], args[1:]
     if first == "--version":
@@ -71,10 +76,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if first not in COMMANDS:
         what = "option" if first.startswith("-") else "command"
         print(f"error: unknown {what} {first!r}; the commands are {', '.join(COMMANDS)} "
-              f"(see '{PROG} --help')", file=sys.stderr)
+              f"(see '{prog} --help')", file=sys.stderr)
         return 2
-    return cli.run(command_main(first), rest)
+    return cli.run(command_main(first), rest, invoked_as=f"{prog} {first}")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(prog="python -m trafficsmooth"))

@@ -1,11 +1,13 @@
 """The conventions of every ``python -m trafficsmooth.*`` command: a usage error or bad input prints one line
 ``error: <message>`` on stderr and exits with status 2 (argparse's convention), without a traceback unless
-``--debug`` is given; Ctrl-C exits with status 130."""
+``--debug`` is given; Ctrl-C exits with status 130. A command's usage line names it as it was invoked
+(:func:`prog_name`)."""
 
 from __future__ import annotations
 
 import argparse
 import ast
+import contextvars
 import inspect
 import itertools
 import sys
@@ -14,6 +16,17 @@ from collections.abc import Callable, Sequence
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, KeyError, OSError, zipfile.BadZipFile)
 """What bad input raises (DriveFormatError and DataNotFoundError are ValueError / FileNotFoundError)."""
+
+
+_INVOKED_AS: contextvars.ContextVar[str | None] = contextvars.ContextVar("trafficsmooth_invoked_as", default=None)
+"""The command line's name for the command :func:`run` is running, when its caller gave one."""
+
+
+def prog_name(module: str) -> str:
+    """The ``prog`` of command ``module``'s parser (e.g. ``"trafficsmooth.train"``): the name it was invoked by,
+    ``trafficsmooth train`` (the console script) or ``python -m trafficsmooth train``, as the dispatcher passes it
+    to :func:`run`; ``python -m <module>`` otherwise."""
+    return _INVOKED_AS.get() or f"python -m {module}"
 
 
 def add_debug_flag(parser: argparse.ArgumentParser) -> None:
@@ -63,10 +76,13 @@ def int_arg(minimum: int | None = None, maximum: int | None = None, hint: str = 
     return parse
 
 
-def run(main: Callable[[list[str] | None], int], argv: Sequence[str] | None = None) -> int:
-    """Call ``main(argv)`` under the conventions above and return the exit status."""
+def run(main: Callable[[list[str] | None], int], argv: Sequence[str] | None = None,
+        invoked_as: str | None = None) -> int:
+    """Call ``main(argv)`` under the conventions above and return the exit status; ``invoked_as`` (e.g.
+    ``"trafficsmooth train"``) is the command's name in its usage line meanwhile (:func:`prog_name`)."""
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
+    token = _INVOKED_AS.set(invoked_as)
     try:
         return main(args)
     except KeyboardInterrupt:
@@ -78,6 +94,8 @@ def run(main: Callable[[list[str] | None], int], argv: Sequence[str] | None = No
         message = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {message}", file=sys.stderr)
         return 2
+    finally:
+        _INVOKED_AS.reset(token)
 
 
 def field_docs(cls: type) -> dict[str, str]:

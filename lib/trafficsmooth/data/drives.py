@@ -377,7 +377,7 @@ def catalogue(direction: str = "west", root: str | os.PathLike | None = None) ->
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.data", description="I-24 data utilities")
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.data"), description="I-24 data utilities")
     cli.add_debug_flag(ap)
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("check", help="verify every data file against data/SHA256SUMS")

@@ -155,7 +155,7 @@ class OnnxController(BasePolicyController):
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.export", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.export"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("model", help="trained model (.zip saved by trafficsmooth.train)")
     ap.add_argument("--out", required=True, help="the ONNX file to write (.onnx)")

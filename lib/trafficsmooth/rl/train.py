@@ -455,7 +455,7 @@ def train_or_load(settings: TrainSettings, out_dir: str | os.PathLike, data_root
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.train", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.train"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("--out", required=True, help="output folder (model.zip, model.json, progress.csv, checkpoints/)")
     ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")

@@ -197,7 +197,7 @@ def report_lines(r: BatchResult) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.stress", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.stress"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("--profiles", type=cli.int_arg(1), default=10_000, help="random leader profiles (default 10,000)")
     ap.add_argument("--seed", type=cli.int_arg(0), default=0, help="seed of the profiles (>= 0)")

@@ -18,7 +18,7 @@ def delayed_copies(delays_s, dt=0.1, seconds=600.0):
     x_lead = np.concatenate([[0.0], np.cumsum(v_lead[:-1] * dt)])
     cols = []
     for d in delays_s:
-        k = int(round(d / dt))
+        k = round(d / dt)
         v = np.r_[np.full(k, v_lead[0]), v_lead[: len(t) - k]]
         x = np.r_[x_lead[0] - v_lead[0] * dt * np.arange(k, 0, -1), x_lead[: len(t) - k]]
         cols.append((x, v))

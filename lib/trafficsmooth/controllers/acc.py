@@ -189,7 +189,7 @@ class ACCController(Controller):
             if drive is None:
                 raise ValueError("the ACC with the planner's set speed needs the drive; pass set_speed in m/s")
             self.planner = make_planner(drive, True, self.data_root)
-        v, _, gap, _ = sim.av_view()
+        gap = sim.av_view()[2]
         self.gap_mode = gap < self.params.speed_mode_above
 
     def set_speeds(self, sim: Simulator, x: np.ndarray) -> np.ndarray:

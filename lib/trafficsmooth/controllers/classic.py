@@ -94,6 +94,7 @@ class FollowerStopperController(Controller):
     def desired(self, sim: Simulator, x: np.ndarray) -> np.ndarray:
         """U (m/s) of each AV at positions ``x`` (m)."""
         if self.planner is None:
+            assert self.desired_speed is not None, "reset() makes a planner when U is not fixed"
             return np.full(len(x), float(self.desired_speed))
         return self.planner.targets(np.full(len(x), sim.k * sim.dt), x, OBSERVATION_OFFSETS[:1])[:, 0]
 
@@ -115,7 +116,7 @@ class PISaturationController(Controller):
 
     def reset(self, sim: Simulator, drive=None) -> None:
         v = sim.av_view()[0]
-        self.window = max(1, int(round(PI_WINDOW_S / sim.dt)))
+        self.window = max(1, round(PI_WINDOW_S / sim.dt))
         self.history = np.zeros((self.window, len(v)))
         self.history[0] = v
         self.count = 1

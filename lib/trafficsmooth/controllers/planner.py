@@ -55,6 +55,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 
@@ -296,7 +297,7 @@ class SpeedPlanner:
         off = np.asarray(offsets, dtype=float).reshape(-1)
         n_env = t_e.size
         if x.size == 0:
-            return np.empty(shape + (off.size,))
+            return np.empty((*shape, off.size))
         f = (x.reshape(n_env, -1, 1) + off - origin[:, None, None]) / step[:, None, None]
         np.maximum(f, 0.0, out=f)
         np.minimum(f, n_pts - 1.0, out=f)
@@ -309,7 +310,7 @@ class SpeedPlanner:
         val = lo + (flat.take(base + 1) - lo) * f
         if not have.all():
             val[~have] = self.params.default_speed
-        return val.reshape(shape + (off.size,))
+        return val.reshape((*shape, off.size))
 
     def target_profile(self, k: int, positions, drive: int = 0) -> np.ndarray:
         """Targets (m/s) of update ``k`` of drive ``drive`` at ``positions`` (m), without any shift."""
@@ -329,6 +330,16 @@ def _check_lead(a: np.ndarray, shape: tuple[int, ...], name: str) -> None:
     """``a`` must be a scalar or have a leading part of ``shape`` as its shape."""
     if a.ndim > len(shape) or a.shape != shape[:a.ndim]:
         raise ValueError(f"{name} has shape {a.shape}; expected a scalar or a leading part of x's shape {shape}")
+
+
+@overload
+def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if_missing: Literal[True] = True,
+                       seed: int = 0) -> SegmentSpeeds: ...
+
+
+@overload
+def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if_missing: bool = True,
+                       seed: int = 0) -> SegmentSpeeds | None: ...
 
 
 def segments_for_drive(drive, root: str | os.PathLike | None = None, synthetic_if_missing: bool = True,

@@ -168,15 +168,15 @@ def read_columns(path: Path, columns: tuple[str, ...], required: tuple[str, ...]
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False)
     except UnicodeDecodeError:
-        raw = Path(path).read_bytes()
+        content = Path(path).read_bytes()
         try:
-            raw.decode("utf-8")
+            content.decode("utf-8")
             start = 0
         except UnicodeDecodeError as e:  # pandas reports offsets within its buffer; find the byte in the file
             start = e.start
-        line = raw[:start].count(b"\n") + 1
+        line = content[:start].count(b"\n") + 1
         raise DriveFormatError(
-            f"{path}: line {line}: not UTF-8 text (byte 0x{raw[start]:02x} at offset {start}); expected a CSV "
+            f"{path}: line {line}: not UTF-8 text (byte 0x{content[start]:02x} at offset {start}); expected a CSV "
             "file of numbers"
         ) from None
     except IsADirectoryError:
@@ -286,11 +286,11 @@ def _load_drive_cached(path: Path, _mtime_ns: int) -> Drive:
         raise DriveFormatError(f"{path}: {len(time)} data row(s); a drive needs at least {MIN_DRIVE_ROWS} rows "
                                f"({MIN_DRIVE_ROWS - 1} step(s) of {DT} s) to be simulated")
     t_rel = time - time[0]
-    n = int(round(t_rel[-1] / DT)) + 1
+    n = round(t_rel[-1] / DT) + 1
     grid = np.arange(n) * DT
     if n != len(time):
         holes = np.flatnonzero(np.round(steps) > 1)
-        where = ", ".join(f"{int(round(steps[k])) - 1} after {_line(int(k))}" for k in holes[:10])
+        where = ", ".join(f"{round(steps[k]) - 1} after {_line(int(k))}" for k in holes[:10])
         where += f" and {len(holes) - 10} more hole(s)" if len(holes) > 10 else ""
         repairs.append(f"column 'Time': {n - len(time)} missing 0.1 s step(s) filled by linear interpolation "
                        f"({where})")
@@ -377,7 +377,7 @@ def catalogue(direction: str = "west", root: str | os.PathLike | None = None) ->
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.data", description="I-24 data utilities")
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.data"), description="I-24 data utilities")
     cli.add_debug_flag(ap)
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("check", help="verify every data file against data/SHA256SUMS")

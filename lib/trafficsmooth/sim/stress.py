@@ -193,11 +193,11 @@ def report_lines(r: BatchResult) -> list[str]:
         last = "nan"
         lines.append("hardest follower braking without lane changes (the last field): "
                      + _braking(r.min_follower_accel, r.profiles - r.profiles_lc, "without lane changes"))
-    return lines + [f"stress {r.profiles} {r.collisions} {r.min_gap_m:.3f} {last}"]
+    return [*lines, f"stress {r.profiles} {r.collisions} {r.min_gap_m:.3f} {last}"]
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.stress", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.stress"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("--profiles", type=cli.int_arg(1), default=10_000, help="random leader profiles (default 10,000)")
     ap.add_argument("--seed", type=cli.int_arg(0), default=0, help="seed of the profiles (>= 0)")

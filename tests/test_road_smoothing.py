@@ -71,3 +71,14 @@ def test_the_fig2_table_reports_the_road_measure():
     assert table["speed_std_road_m_s_mean"].tolist() == [2.5, 2.5]
     assert table["speed_std_road_vs_ahead_mean"].iloc[1] == pytest.approx(0.91)
     assert table["speed_std_road_m_s_all_idm"].iloc[1] == 1.0
+
+
+def test_the_common_stretch_is_what_every_run_drives():
+    from trafficsmooth.evaluation.smoothing import road_stretch
+
+    near, far = delayed_copies([0.0, 40.0]), delayed_copies([0.0, 80.0])
+    x0, x1 = road_stretch([near, far], (100.0, 600.0))
+    assert x0 == near.x[1000, 0] == far.x[1000, 0]  # the leader drives the same in both
+    assert x1 == min(near.x[6000, 1], far.x[6000, 1]) == far.x[6000, 1]  # the later last vehicle
+    shared = road_smoothing(near, (100.0, 600.0), np.zeros_like(near.v), np.arange(2), np.array([0, 1]), (x0, x1))
+    assert (shared["road_to_m"] == x1).all()

@@ -32,8 +32,26 @@ def previous_av_values(values: np.ndarray, is_av: np.ndarray) -> np.ndarray:
     return out
 
 
+def road_stretch(recs, window: tuple[float, float]) -> tuple[float, float]:
+    """The stretch of road (m) that every vehicle of every run of ``recs`` (records of one drive, no lane changes)
+    drives inside ``window`` (s): from the furthest position of the trajectory leader when the window opens to
+    the nearest position of a last vehicle when it closes."""
+    x0 = max(float(r.x[window_indices(r, window)[0], 0]) for r in recs)
+    x1 = min(float(r.x[window_indices(r, window)[1], _last_slot(r)]) for r in recs)
+    return x0, x1
+
+
+def window_indices(rec: Recorder, window: tuple[float, float]) -> tuple[int, int]:
+    """The first and last sample of ``rec`` inside ``window`` (s)."""
+    return (int(np.ceil(window[0] / rec.dt - 1e-9)), min(int(np.floor(window[1] / rec.dt + 1e-9)), rec.n - 1))
+
+
+def _last_slot(rec: Recorder) -> int:
+    return int(np.flatnonzero(rec.kind[0] >= 0)[-1]) if hasattr(rec, "kind") else rec.x.shape[1] - 1
+
+
 def road_smoothing(rec: Recorder, window: tuple[float, float], trend: np.ndarray, cols: np.ndarray,
-                   av_number: np.ndarray) -> pd.DataFrame:
+                   av_number: np.ndarray, road: tuple[float, float] | None = None) -> pd.DataFrame:
     """Per slot of ``cols`` (slot 0 the trajectory leader, then the followers in order; a run without lane
     changes): the stretch of road [``road_from_m``, ``road_to_m``] (the leader's position at the window's
     start, the last vehicle's at its end), the smoothing metrics of each vehicle's samples on it
@@ -41,13 +59,15 @@ def road_smoothing(rec: Recorder, window: tuple[float, float], trend: np.ndarray
     (``*_vs_ahead``) and, for AVs (``av_number`` > 0), to the AV ahead or the leader (``*_vs_av_ahead``).
 
     ``trend`` is each slot's moving-average speed (the wave metric removes it), (n_samples, len(cols));
-    ``window`` is [t0, t1] in s. NaN metrics where the last vehicle never reaches the leader's start position.
+    ``window`` is [t0, t1] in s; ``road`` the stretch (m), by default this run's own (:func:`road_stretch`):
+    pass the common stretch of the runs that are compared. NaN metrics where the last vehicle never reaches the
+    stretch's start.
     """
-    n, dt = rec.n, rec.dt
-    i0, i1 = int(np.ceil(window[0] / dt - 1e-9)), min(int(np.floor(window[1] / dt + 1e-9)), n - 1)
+    n = rec.n
+    i0, i1 = window_indices(rec, window)
     x, v, a = (getattr(rec, f)[:n][:, cols] for f in ("x", "v", "a"))
     out = pd.DataFrame(index=range(len(cols)))
-    x0, x1 = (x[i0, 0], x[i1, -1]) if i1 > i0 else (np.nan, np.nan)
+    x0, x1 = (road if road is not None else (x[i0, 0], x[i1, -1])) if i1 > i0 else (np.nan, np.nan)
     out["road_from_m"], out["road_to_m"] = x0, x1
     on_road = (x >= x0) & (x <= x1)
     on_road[:i0] = on_road[i1 + 1:] = False

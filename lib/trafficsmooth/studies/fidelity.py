@@ -31,7 +31,7 @@ from ..data.drives import eval_drive, file_sha256, load_drive
 from ..evaluation.evaluate import simulate
 from ..evaluation.jobs import keep_record, models_idm_set, run_jobs
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
-from ..evaluation.smoothing import ROAD_COLUMNS, road_smoothing
+from ..evaluation.smoothing import ROAD_COLUMNS, road_smoothing, road_stretch
 from ..sim.idm import idm_params
 from ..sim.simulator import AV, Platoon
 from .table1 import PAPER_TABLE1, RUN_COLUMNS, table1_jobs, table1_row
@@ -66,8 +66,10 @@ def common_window(recs: Sequence[Recorder], slots: Sequence[int]) -> tuple[float
     return t0, t1
 
 
-def slot_smoothing(rec: Recorder, window: tuple[float, float]) -> pd.DataFrame:
-    """Smoothing metrics of every slot (0 = trajectory leader) of a run without lane changes, over ``window``.
+def slot_smoothing(rec: Recorder, window: tuple[float, float], road: tuple[float, float] | None = None
+                   ) -> pd.DataFrame:
+    """Smoothing metrics of every slot (0 = trajectory leader) of a run without lane changes, over ``window``
+    (and over the stretch of road ``road``, by default the run's own).
 
     Columns: ``slot``, ``kind`` (leader / human / av), ``av_number`` (1, 2, ... for AVs, 0 otherwise),
     :data:`SMOOTHING_METRICS`, and the same metrics on one stretch of road for every vehicle with the ratios to
@@ -93,7 +95,7 @@ def slot_smoothing(rec: Recorder, window: tuple[float, float]) -> pd.DataFrame:
         "accel_rms_m_s2": np.sqrt((a[sel] ** 2).mean(axis=0)),
         "wave_std_m_s": (v - trend)[sel].std(axis=0),
     })
-    return pd.concat([table, road_smoothing(rec, window, trend, cols, av_number)], axis=1)
+    return pd.concat([table, road_smoothing(rec, window, trend, cols, av_number, road)], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -145,14 +147,15 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
 def _drive_smoothing(drive, drive_index: int, rl_recs: Mapping[tuple[int, int], Recorder], n_vehicles: int,
                      kw: dict) -> list[pd.DataFrame]:
     """Per-slot smoothing of one drive's RL runs ``{(seed, av_every): record}`` and of its all-IDM platoon,
-    over their common window."""
+    over their common window and their common stretch of road."""
     idm_rec = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kw).recorder
     av_slots = sorted({int(c) for r in rl_recs.values() for c in np.flatnonzero(r.kind[0] == AV)})
     window = common_window([idm_rec, *rl_recs.values()], av_slots)
     extra = dict(drive_index=drive_index, window_start_s=window[0], window_end_s=window[1])
-    base = slot_smoothing(idm_rec, window)
+    road = road_stretch([idm_rec, *rl_recs.values()], window)
+    base = slot_smoothing(idm_rec, window, road)
     out = [base.assign(controller="idm", model_seed=-1, av_every=k, **extra) for k in sorted({k for _, k in rl_recs})]
-    out += [slot_smoothing(r, window).assign(controller="rl", model_seed=s, av_every=k, **extra)
+    out += [slot_smoothing(r, window, road).assign(controller="rl", model_seed=s, av_every=k, **extra)
             for (s, k), r in rl_recs.items()]
     return out
 

@@ -84,7 +84,7 @@ SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
 
 # $(call run_nb,notebook,executed copy name,papermill arguments); in a make-level variant it passes the variant's
 # out_dir, and models_dir to the notebooks that have one (all but NO_MODELS_DIR)
-NO_MODELS_DIR := lane_change_calibration planner_ablation
+NO_MODELS_DIR := data_overview fidelity lane_change_calibration models_overview planner_ablation speed_planner
 variant_args = $(if $(MAKE_VARIANT),-p out_dir $(abspath $(FIG))$(if $(filter $(1),$(NO_MODELS_DIR)),, \
                -p models_dir $(abspath $(MODELS_DIR))))
 run_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/$(1).ipynb $(NB_OUT)/$(2).ipynb $(call variant_args,$(1)) $(3)

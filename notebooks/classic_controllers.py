@@ -40,7 +40,6 @@ smoke = False  # True: a quick check on short drive chunks with tiny models (CI)
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused (no lane changes here); kept for the common interface
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 workers = 2  # worker processes for the runs (smoke: 1)
@@ -52,42 +51,36 @@ av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
 classic = ["fs", "pi"]  # classical controllers: "fs" FollowerStopper, "pi" PI with saturation
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("classic_controllers", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-av_every = ex.check_int_list("av_every", av_every, minimum=1, maximum=n_vehicles)
-classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
-              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
-              av_every=av_every, classic=classic)
+NB = start("classic_controllers", globals(), {
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+    "workers": spec.integer(1, 64),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "seeds": spec.integers(0),
+    "drives": spec.integers(1, 6),
+    "av_every": spec.integers(1, "n_vehicles"),
+    "classic": spec.choices(["fs", "pi"], allow_empty=True),
+}, models="seeds", cut=("n_vehicles", "n_steps", "workers", "seeds", "drives"))
 
 # %%
 import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots, study_plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
 from trafficsmooth.studies import studies
+from trafficsmooth.viz import plots, study_plots
 
-RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
-MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
-runs = studies.controller_runs(MODEL_PATHS, RUN.drives, av_every, classic,
-                               RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
+RUN = NB.effective
+runs = studies.controller_runs(NB.models, RUN.drives, av_every, classic,
+                               RUN.n_vehicles, RUN.n_steps, NB.data_root, RUN.workers)
 summary = studies.summarize_controllers(runs)
 layout = studies.controller_layout(summary)
-REC = ex.record(PARAMS, [eval_drive(i) for i in RUN.drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
-                effective=vars(RUN), mpg_definition="paper")
+REC = NB.record([eval_drive(i) for i in RUN.drives], models=NB.tags, effective=vars(RUN), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"classic_controllers_runs{suffix}", REC)
 outputs.save_table(summary, out_dir / f"classic_controllers_summary{suffix}", REC)
 outputs.save_table(layout, out_dir / f"classic_controllers{suffix}", REC)

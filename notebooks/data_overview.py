@@ -31,27 +31,22 @@
 # %% tags=["parameters"]
 smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
-models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused here (no random draws); kept for the common interface
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("data_overview", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed)
+NB = start("data_overview", globals())
 
 # %%
 import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
+from trafficsmooth.data.drives import catalogue, load_drive, load_splits
 from trafficsmooth.viz import plots
 
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.data.drives import catalogue, load_drive, load_splits
-
+DATA_ROOT = NB.data_root
 SPLITS = load_splits()
 EVAL = [load_drive(n, DATA_ROOT) for n in SPLITS["eval"]]
 TRAIN = [load_drive(n, DATA_ROOT) for n in SPLITS["train"]]
@@ -68,7 +63,7 @@ with plots.paper_style():
     fig, axes = plt.subplots(3, 2, figsize=(plots.SINGLE_COLUMN, 4.0), sharex=True, sharey=True)
     plots.drive_panels(axes, EVAL, [str(i + 1) for i in range(len(EVAL))])
     written = outputs.save_figure(fig, out_dir / "fig3_eval_drives",
-                                  ex.record(PARAMS, [d.name for d in EVAL], seed=seed, data_root=DATA_ROOT,
+                                  NB.record([d.name for d in EVAL],
                                             panels={str(i + 1): d.name for i, d in enumerate(EVAL)}))
 plt.show()
 for i, d in enumerate(EVAL):
@@ -84,7 +79,7 @@ with plots.paper_style():
     fig, axes = plt.subplots(2, 2, figsize=(plots.SINGLE_COLUMN, 2.9), sharex=True, sharey=True)
     plots.drive_panels(axes, TRAIN, [f"T{i + 1}" for i in range(len(TRAIN))])
     outputs.save_figure(fig, out_dir / "training_drives",
-                        ex.record(PARAMS, [d.name for d in TRAIN], seed=seed, data_root=DATA_ROOT,
+                        NB.record([d.name for d in TRAIN],
                                   panels={f"T{i + 1}": d.name for i, d in enumerate(TRAIN)}))
 plt.show()
 for i, d in enumerate(TRAIN):
@@ -99,7 +94,7 @@ for i, d in enumerate(TRAIN):
 # %%
 cat = catalogue("west", DATA_ROOT)
 outputs.save_table(cat, out_dir / "drive_catalogue",
-                   ex.record(PARAMS, list(cat["drive"]), seed=seed, data_root=DATA_ROOT,
+                   NB.record(list(cat["drive"]),
                              columns={"duration_s": "s", "mean_speed_m_s": "m/s", "min_speed_m_s": "m/s",
                                       "waviness_m_s_per_s": "mean |dv| per second (m/s per s)",
                                       "time_below_10_m_s_s": "s", "has_inrix": "bool", "role": "split"}))

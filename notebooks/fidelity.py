@@ -41,7 +41,6 @@
 # %% tags=["parameters"]
 smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
-models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
 seed = 0  # random seed of the lane changes (the same for the RL platoon and its all-IDM reference)
 grid = "../grids/fidelity.toml"  # the grid file
@@ -51,31 +50,43 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
-
-NB = ex.begin("fidelity", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 from trafficsmooth.studies.grid import load_grid
 
-grid = Path(ex.check_str("grid", grid))
-GRID = load_grid(grid)
-if configurations is not None:
-    if isinstance(configurations, str):
-        configurations = configurations.split()
-    unknown = [c for c in configurations if c not in [g.name for g in GRID.configs]]
+
+def _grid(name, value, checked):
+    return Path(spec.text()(name, value, checked))
+
+
+def _configurations(name, value, checked):
+    if value is None:
+        return None
+    value = value.split() if isinstance(value, str) else value
+    names = [g.name for g in load_grid(checked["grid"]).configs]
+    unknown = [c for c in value if c not in names] if isinstance(value, list | tuple) else value
     if unknown:
-        raise ex.ParameterError(f"configurations: unknown {unknown}; the grid has {[g.name for g in GRID.configs]}")
-if isinstance(eval_spawn_authors, str):
-    eval_spawn_authors = eval_spawn_authors.split()
-if not isinstance(eval_spawn_authors, list | tuple):
-    raise ex.ParameterError(f"eval_spawn_authors: expected a list of configuration names, got {eval_spawn_authors!r}")
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, grid=grid,
-              configurations=configurations, eval_spawn_authors=list(eval_spawn_authors), n_vehicles=n_vehicles,
-              n_steps=n_steps)
+        raise spec.ParameterError(f"configurations: unknown {unknown!r}; the grid has {names}")
+    return value
+
+
+def _names(name, value, checked):
+    value = value.split() if isinstance(value, str) else value
+    if not isinstance(value, list | tuple):
+        raise spec.ParameterError(f"{name}: expected a list of configuration names, got {value!r}")
+    return list(value)
+
+
+NB = start("fidelity", globals(), {
+    "grid": _grid,
+    "configurations": _configurations,
+    "eval_spawn_authors": _names,
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+}, cut=("n_vehicles", "n_steps"), many_runs=True)
+GRID = load_grid(grid)
 
 # %%
 import matplotlib.pyplot as plt
@@ -84,15 +95,13 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots, study_plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import load_splits
 from trafficsmooth.studies import fidelity
+from trafficsmooth.viz import plots, study_plots
 
-RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
+DATA_ROOT = NB.data_root
+N_VEHICLES = NB.effective.n_vehicles
+STEPS = NB.effective.n_steps
 CONFIGS = configurations
 if smoke and CONFIGS is None:
     CONFIGS = [c.name for c in GRID.configs if c.finished_models(DATA_ROOT)][:1]
@@ -102,7 +111,7 @@ runs, smoothing, summary = fidelity.evaluate_grid(GRID, out_dir / "fidelity", DA
 if summary.empty:
     raise RuntimeError(f"no configuration of {grid} has a finished model; train with "
                        f"python -m trafficsmooth.grid train {grid}")
-REC = ex.record(PARAMS, load_splits()["eval"], seed=seed, data_root=DATA_ROOT,
+REC = NB.record(load_splits()["eval"],
                 effective=dict(configurations=list(summary["configuration"]), n_vehicles=N_VEHICLES, n_steps=STEPS))
 outputs.save_table(summary, out_dir / "fidelity_grid", REC)
 cells = pd.concat([fidelity.table1_cells(g).assign(configuration=c) for c, g in runs.groupby("configuration",

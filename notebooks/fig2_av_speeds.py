@@ -43,19 +43,18 @@ av_every = 25  # one AV every N vehicles: 25 for 4 %, 10 for 10 %
 n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (smoke: at most 1500)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("fig2_av_speeds", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-model_seed = ex.check_int("model_seed", model_seed, minimum=0)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-drive_index = ex.check_int("drive_index", drive_index, minimum=1, maximum=6)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              model_seed=model_seed, speed_planner=speed_planner, suffix=suffix, drive_index=drive_index,
-              n_vehicles=n_vehicles, av_every=av_every, n_steps=n_steps)
+NB = start("fig2_av_speeds", globals(), {
+    "model_seed": spec.integer(0),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "drive_index": spec.integer(1, 6),
+    "n_vehicles": spec.integer(2, 2000),
+    "av_every": spec.integer(1, "n_vehicles"),
+    "n_steps": spec.integer(10, optional=True),
+}, models="model_seed", cut=("n_steps",), paper_settings=True)
 
 # %%
 import matplotlib.pyplot as plt
@@ -64,20 +63,18 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
+from trafficsmooth.evaluation import scenarios
 from trafficsmooth.viz import plots
 
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-TAG = ex.model_tag(model_seed, speed_planner)
-MODEL = ex.get_model(MODELS, model_seed, speed_planner, smoke=smoke, data_root=DATA_ROOT)
-if not smoke:
-    ex.warn_if_not_paper_settings(MODEL)
-STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+DATA_ROOT = NB.data_root
+TAG, MODEL = NB.tag, NB.model
+STEPS = NB.effective.n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 # %%
-run, series = ex.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, n_steps=STEPS, seed=seed,
+run, series = scenarios.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, n_steps=STEPS, seed=seed,
                               data_root=DATA_ROOT)
-ids = ex.av_ids(series)
+ids = scenarios.av_ids(series)
 t, v_leader, v_avs = series.t, series.v[:, 0], series.v[:, ids]
 controlled = series.x[:, ids] >= 0
 print(f"drive {drive_index} ({run.drive}): {len(ids)} AVs in {n_vehicles} vehicles; system MPG "
@@ -87,8 +84,8 @@ window = controlled[:, -1]
 if window.sum() < 100:
     window = np.ones(len(t), dtype=bool)
     print("the last AV is hardly ever past its warm-up in this run: statistics over the whole run")
-stats = pd.DataFrame([{"vehicle": "trajectory leader", **ex.smoothness(t, v_leader, window)}]
-                     + [{"vehicle": f"AV {j + 1}", **ex.smoothness(t, v_avs[:, j], window)} for j in range(len(ids))])
+stats = pd.DataFrame([{"vehicle": "trajectory leader", **scenarios.smoothness(t, v_leader, window)}]
+                     + [{"vehicle": f"AV {j + 1}", **scenarios.smoothness(t, v_avs[:, j], window)} for j in range(len(ids))])
 display(stats.round(3))
 
 # %%
@@ -99,7 +96,7 @@ with plots.paper_style():
     ax.set_title(f"Evaluation drive {drive_index}: {n_vehicles} vehicles, {len(ids)} RL AVs ({pct:.3g} %), "
                  f"policy {TAG}")
     outputs.save_figure(fig, out_dir / f"fig2_av_speeds{suffix}",
-                        ex.record(PARAMS, [run.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
+                        NB.record([run.drive], models={TAG: MODEL},
                                   smoothness=stats.to_dict("records"),
                                   system_mpg=run.metrics["system_mpg"], collisions=run.metrics["collisions"]))
 plt.show()

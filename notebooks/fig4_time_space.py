@@ -47,23 +47,28 @@ lane_changes = "paper"  # lane-change coefficients of the bottom-right panel: "p
 n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (smoke: at most 1500)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("fig4_time_space", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-model_seed = ex.check_int("model_seed", model_seed, minimum=0)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-drive_index = ex.check_int("drive_index", drive_index, minimum=1, maximum=6)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-av_every_panels = ex.check_int_list("av_every_panels", av_every_panels, minimum=1, maximum=n_vehicles)
-if len(av_every_panels) != 2:
-    raise ex.ParameterError(f"parameter 'av_every_panels' = {av_every_panels!r} is not allowed: expected two "
-                            "AV spacings (top right, bottom), e.g. [10, 25]")
-lane_changes = ex.check_lane_changes("lane_changes", lane_changes, optional=False)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              model_seed=model_seed, speed_planner=speed_planner, suffix=suffix, drive_index=drive_index,
-              n_vehicles=n_vehicles, av_every_panels=av_every_panels, lane_changes=lane_changes, n_steps=n_steps)
+
+def _two_spacings(name, value, checked):
+    value = spec.integers(1, "n_vehicles")(name, value, checked)
+    if len(value) != 2:
+        raise spec.ParameterError(f"parameter {name!r} = {value!r} is not allowed: expected two AV spacings "
+                                  "(top right, bottom), e.g. [10, 25]")
+    return value
+
+
+NB = start("fig4_time_space", globals(), {
+    "model_seed": spec.integer(0),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "drive_index": spec.integer(1, 6),
+    "n_vehicles": spec.integer(2, 2000),
+    "av_every_panels": _two_spacings,
+    "lane_changes": spec.lane_changes(optional=False),
+    "n_steps": spec.integer(10, optional=True),
+}, models="model_seed", cut=("n_steps",), paper_settings=True)
 
 # %%
 import matplotlib.pyplot as plt
@@ -72,14 +77,12 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
+from trafficsmooth.evaluation import scenarios
 from trafficsmooth.viz import plots
 
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-TAG = ex.model_tag(model_seed, speed_planner)
-MODEL = ex.get_model(MODELS, model_seed, speed_planner, smoke=smoke, data_root=DATA_ROOT)
-if not smoke:
-    ex.warn_if_not_paper_settings(MODEL)
-STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+DATA_ROOT = NB.data_root
+TAG, MODEL = NB.tag, NB.model
+STEPS = NB.effective.n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 
@@ -90,13 +93,13 @@ def n_avs(k):
 
 dense, sparse = av_every_panels
 common = dict(n_vehicles=n_vehicles, n_steps=STEPS, seed=seed, data_root=DATA_ROOT)
-base, base_series = ex.run_scenario(drive_index, "idm", **common)
+base, base_series = scenarios.run_scenario(drive_index, "idm", **common)
 positions = list(base.metrics["throughput_by_position"])
 common["throughput_positions"] = positions
-base_lc, _ = ex.run_scenario(drive_index, "idm", lane_changes=lane_changes, **common)
+base_lc, _ = scenarios.run_scenario(drive_index, "idm", lane_changes=lane_changes, **common)
 panels = [(f"All IDM ({n_vehicles} humans)", base, base_series, None)]
 for k, lc, ref in ((dense, None, base), (sparse, None, base), (sparse, lane_changes, base_lc)):
-    run, series = ex.run_scenario(drive_index, "rl", MODEL, av_every=k, lane_changes=lc, **common)
+    run, series = scenarios.run_scenario(drive_index, "rl", MODEL, av_every=k, lane_changes=lc, **common)
     if lc:
         title = f"{100 / k:.3g} % AVs + lane changes ('{lc}'): {n_avs(k)} RL AVs"
     else:
@@ -137,6 +140,6 @@ with plots.paper_style():
         notes.append(plots.THROUGHPUT_NA_NOTE + ".")
     fig.supxlabel("\n".join(notes), fontsize=plots.FONT_SIZE - 1)
     outputs.save_figure(fig, out_dir / f"fig4_time_space{suffix}",
-                        ex.record(PARAMS, [base.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
+                        NB.record([base.drive], models={TAG: MODEL},
                                   throughput_positions_m=positions, panels=summary.to_dict("records")))
 plt.show()

@@ -44,45 +44,43 @@ n_steps = None  # simulate only the first N 0.1 s steps; None: the whole drive (
 lane_changes = None  # None as in the paper's figure; "paper" or "calibrated" to see cut-ins
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("fig5_av_gap", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-model_seed = ex.check_int("model_seed", model_seed, minimum=0)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-drive_index = ex.check_int("drive_index", drive_index, minimum=1, maximum=6)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-lane_changes = ex.check_lane_changes("lane_changes", lane_changes)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              model_seed=model_seed, speed_planner=speed_planner, suffix=suffix, drive_index=drive_index,
-              n_vehicles=n_vehicles, av_every=av_every, n_steps=n_steps, lane_changes=lane_changes)
+NB = start("fig5_av_gap", globals(), {
+    "model_seed": spec.integer(0),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "drive_index": spec.integer(1, 6),
+    "n_vehicles": spec.integer(2, 2000),
+    "av_every": spec.integer(1, "n_vehicles"),
+    "n_steps": spec.integer(10, optional=True),
+    "lane_changes": spec.lane_changes(),
+}, models="model_seed", cut=("n_steps",), paper_settings=True)
 
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
 
 from trafficsmooth.common import outputs
+from trafficsmooth.evaluation import scenarios
+from trafficsmooth.notebook.registry import model_settings
 from trafficsmooth.viz import plots
 
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-TAG = ex.model_tag(model_seed, speed_planner)
-MODEL = ex.get_model(MODELS, model_seed, speed_planner, smoke=smoke, data_root=DATA_ROOT)
-if not smoke:
-    ex.warn_if_not_paper_settings(MODEL)
-STEPS = ex.effective(smoke, n_steps=n_steps).n_steps
+DATA_ROOT = NB.data_root
+TAG, MODEL = NB.tag, NB.model
+STEPS = NB.effective.n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 # %%
 from trafficsmooth.sim.safety import GAP_CLOSING_MIN, GAP_CLOSING_TIME, failsafe_threshold, gap_closing_threshold
 
-run, series = ex.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, lane_changes=lane_changes,
+run, series = scenarios.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, lane_changes=lane_changes,
                               n_steps=STEPS, seed=seed, data_root=DATA_ROOT)
-first = int(ex.av_ids(series)[0])
-tr = ex.vehicle_and_leader(run.recorder, first)
+first = int(scenarios.av_ids(series)[0])
+tr = scenarios.vehicle_and_leader(run.recorder, first)
 h_min = failsafe_threshold(tr["v"], tr["v_lead"])
-TRAINED = ex.model_settings(MODEL)  # the policy's own h_max = max(g, τ v), as its wrapper applies it
+TRAINED = model_settings(MODEL)  # the policy's own h_max = max(g, τ v), as its wrapper applies it
 G_CLOSE = TRAINED.get("gap_closing_min", GAP_CLOSING_MIN)
 TAU_CLOSE = TRAINED.get("gap_closing_time", GAP_CLOSING_TIME)
 h_max = gap_closing_threshold(tr["v"], G_CLOSE, TAU_CLOSE)
@@ -102,9 +100,8 @@ print(f"first AV (vehicle {first}) on drive {drive_index}:", {k: round(v, 2) for
 with plots.paper_style():
     fig, ax = plt.subplots(figsize=(plots.SINGLE_COLUMN, 2.8))
     plots.gap_plot(ax, tr["t"], tr["gap"], h_min, h_max, warmup=warmup)
-    ax.set_title(f"Drive {drive_index}, first of {len(ex.av_ids(series))} AVs ({100 / av_every:.3g} %), {TAG}"
+    ax.set_title(f"Drive {drive_index}, first of {len(scenarios.av_ids(series))} AVs ({100 / av_every:.3g} %), {TAG}"
                  + (f", lane changes ({lane_changes})" if lane_changes else ""))
     outputs.save_figure(fig, out_dir / f"fig5_av_gap{suffix}",
-                        ex.record(PARAMS, [run.drive], models={TAG: MODEL}, seed=seed, data_root=DATA_ROOT,
-                                  first_av=share))
+                        NB.record([run.drive], models={TAG: MODEL}, first_av=share))
 plt.show()

@@ -37,7 +37,6 @@ smoke = False  # True: a quick check on short drive chunks with tiny models (CI)
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused (no lane changes here); kept for the common interface
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 workers = 2  # worker processes for the runs (smoke: 1)
@@ -50,35 +49,45 @@ thresholds = [[60, 3], [60, 6], [120, 3], [120, 6], [120, 9], [240, 6], [240, 12
 retrained = "../grids/gap_threshold.toml"  # grid of policies retrained for a threshold; None: skip them
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from pathlib import Path
 
-NB = ex.begin("gap_threshold_sweep", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
-if not isinstance(thresholds, list | tuple) or not thresholds:
-    raise ex.ParameterError(f"thresholds: expected a non-empty list of [g, τ] pairs, got {thresholds!r}")
-for i, t in enumerate(thresholds):
-    if not isinstance(t, list | tuple) or len(t) != 2:
-        raise ex.ParameterError(f"thresholds[{i}]: expected a [g, τ] pair (m, s), got {t!r}")
-thresholds = [(ex.check_float(f"thresholds[{i}][0]", g, minimum=1.0),
-               ex.check_float(f"thresholds[{i}][1]", tau, minimum=0.1)) for i, (g, tau) in enumerate(thresholds)]
-retrained = ex.check_str("retrained", retrained, optional=True)
-if retrained is not None:
-    from pathlib import Path
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.params import notebook_dir
+from trafficsmooth.notebook.preamble import start
 
-    retrained = Path(retrained) if Path(retrained).is_absolute() else (ex.notebook_dir() / retrained).resolve()
-    if not retrained.is_file():
-        raise ex.ParameterError(f"retrained: no grid file {retrained}")
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
-              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
-              av_every=av_every, thresholds=thresholds, retrained=retrained)
+
+def _thresholds(name, value, checked):
+    if not isinstance(value, list | tuple) or not value:
+        raise spec.ParameterError(f"{name}: expected a non-empty list of [g, τ] pairs, got {value!r}")
+    for i, t in enumerate(value):
+        if not isinstance(t, list | tuple) or len(t) != 2:
+            raise spec.ParameterError(f"{name}[{i}]: expected a [g, τ] pair (m, s), got {t!r}")
+    return [(spec.number(1.0)(f"{name}[{i}][0]", g, checked), spec.number(0.1)(f"{name}[{i}][1]", tau, checked))
+            for i, (g, tau) in enumerate(value)]
+
+
+def _grid_file(name, value, checked):
+    value = spec.text(optional=True)(name, value, checked)
+    if value is None:
+        return None
+    path = Path(value) if Path(value).is_absolute() else (notebook_dir() / value).resolve()
+    if not path.is_file():
+        raise spec.ParameterError(f"{name}: no grid file {path}")
+    return path
+
+
+NB = start("gap_threshold_sweep", globals(), {
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+    "workers": spec.integer(1, 64),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "seeds": spec.integers(0),
+    "drives": spec.integers(1, 6),
+    "av_every": spec.integer(1, "n_vehicles"),
+    "thresholds": _thresholds,
+    "retrained": _grid_file,
+}, models="seeds", cut=("n_vehicles", "n_steps", "workers", "seeds", "drives"))
 
 # %%
 import matplotlib.pyplot as plt
@@ -86,23 +95,21 @@ import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots, study_plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
 from trafficsmooth.studies import studies
+from trafficsmooth.viz import plots, study_plots
 
-RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
-MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
+DATA_ROOT = NB.data_root
+RUN = NB.effective
 THRESHOLDS = thresholds[:2] + [(120.0, 6.0)] if smoke else thresholds
-runs = studies.gap_threshold_runs(MODEL_PATHS, THRESHOLDS, RUN.drives, av_every,
+runs = studies.gap_threshold_runs(NB.models, THRESHOLDS, RUN.drives, av_every,
                                   RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 summary = runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).agg(
     mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_x_ge_0_mean=("mpg_gain_pct_x_ge_0", "mean"),
     throughput_change_pct_mean=("throughput_change_pct", "mean"),
     distance_change_pct_mean=("distance_change_pct", "mean"), collisions=("collisions", "sum"),
     n_runs=("mpg_gain_pct", "count")).reset_index()
-REC = ex.record(PARAMS, [eval_drive(i) for i in RUN.drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+REC = NB.record([eval_drive(i) for i in RUN.drives], models=NB.tags,
                 effective=dict(vars(RUN), thresholds=THRESHOLDS), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"gap_threshold_runs{suffix}", REC)
 outputs.save_table(summary, out_dir / f"gap_threshold_summary{suffix}", REC)

@@ -34,7 +34,6 @@ smoke = False  # True: a quick check on short drive chunks with tiny models (CI)
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused (no lane changes here); kept for the common interface
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 workers = 2  # worker processes for the runs (smoke: 1)
@@ -45,40 +44,36 @@ directions = ["west", "east"]  # which drives
 av_every = 25  # one AV every N vehicles (25 = 4 %)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("generalisation", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-directions = ex.check_choice_list("directions", directions, ["west", "east"])
-av_every = ex.check_int("av_every", av_every, minimum=1, maximum=n_vehicles)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
-              speed_planner=speed_planner, suffix=suffix, seeds=seeds, directions=directions,
-              av_every=av_every)
+NB = start("generalisation", globals(), {
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+    "workers": spec.integer(1, 64),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "seeds": spec.integers(0),
+    "directions": spec.choices(["west", "east"]),
+    "av_every": spec.integer(1, "n_vehicles"),
+}, models="seeds", cut=("n_vehicles", "n_steps", "workers", "seeds"))
 
 # %%
 import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
+from trafficsmooth.studies import studies
 from trafficsmooth.viz import plots, study_plots
 
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-from trafficsmooth.studies import studies
-
-RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds)
-MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
+DATA_ROOT = NB.data_root
+RUN = NB.effective
 DRIVES = studies.generalisation_drives(directions, DATA_ROOT)
 if smoke:
     DRIVES = DRIVES.groupby("direction", sort=False).head(2).reset_index(drop=True)
-runs = studies.generalisation_runs(MODEL_PATHS, DRIVES, av_every, RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
+runs = studies.generalisation_runs(NB.models, DRIVES, av_every, RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 weakest = studies.weakest_drives(runs)
-REC = ex.record(PARAMS, list(DRIVES["drive"]), models=TAGS, seed=seed, data_root=DATA_ROOT,
+REC = NB.record(list(DRIVES["drive"]), models=NB.tags,
                 effective=dict(vars(RUN), n_drives=len(DRIVES)), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"generalisation_runs{suffix}", REC)
 outputs.save_table(weakest, out_dir / f"generalisation_weakest{suffix}", REC)

@@ -52,22 +52,16 @@ n_boot = 200  # bootstrap resamples of the drives for the coefficients' interval
 seed = 0
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("lane_change_calibration", globals())
-smoke, out_dir, _, data_root, seed = NB.check_common(smoke, out_dir, None, data_root, seed, models=False)
-direction = ex.check_choice("direction", direction, ["east", "west", "both"])
-breakpoint_method = ex.check_choice("breakpoint_method", breakpoint_method, ["cv", "ml"])
-res_tol, jump_min, max_gap = (ex.check_positive(n, v) for n, v in
-                              (("res_tol", res_tol), ("jump_min", jump_min), ("max_gap", max_gap)))
-merge_steps, pre_steps, dropout_steps, max_hold_steps, n_boot = (
-    ex.check_int(n, v, minimum=0) for n, v in (("merge_steps", merge_steps), ("pre_steps", pre_steps),
-                                               ("dropout_steps", dropout_steps), ("max_hold_steps", max_hold_steps),
-                                               ("n_boot", n_boot)))
-persist_steps, max_transition_steps, min_events = (
-    ex.check_int(n, v, minimum=1) for n, v in (("persist_steps", persist_steps),
-                                               ("max_transition_steps", max_transition_steps),
-                                               ("min_events", min_events)))
+NB = start("lane_change_calibration", globals(), {
+    "direction": spec.choice(["east", "west", "both"]),
+    "breakpoint_method": spec.choice(["cv", "ml"]),
+    **{name: spec.positive() for name in ("res_tol", "jump_min", "max_gap")},
+    **{name: spec.integer(0) for name in ("merge_steps", "pre_steps", "dropout_steps", "max_hold_steps", "n_boot")},
+    **{name: spec.integer(1) for name in ("persist_steps", "max_transition_steps", "min_events")},
+})
 
 # %%
 import time
@@ -86,7 +80,7 @@ from trafficsmooth.studies import lane_calibration as lc
 from trafficsmooth.studies.lane_calibration import report
 from trafficsmooth.viz import lane_change_plots, plots
 
-DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
+DATA_ROOT = NB.data_root
 OUT = out_dir
 ROOT = find_data_root(DATA_ROOT)
 # only the run of the defaults into figures/ writes the committed coefficients; any other run writes into out_dir

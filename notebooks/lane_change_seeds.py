@@ -47,20 +47,18 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("lane_change_seeds", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-lc_seeds = ex.check_int_list("lc_seeds", lc_seeds, minimum=0)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-av_every = ex.check_int_list("av_every", av_every, minimum=1)
-lane_changes = ex.check_lane_changes("lane_changes", lane_changes, optional=False)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              lc_seeds=lc_seeds, seeds=seeds, drives=drives, av_every=av_every, lane_changes=lane_changes,
-              n_vehicles=n_vehicles, n_steps=n_steps)
+NB = start("lane_change_seeds", globals(), {
+    "lc_seeds": spec.integers(0),
+    "seeds": spec.integers(0),
+    "drives": spec.integers(1, 6),
+    "av_every": spec.integers(1),
+    "lane_changes": spec.lane_changes(optional=False),
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+}, models="seeds", cut=("seeds", "n_vehicles", "n_steps"), many_runs=True)
 
 # %%
 import matplotlib.pyplot as plt
@@ -69,24 +67,25 @@ from IPython.display import display
 
 from trafficsmooth.common import outputs
 from trafficsmooth.data.drives import eval_drive
+from trafficsmooth.notebook.smoke import effective
+from trafficsmooth.studies import table1
 from trafficsmooth.viz import plots, study_plots
 
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
-SEEDS = RUN.seeds
-LC_SEEDS = sorted(set(ex.effective(smoke, seeds=lc_seeds).seeds) | {seed})
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
-MODEL_PATHS, TAGS = ex.get_models(MODELS, SEEDS, True, smoke=smoke, data_root=DATA_ROOT)
+DATA_ROOT = NB.data_root
+SEEDS = NB.effective.seeds
+LC_SEEDS = sorted(set(effective(smoke, seeds=lc_seeds).seeds) | {seed})
+N_VEHICLES = NB.effective.n_vehicles
+STEPS = NB.effective.n_steps
+MODEL_PATHS, TAGS = NB.models, NB.tags
 print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {seed}); {N_VEHICLES} vehicles")
 
 # %%
-runs = pd.concat([ex.table1(MODEL_PATHS, drives, av_every, [lane_changes], n_vehicles=N_VEHICLES, n_steps=STEPS,
+runs = pd.concat([table1.table1(MODEL_PATHS, drives, av_every, [lane_changes], n_vehicles=N_VEHICLES, n_steps=STEPS,
                             seed=s, data_root=DATA_ROOT) for s in LC_SEEDS], ignore_index=True)
-REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, lc_seeds=LC_SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS))
 outputs.save_table(runs, out_dir / "lane_change_seeds_runs", REC)
-summary = ex.lane_change_seed_spread(runs, default_lc_seed=seed)
+summary = table1.lane_change_seed_spread(runs, default_lc_seed=seed)
 outputs.save_table(summary, out_dir / "lane_change_seeds", REC)
 display(summary.round(2))
 wider = summary[summary["std_across_lc_seeds"] > summary["std_across_model_seeds"]]
@@ -94,7 +93,7 @@ print(f"{len(wider)} of {len(summary)} cells vary more across lane-change seeds 
       f"shift of a cell's mean from the default protocol: {summary['mean_minus_default_pp'].abs().max():.2f} pp")
 
 # %%
-labels, values, paper = ex.lane_change_seed_dots(runs)
+labels, values, paper = table1.lane_change_seed_dots(runs)
 with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
     study_plots.table1_dots(ax, labels, values, paper, dot_label="lane-change seeds (mean over model seeds)",
                       mean_label="mean ± std over lane-change seeds",

@@ -30,47 +30,53 @@
 # %% tags=["parameters"]
 smoke = False  # True: a quick check on short drive chunks with tiny models (CI); same outputs, meaningless numbers
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
-models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused here (no random draws); kept for the common interface
 fuel_model_file = None  # fuel model JSON; None: the packaged copy of rav4_2019_fuel_model.json
 v_max = 35.0  # speed range of both plots (m/s)
 accel_range = [-3.5, 3.0]  # acceleration range of the fuel map (m/s^2)
 claimed_boundary = 18.0  # the paper's "unstable below 18 m/s" (m/s)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
-
-NB = ex.begin("models_overview", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
 from pathlib import Path
 
-if fuel_model_file is not None and not (isinstance(fuel_model_file, str) and Path(fuel_model_file).is_file()):
-    raise ex.ParameterError(f"parameter 'fuel_model_file' = {fuel_model_file!r} is not allowed: expected None or "
-                            "an existing JSON file")
-v_max = ex.check_float("v_max", v_max, minimum=1.0, maximum=44.0)
-if not (isinstance(accel_range, list | tuple) and len(accel_range) == 2):
-    raise ex.ParameterError(f"parameter 'accel_range' = {accel_range!r} is not allowed: expected [min, max]")
-accel_range = [ex.check_float(f"accel_range[{i}]", a, -10.0, 10.0) for i, a in enumerate(accel_range)]
-if accel_range[0] >= accel_range[1]:
-    raise ex.ParameterError(f"parameter 'accel_range' = {accel_range!r} is not allowed: min must be below max")
-claimed_boundary = ex.check_float("claimed_boundary", claimed_boundary, minimum=0.0, maximum=v_max)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              fuel_model_file=fuel_model_file, v_max=v_max, accel_range=accel_range,
-              claimed_boundary=claimed_boundary)
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
+
+
+def _json_file(name, value, checked):
+    if value is not None and not (isinstance(value, str) and Path(value).is_file()):
+        raise spec.ParameterError(f"parameter {name!r} = {value!r} is not allowed: expected None or an existing "
+                                  "JSON file")
+    return value
+
+
+def _range(name, value, checked):
+    if not (isinstance(value, list | tuple) and len(value) == 2):
+        raise spec.ParameterError(f"parameter {name!r} = {value!r} is not allowed: expected [min, max]")
+    value = [spec.number(-10.0, 10.0)(f"{name}[{i}]", a, checked) for i, a in enumerate(value)]
+    if value[0] >= value[1]:
+        raise spec.ParameterError(f"parameter {name!r} = {value!r} is not allowed: min must be below max")
+    return value
+
+
+NB = start("models_overview", globals(), {
+    "fuel_model_file": _json_file,
+    "v_max": spec.number(1.0, 44.0),
+    "accel_range": _range,
+    "claimed_boundary": spec.number(0.0, "v_max"),
+})
 
 # %%
+import json
+
 import matplotlib.pyplot as plt
 import numpy as np
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-import json
-
+from trafficsmooth.data.drives import file_sha256
 from trafficsmooth.sim.fuel import MODEL_FILE, load_fuel_model
 from trafficsmooth.sim.idm import IDM_SETS, instability_boundary, string_stability
+from trafficsmooth.viz import plots
 
 FUEL_FILE = Path(fuel_model_file) if fuel_model_file is not None else MODEL_FILE
 SPEC = json.loads(FUEL_FILE.read_text())
@@ -89,8 +95,8 @@ with plots.paper_style():
     cb.set_label("Fuel rate (gal/h)")
     ax.set_title("2019 Toyota RAV4 fuel model (zero grade)")
     outputs.save_figure(fig, out_dir / "fuel_map",
-                        ex.record(PARAMS, seed=seed, data_root=DATA_ROOT, fuel_model=str(FUEL_FILE),
-                                  fuel_model_sha256=ex.file_sha256(FUEL_FILE), feasible_accel=FEASIBLE))
+                        NB.record(fuel_model=str(FUEL_FILE), fuel_model_sha256=file_sha256(FUEL_FILE),
+                                  feasible_accel=FEASIBLE))
 plt.show()
 
 # %% [markdown]
@@ -105,7 +111,7 @@ with plots.paper_style():
     plots.string_stability_plot(ax, v, curves, bounds, claimed=claimed_boundary)
     ax.set_title("Linear string stability of the IDM")
     outputs.save_figure(fig, out_dir / "idm_string_stability",
-                        ex.record(PARAMS, seed=seed, data_root=DATA_ROOT, boundaries_m_s=bounds,
+                        NB.record(boundaries_m_s=bounds,
                                   idm_sets={k: vars(p) for k, p in IDM_SETS.items()}))
 plt.show()
 print({k: round(b, 2) for k, b in bounds.items()})

@@ -33,7 +33,6 @@ smoke = False  # True: a quick check on short drive chunks with tiny models (CI)
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused (no lane changes here); kept for the common interface
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 workers = 2  # worker processes for the runs (smoke: 1)
@@ -45,43 +44,39 @@ penetrations = [1, 2, 4, 7, 10, 15, 20, 100]  # AV penetration rates (%)
 classic = ["fs"]  # classical controllers swept as well ("fs", "pi"; [] for none)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("penetration_sweep", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-workers = ex.check_int("workers", workers, minimum=1, maximum=64)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-penetrations = ex.check_int_list("penetrations", penetrations, minimum=1, maximum=100)
-classic = ex.check_choice_list("classic", classic, ["fs", "pi"], allow_empty=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed,
-              n_vehicles=n_vehicles, n_steps=n_steps, workers=workers,
-              speed_planner=speed_planner, suffix=suffix, seeds=seeds, drives=drives,
-              penetrations=penetrations, classic=classic)
+NB = start("penetration_sweep", globals(), {
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+    "workers": spec.integer(1, 64),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "seeds": spec.integers(0),
+    "drives": spec.integers(1, 6),
+    "penetrations": spec.integers(1, 100),
+    "classic": spec.choices(["fs", "pi"], allow_empty=True),
+}, models="seeds", cut=("n_vehicles", "n_steps", "workers", "seeds", "drives"))
 
 # %%
 import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots, study_plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
 from trafficsmooth.studies import studies
+from trafficsmooth.viz import plots, study_plots
 
-RUN = ex.effective(smoke, n_vehicles=n_vehicles, n_steps=n_steps, workers=workers, seeds=seeds, drives=drives)
-MODEL_PATHS, TAGS = ex.get_models(MODELS, RUN.seeds, speed_planner, smoke=smoke, data_root=DATA_ROOT)
+DATA_ROOT = NB.data_root
+RUN = NB.effective
 PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
-runs = studies.penetration_runs(MODEL_PATHS, PENETRATIONS, RUN.drives, classic,
+runs = studies.penetration_runs(NB.models, PENETRATIONS, RUN.drives, classic,
                                 RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 summary = runs.groupby(["controller", "target_pct"], sort=True)[
     ["penetration_pct", "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct", "distance_change_pct",
      "collisions", "av_failsafe_share"]].mean().reset_index()
-REC = ex.record(PARAMS, [eval_drive(i) for i in RUN.drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+REC = NB.record([eval_drive(i) for i in RUN.drives], models=NB.tags,
                 effective=dict(vars(RUN), penetrations=PENETRATIONS), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"penetration_sweep_runs{suffix}", REC)
 outputs.save_table(summary, out_dir / f"penetration_sweep_summary{suffix}", REC)

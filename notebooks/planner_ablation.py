@@ -33,40 +33,35 @@
 
 # %% tags=["parameters"]
 smoke = False  # True: the runs tables are smoke runs (same outputs, meaningless numbers)
-out_dir = "../figures"  # where the two runs tables are read and (see ex.begin) the ablation tables written
+out_dir = "../figures"  # where the two runs tables are read and (see notebook_run) the ablation tables written
 data_root = None  # I-24 data folder (for the drives' checksums); None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused here (no random draws); kept for the common interface
 runs_with = "table1_runs.csv"  # Table I runs with the planner, in out_dir
 runs_without = "table1_runs_noplanner.csv"  # Table I runs without the planner, in out_dir
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("planner_ablation", globals())
-smoke, out_dir, _, data_root, seed = NB.check_common(smoke, out_dir, None, data_root, seed, models=False)
-runs_with = ex.check_str("runs_with", runs_with)
-runs_without = ex.check_str("runs_without", runs_without)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, data_root=data_root, seed=seed, runs_with=runs_with,
-              runs_without=runs_without)
+NB = start("planner_ablation", globals(), {"runs_with": spec.text(), "runs_without": spec.text()})
 
 # %%
 from IPython.display import display
 
 from trafficsmooth.common import outputs
+from trafficsmooth.data.drives import file_sha256
+from trafficsmooth.studies import table1
 
-DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
 RUNS_DIR = NB.outputs_of("table1_mpg")  # out_dir as given; a smoke run: where table1_mpg's smoke runs went
 WITH, WITHOUT = RUNS_DIR / runs_with, RUNS_DIR / runs_without
-a, b = ex.read_runs(WITH, "runs_with"), ex.read_runs(WITHOUT, "runs_without")
-ex.check_comparable_runs(a, b, WITH, WITHOUT)
-REC = ex.record(PARAMS, sorted(set(a.drive)), seed=seed, data_root=DATA_ROOT,
-                inputs={p.name: ex.file_sha256(p) for p in (WITH, WITHOUT)})
+a, b = table1.read_runs(WITH, "runs_with"), table1.read_runs(WITHOUT, "runs_without")
+table1.check_comparable_runs(a, b, WITH, WITHOUT)
+REC = NB.record(sorted(set(a.drive)), inputs={p.name: file_sha256(p) for p in (WITH, WITHOUT)})
 
 # %%
-ablation = ex.planner_ablation(a, b)
-outputs.save_table(ablation, out_dir / "planner_ablation", {**REC, "paper": ex.PAPER_PLANNER_ABLATION})
+ablation = table1.planner_ablation(a, b)
+outputs.save_table(ablation, out_dir / "planner_ablation", {**REC, "paper": table1.PAPER_PLANNER_ABLATION})
 display(ablation.round(2))
-by_seed = ex.planner_ablation_by_seed(a, b)
+by_seed = table1.planner_ablation_by_seed(a, b)
 outputs.save_table(by_seed, out_dir / "planner_ablation_by_seed", REC)
 display(by_seed[by_seed.drive_index == 6].round(2))
 r6 = ablation[ablation.drive_index == 6]

@@ -36,7 +36,6 @@ smoke = False  # True: a quick check on short drive chunks with tiny models (CI)
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused (no lane changes here); kept for the common interface
 seeds = [0, 1, 2, 3]  # model seeds (a list, one integer, or "0 1 2 3"); smoke: first 2
 speed_planner = True  # False: the policies trained without the speed planner (ablation)
 suffix = None  # appended to output names; None: "" with the planner, "_noplanner" without
@@ -45,37 +44,35 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 1500)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("smoothing", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, seeds=seeds,
-              speed_planner=speed_planner, suffix=suffix, drives=drives, n_vehicles=n_vehicles, n_steps=n_steps)
+NB = start("smoothing", globals(), {
+    "seeds": spec.integers(0),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "drives": spec.integers(1, 6),
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+}, models="seeds", cut=("seeds", "n_vehicles", "n_steps"))
 
 # %%
 import matplotlib.pyplot as plt
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots, study_plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
 from trafficsmooth.studies import fidelity
+from trafficsmooth.viz import plots, study_plots
 
-RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps)
-SEEDS = RUN.seeds
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
-MODEL_PATHS, TAGS = ex.get_models(MODELS, SEEDS, speed_planner, smoke=smoke, data_root=DATA_ROOT)
+DATA_ROOT = NB.data_root
+SEEDS = NB.effective.seeds
+N_VEHICLES = NB.effective.n_vehicles
+STEPS = NB.effective.n_steps
+MODEL_PATHS, TAGS = NB.models, NB.tags
 _, smoothing = fidelity.evaluate_models(MODEL_PATHS, drives, lane_changes=(None,), n_vehicles=N_VEHICLES,
                                         n_steps=STEPS, data_root=DATA_ROOT)
-REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS),
                 windows_s={int(i): [float(g.window_start_s.iloc[0]), float(g.window_end_s.iloc[0])]
                            for i, g in smoothing.groupby("drive_index")})

@@ -44,21 +44,23 @@ drives = "eval"  # "eval": the six evaluation drives; or evaluation indices 1..6
 seed = 0  # seed of the synthetic INRIX (segments and update phase)
 compare_drive = 6  # evaluation index (1..6) of the real-vs-synthetic INRIX figure
 field_shift = False  # planner option: read old plans 4.2 m/s x age further downstream (field deployment)
-models_dir = "../models"  # unused here (no models); kept for the common interface
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("speed_planner", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-if isinstance(drives, str) and drives.strip() == "eval":
-    drives = [1, 2, 3, 4, 5, 6]
-else:
-    drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-compare_drive = ex.check_int("compare_drive", compare_drive, minimum=1, maximum=6)
-field_shift = ex.check_bool("field_shift", field_shift)
-PARAMS = dict(data_root=data_root, out_dir=out_dir, smoke=smoke, drives=drives, seed=seed,
-              compare_drive=compare_drive, field_shift=field_shift)
+
+def _drives(name, value, checked):
+    if isinstance(value, str) and value.strip() == "eval":
+        return [1, 2, 3, 4, 5, 6]
+    return spec.integers(1, 6)(name, value, checked)
+
+
+NB = start("speed_planner", globals(), {
+    "drives": _drives,
+    "compare_drive": spec.integer(1, 6),
+    "field_shift": spec.boolean(),
+}, cut=("drives",))
 
 # %%
 import dataclasses
@@ -74,8 +76,8 @@ from trafficsmooth.data.synthetic_inrix import SyntheticParams, covered_cells, s
 from trafficsmooth.data.synthetic_inrix import rmse as rmse_of
 from trafficsmooth.viz import planner_plots
 
-DATA_ROOT, _ = ex.prepare_run(out_dir, None, data_root, smoke)
-SELECTED = ex.effective(smoke, drives=drives).drives
+DATA_ROOT = NB.data_root
+SELECTED = NB.effective.drives
 PLANNER_PARAMS = dataclasses.replace(PlannerParams(), field_shift=field_shift)
 print(f"outputs in {out_dir}; drives {SELECTED}; smoke={smoke}; planner {PLANNER_PARAMS}")
 
@@ -83,7 +85,7 @@ print(f"outputs in {out_dir}; drives {SELECTED}; smoke={smoke}; planner {PLANNER
 DRIVES = [planner_plots.planner_drive(i, DATA_ROOT, seed=seed, params=PLANNER_PARAMS) for i in SELECTED]
 fig, summaries = planner_plots.planner_drives_figure(DRIVES)
 print("\n".join(summaries))
-REC = ex.record(PARAMS, [d.drive.name for d in DRIVES], seed=seed, data_root=DATA_ROOT,
+REC = NB.record([d.drive.name for d in DRIVES],
                 planner_params=dataclasses.asdict(PLANNER_PARAMS), drives_shown=[d.record() for d in DRIVES],
                 target_proxy="trajectory leader's positions stand in for the first AV's")
 written = outputs.save_figure(fig, out_dir / "speed_planner_drives", record=REC)
@@ -109,7 +111,7 @@ ok = covered_cells(real, drive) & np.isfinite(seen)  # the cells scripts/validat
 rmse = rmse_of(seen[ok] - real.speeds[ok])
 baseline = rmse_of(drive.v.mean() - real.speeds[ok])
 fig = planner_plots.inrix_comparison_figure(drive, compare_drive, real, syn, seed, rmse, baseline, int(ok.sum()))
-REC = ex.record(PARAMS, [name], seed=seed, data_root=DATA_ROOT, drive=name, rmse_m_s=rmse,
+REC = NB.record([name], drive=name, rmse_m_s=rmse,
                 rmse_constant_m_s=baseline, n_cells=int(ok.sum()), synthetic_params=dataclasses.asdict(SyntheticParams()))
 written = outputs.save_figure(fig, out_dir / "synthetic_vs_real_inrix", record=REC)
 print(f"drive {compare_drive}: RMSE {rmse:.2f} m/s (baseline {baseline:.2f}) -> {[p.name for p in written]}")

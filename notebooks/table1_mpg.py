@@ -23,7 +23,7 @@
 # consumptions" (every vehicle, the trajectory leader included, every sample from the first step). The
 # variant `x_ge_0` (followers only, samples at position ≥ 0, after the warm-up) is reported beside it, never
 # instead of it. Each of our numbers is the mean over the model seeds; the paper's are in
-# `trafficsmooth.notebook.experiments.PAPER_TABLE1`.
+# `trafficsmooth.studies.table1.PAPER_TABLE1`.
 #
 # Besides the paper's configurations there is a robustness configuration with our calibrated lane-change
 # coefficients (`robustness_lane_changes = "calibrated"`, from `notebooks/lane_change_calibration.ipynb`);
@@ -63,43 +63,37 @@ n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("table1_mpg", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-speed_planner, suffix = ex.check_planner(speed_planner, suffix)
-drives = ex.check_int_list("drives", drives, minimum=1, maximum=6)
-av_every = ex.check_int_list("av_every", av_every, minimum=1)
-lane_changes = ex.check_lane_change_list("lane_changes", lane_changes)
-robustness_lane_changes = ex.check_lane_changes("robustness_lane_changes", robustness_lane_changes)
-n_vehicles = ex.check_int("n_vehicles", n_vehicles, minimum=2, maximum=2000)
-n_steps = ex.check_int("n_steps", n_steps, minimum=10, optional=True)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, seeds=seeds,
-              speed_planner=speed_planner, suffix=suffix, drives=drives, av_every=av_every,
-              lane_changes=lane_changes, robustness_lane_changes=robustness_lane_changes, n_vehicles=n_vehicles,
-              n_steps=n_steps)
+NB = start("table1_mpg", globals(), {
+    "seeds": spec.integers(0),
+    "speed_planner": spec.boolean(),
+    "suffix": spec.suffix(),
+    "drives": spec.integers(1, 6),
+    "av_every": spec.integers(1),
+    "lane_changes": spec.lane_change_list(),
+    "robustness_lane_changes": spec.lane_changes(),
+    "n_vehicles": spec.integer(2, 2000),
+    "n_steps": spec.integer(10, optional=True),
+}, models="seeds", cut=("seeds", "n_vehicles", "n_steps"), many_runs=True, paper_settings=True)
 
 # %%
 import numpy as np
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
 from trafficsmooth.data.drives import eval_drive
+from trafficsmooth.studies import table1
 
-RUN = ex.effective(smoke, seeds=seeds, n_vehicles=n_vehicles, n_steps=n_steps, many_runs=True)
-SEEDS = RUN.seeds
-N_VEHICLES = RUN.n_vehicles
-STEPS = RUN.n_steps
+DATA_ROOT = NB.data_root
+SEEDS = NB.effective.seeds
+N_VEHICLES = NB.effective.n_vehicles
+STEPS = NB.effective.n_steps
 LANES = list(lane_changes)
 if robustness_lane_changes is not None and robustness_lane_changes not in LANES:
     LANES.append(robustness_lane_changes)
-MODEL_PATHS, TAGS = ex.get_models(MODELS, SEEDS, speed_planner, smoke=smoke, data_root=DATA_ROOT)
-if not smoke:
-    for p in MODEL_PATHS.values():
-        ex.warn_if_not_paper_settings(p)
+MODEL_PATHS, TAGS = NB.models, NB.tags
 print(f"{len(SEEDS)} model(s): {list(TAGS)}; lane-change sets {LANES}; {N_VEHICLES} vehicles; "
       f"{'whole drives' if STEPS is None else f'{STEPS} steps'}")
 
@@ -110,11 +104,11 @@ print(f"{len(SEEDS)} model(s): {list(TAGS)}; lane-change sets {LANES}; {N_VEHICL
 # platoon on the same drive with the same lane-change seed.
 
 # %%
-runs = ex.table1(MODEL_PATHS, drives, av_every, LANES, n_vehicles=N_VEHICLES, n_steps=STEPS, seed=seed,
+runs = table1.table1(MODEL_PATHS, drives, av_every, LANES, n_vehicles=N_VEHICLES, n_steps=STEPS, seed=seed,
                  data_root=DATA_ROOT)
-REC = ex.record(PARAMS, [eval_drive(i) for i in drives], models=TAGS, seed=seed, data_root=DATA_ROOT,
+REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, lane_changes=LANES),
-                paper_table1=ex.PAPER_TABLE1)
+                paper_table1=table1.PAPER_TABLE1)
 outputs.save_table(runs, out_dir / f"table1_runs{suffix}", REC)
 print(f"{len(runs)} runs; collisions in total: {int(np.nansum(runs['collisions']))}")
 
@@ -125,9 +119,9 @@ print(f"{len(runs)} runs; collisions in total: {int(np.nansum(runs['collisions']
 from trafficsmooth.studies import fidelity
 
 cells = fidelity.table1_cells(runs)
-summary = ex.summarize_table1(runs)
-layout = ex.paper_layout(summary)
-layout_x = ex.paper_layout(ex.summarize_table1(runs.assign(mpg_gain_pct=runs["mpg_gain_pct_x_ge_0"])))
+summary = table1.summarize_table1(runs)
+layout = table1.paper_layout(summary)
+layout_x = table1.paper_layout(table1.summarize_table1(runs.assign(mpg_gain_pct=runs["mpg_gain_pct_x_ge_0"])))
 outputs.save_table(cells, out_dir / f"table1_mpg{suffix}", REC)
 outputs.save_table(summary, out_dir / f"table1_summary{suffix}", REC)
 outputs.save_table(layout, out_dir / f"table1_mpg_layout{suffix}", REC)
@@ -143,7 +137,7 @@ d6 = summary[(summary.drive_index == 6) & (summary.av_every == 25) & (summary.la
 if len(d6):
     print(f"drive 6, 4 %, with lane changes: MPG {d6.mpg_gain_pct_mean.iloc[0]:+.2f} % (paper +15.40 %), "
           f"throughput {d6.throughput_change_pct_mean.iloc[0]:+.2f} % (paper about "
-          f"{ex.PAPER_THROUGHPUT_DRIVE6_4PCT_LC:+.0f} %)")
+          f"{table1.PAPER_THROUGHPUT_DRIVE6_4PCT_LC:+.0f} %)")
 
 # %% [markdown]
 # ## Table I as a dot plot
@@ -172,10 +166,10 @@ plt.show()
 
 # %%
 if 25 in av_every and None in lane_changes:
-    by_seed = ex.mpg_by_seed(runs, av_every=25, lane_changes="none")
+    by_seed = table1.mpg_by_seed(runs, av_every=25, lane_changes="none")
 else:
     k, lc = av_every[-1], lane_changes[0]
-    print(f"4 % without lane changes was not run: per-seed table for {ex.config_label(k, lc)} instead")
-    by_seed = ex.mpg_by_seed(runs, av_every=k, lane_changes=lc or "none")
+    print(f"4 % without lane changes was not run: per-seed table for {table1.config_label(k, lc)} instead")
+    by_seed = table1.mpg_by_seed(runs, av_every=k, lane_changes=lc or "none")
 outputs.save_table(by_seed, out_dir / f"mpg_by_seed{suffix}", REC)
 display(by_seed.round(2))

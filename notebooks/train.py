@@ -40,7 +40,6 @@ smoke = False  # True: a quick check on short drive chunks with tiny models (CI)
 out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
-seed = 0  # unused: each model's seed is in `seeds`; kept for the common interface
 seeds = [0, 1, 2, 3]  # one model per seed (a list, one integer, or a string such as "0 1 2 3"); smoke: first 2
 iterations = 2500  # PPO iterations (paper: 2,500); smoke: 2 tiny iterations
 speed_planner = True  # False: no downstream information (the policy sees a constant 33 m/s target)
@@ -49,49 +48,51 @@ suffix = None  # appended to output names; None: "" with the planner, "_noplanne
 curves = True  # draw training_curves{suffix} and training_summary{suffix} for all `seeds`
 
 # %%
-from trafficsmooth.notebook import experiments as ex
+from trafficsmooth.notebook import spec
+from trafficsmooth.notebook.preamble import start
 
-NB = ex.begin("train", globals())
-smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
-seeds = ex.check_int_list("seeds", seeds, minimum=0)
-iterations = ex.check_int("iterations", iterations, minimum=1)
-speed_planner = ex.check_bool("speed_planner", speed_planner)
-lane_changes_in_training = ex.check_bool("lane_changes_in_training", lane_changes_in_training)
-if lane_changes_in_training:
-    raise ex.ParameterError(
-        "parameter 'lane_changes_in_training' = True is not supported: the training environment "
-        "(trafficsmooth.rl.env) has no lane changes, as in the paper, which uses its lane-change model for "
-        "evaluation only (§II-E). Keep it False and evaluate with lane changes in table1_mpg.ipynb."
-    )
-suffix = ex.check_suffix("suffix", suffix, speed_planner)
-curves = ex.check_bool("curves", curves)
-PARAMS = dict(smoke=smoke, out_dir=out_dir, models_dir=models_dir, data_root=data_root, seed=seed, seeds=seeds,
-              iterations=iterations, speed_planner=speed_planner, lane_changes_in_training=False, suffix=suffix,
-              curves=curves)
+
+def _no_lane_changes(name, value, checked):
+    if spec.boolean()(name, value, checked):
+        raise spec.ParameterError(
+            f"parameter {name!r} = True is not supported: the training environment "
+            "(trafficsmooth.rl.env) has no lane changes, as in the paper, which uses its lane-change model for "
+            "evaluation only (§II-E). Keep it False and evaluate with lane changes in table1_mpg.ipynb."
+        )
+    return False
+
+
+NB = start("train", globals(), {
+    "seeds": spec.integers(0),
+    "iterations": spec.integer(1),
+    "speed_planner": spec.boolean(),
+    "lane_changes_in_training": _no_lane_changes,
+    "suffix": spec.suffix(),
+    "curves": spec.boolean(),
+}, cut=("seeds",))
 
 # %%
+import time
+from dataclasses import asdict
+
 import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
-from trafficsmooth.viz import plots
-
-DATA_ROOT, MODELS = ex.prepare_run(out_dir, models_dir, data_root, smoke)
-import time
-from dataclasses import asdict
-
 from trafficsmooth.data.drives import load_splits
+from trafficsmooth.notebook.registry import model_dir, model_tag, paper_train_settings, smoke_train_settings
 from trafficsmooth.rl.sidecars import cached_model
 from trafficsmooth.rl.train import train_or_load
+from trafficsmooth.viz import plots
 
-SEEDS = ex.effective(smoke, seeds=seeds).seeds
-
+DATA_ROOT, MODELS = NB.data_root, NB.models_dir
+SEEDS = NB.effective.seeds
 
 def settings_for(s):
     if smoke:
-        return ex.smoke_train_settings(s, speed_planner)
-    return ex.paper_train_settings(s, speed_planner, iterations=iterations)
+        return smoke_train_settings(s, speed_planner)
+    return paper_train_settings(s, speed_planner, iterations=iterations)
 
 
 print("settings:", asdict(settings_for(SEEDS[0])))
@@ -106,7 +107,7 @@ print("settings:", asdict(settings_for(SEEDS[0])))
 MODEL_PATHS = {}
 for s in SEEDS:
     settings = settings_for(s)
-    folder = ex.model_dir(MODELS, s, speed_planner)
+    folder = model_dir(MODELS, s, speed_planner)
     cached = cached_model(settings, folder, DATA_ROOT)
     t0 = time.perf_counter()
     MODEL_PATHS[s] = train_or_load(settings, folder, DATA_ROOT)
@@ -122,15 +123,14 @@ for s in SEEDS:
 
 # %%
 if curves:
-    progress = {f"seed {s}": pd.read_csv(ex.model_dir(MODELS, s, speed_planner) / "progress.csv") for s in SEEDS}
+    progress = {f"seed {s}": pd.read_csv(model_dir(MODELS, s, speed_planner) / "progress.csv") for s in SEEDS}
     label = "with speed planner" if speed_planner else "without speed planner"
     with plots.paper_style():
         fig, axes = plt.subplots(2, 3, figsize=(plots.DOUBLE_COLUMN, 4.0), sharex=True)
         plots.training_curves(axes, progress)
         fig.suptitle(f"PPO training, {label} ({len(SEEDS)} seed{'s' * (len(SEEDS) > 1)})")
-        rec = ex.record(PARAMS, load_splits()["train"], models={ex.model_tag(s, speed_planner): p
-                                                               for s, p in MODEL_PATHS.items()},
-                        seed=seed, data_root=DATA_ROOT, settings=asdict(settings_for(SEEDS[0])))
+        rec = NB.record(load_splits()["train"], models={model_tag(s, speed_planner): p for s, p in MODEL_PATHS.items()},
+                        settings=asdict(settings_for(SEEDS[0])))
         outputs.save_figure(fig, out_dir / f"training_curves{suffix}", rec)
     plt.show()
     last = pd.DataFrame([{"seed": int(k.split()[1]), **df.iloc[-1][["iteration", "timesteps", "wall_s",

@@ -144,7 +144,7 @@ def test_the_closure_is_the_command_part_of_the_package():
     modules = always_imported()
     assert {"trafficsmooth.sim.simulator", "trafficsmooth.rl.env", "trafficsmooth.evaluation.evaluate",
             "trafficsmooth.data.drives", "trafficsmooth.studies.sweep"} <= modules
-    assert "trafficsmooth.viz.plots" not in modules and "trafficsmooth.notebook.experiments" not in modules
+    assert "trafficsmooth.viz.plots" not in modules and "trafficsmooth.notebook.preamble" not in modules
 
 
 def test_the_always_imported_modules_need_only_the_base_dependencies():

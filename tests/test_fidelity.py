@@ -10,7 +10,6 @@ import pandas as pd
 import pytest
 
 from trafficsmooth.evaluation.metrics import Recorder
-from trafficsmooth.notebook.experiments import PAPER_TABLE1, paper_value
 from trafficsmooth.rl.env import EnvConfig, TrafficSmoothingVecEnv
 from trafficsmooth.rl.reward import REWARD_SETS
 from trafficsmooth.rl.sidecars import cached_model, upgrade_parameters
@@ -20,6 +19,7 @@ from trafficsmooth.sim.safety import av_wrapped_accel
 from trafficsmooth.sim.simulator import AV, HUMAN, Platoon, Simulator, initial_state, spawn_gaps
 from trafficsmooth.studies import fidelity
 from trafficsmooth.studies.grid import load_grid
+from trafficsmooth.studies.table1 import PAPER_TABLE1, paper_value
 
 from .test_sim import constant_leader
 

@@ -291,9 +291,9 @@ def test_coefficient_table_and_operating_points_by_hand():
 
 
 def test_check_positive_names_the_parameter():
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.notebook.params import check_positive
 
-    assert ex.check_positive("jump_min", 5) == 5.0
+    assert check_positive("jump_min", 5) == 5.0
     for bad in (0, -1.0, "5", True, float("inf")):
         with pytest.raises(ValueError, match="jump_min"):
-            ex.check_positive("jump_min", bad)
+            check_positive("jump_min", bad)

@@ -1,4 +1,5 @@
-"""Where a notebook run writes (trafficsmooth.notebook.notebook_run, ``NB = ex.begin(...)`` in every validation cell):
+"""Where a notebook run writes (trafficsmooth.notebook.notebook_run, which ``NB = start(...)``, every notebook's
+validation cell, calls first):
 
 1. an injected name the parameters cell does not declare stops the run, naming it and the closest declared name;
 2. a smoke run never writes into figures/ (output/smoke/<notebook>/ instead), a run with other parameters than
@@ -22,8 +23,8 @@ from pathlib import Path
 import pytest
 
 from trafficsmooth.common import paths
-from trafficsmooth.notebook import experiments as ex
-from trafficsmooth.notebook.notebook_run import declared_parameters, normalise, same_value, variant_name
+from trafficsmooth.notebook.notebook_run import begin, declared_parameters, normalise, same_value, variant_name
+from trafficsmooth.notebook.params import ParameterError
 from trafficsmooth.notebook.registry import models_root
 
 REPO = paths.REPO_ROOT
@@ -37,7 +38,7 @@ NOTEBOOKS = sorted(p.stem for p in NB_DIR.glob("*.ipynb"))
 def _run(notebook: str, **passed):
     """``begin`` and ``check_common`` as the notebook's validation cell calls them, with ``passed`` injected."""
     ns = declared_parameters(notebook) | passed
-    nb = ex.begin(notebook, ns)
+    nb = begin(notebook, ns)
     common = nb.check_common(ns["smoke"], ns["out_dir"], ns.get("models_dir"), ns["data_root"], ns["seed"],
                              models="models_dir" in nb.defaults)
     assert (common.out_dir, common.models_dir) == (nb.out_dir, nb.models_dir)
@@ -50,11 +51,11 @@ def _run(notebook: str, **passed):
 
 def test_an_unknown_parameter_is_named_with_the_closest_declared_one():
     ns = declared_parameters("models_overview") | {"vmax": 30}
-    with pytest.raises(ex.ParameterError, match=r"'vmax' \(closest declared: 'v_max'\)"):
-        ex.begin("models_overview", ns)
+    with pytest.raises(ParameterError, match=r"'vmax' \(closest declared: 'v_max'\)"):
+        begin("models_overview", ns)
     ns = declared_parameters("fig5_av_gap") | {"n_vehicle": 100, "sufix": "_x"}
-    with pytest.raises(ex.ParameterError) as err:
-        ex.begin("fig5_av_gap", ns)
+    with pytest.raises(ParameterError) as err:
+        begin("fig5_av_gap", ns)
     assert "'n_vehicle' (closest declared: 'n_vehicles')" in str(err.value)
     assert "'sufix' (closest declared: 'suffix')" in str(err.value)
 
@@ -62,38 +63,45 @@ def test_an_unknown_parameter_is_named_with_the_closest_declared_one():
 def test_what_is_not_a_passed_parameter_is_not_unknown():
     """Modules, callables, classes, private names and IPython's In/Out are not parameters; nor, when the
     validation cell runs again in a live session, the names the notebook's own cells bind."""
-    ns = declared_parameters("fig5_av_gap") | {"ex": ex, "get_ipython": lambda: None, "Path": Path, "_": 3,
+    ns = declared_parameters("fig5_av_gap") | {"begin": begin, "get_ipython": lambda: None, "Path": Path, "_": 3,
                                               "__builtins__": {}, "In": [""], "Out": {}}
-    nb = ex.begin("fig5_av_gap", ns)
+    nb = begin("fig5_av_gap", ns)
     assert nb.overrides == {} and not nb.named
     # the cell again, after the notebook ran (NB, PARAMS, MODEL, ... exist): no error; a new name still fails
     ns |= {"NB": nb, "PARAMS": {"a": 1}, "TAG": "planner_seed0", "first": 1}
-    ex.begin("fig5_av_gap", ns)
-    with pytest.raises(ex.ParameterError, match="'vmax'"):
-        ex.begin("fig5_av_gap", ns | {"vmax": 3})
+    begin("fig5_av_gap", ns)
+    with pytest.raises(ParameterError, match="'vmax'"):
+        begin("fig5_av_gap", ns | {"vmax": 3})
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
-def test_every_validation_cell_begins_with_the_helper(monkeypatch, capsys, name):
-    """The validation cell of every notebook, run in process on its own parameters cell: defaults -> figures/,
-    smoke -> output/smoke/<notebook>/, an unknown name -> ParameterError naming it (before anything else)."""
+def test_every_validation_cell_begins_with_the_helper(monkeypatch, capsys, tmp_path, name):
+    """The validation cell of every notebook, run in process on its own parameters cell: one ``start`` call;
+    defaults -> figures/, smoke -> output/smoke/<notebook>/ (here under a temporary output/), the checked values
+    replace the passed ones; an unknown name -> ParameterError naming it (before anything else)."""
     import nbformat
 
+    from trafficsmooth.notebook.preamble import Run
+
     monkeypatch.chdir(NB_DIR)
+    monkeypatch.setattr(paths, "OUTPUT_DIR", tmp_path)
     cells = [c for c in nbformat.read(NB_DIR / f"{name}.ipynb", as_version=4).cells if c.cell_type == "code"]
-    assert f'NB = ex.begin("{name}", globals())' in cells[1].source
-    assert "NB.check_common(" in cells[1].source and "ex.check_common(" not in cells[1].source
-    for passed, out_dir in (({}, FIGURES), ({"smoke": True}, SMOKE / name)):
+    assert cells[1].source.count(f'NB = start("{name}", globals()') == 1
+    assert "check_common(" not in cells[1].source and "begin(" not in cells[1].source
+    for passed, out_dir in (({}, FIGURES), ({"smoke": True}, tmp_path.resolve() / "smoke" / name)):
         ns: dict = {}
         exec(cells[0].source, ns)  # noqa: S102 - the notebook's own cells
         ns.update(passed)
         exec(cells[1].source, ns)  # noqa: S102
-        assert ns["NB"].out_dir == out_dir and ns["out_dir"] == out_dir
-        assert ns["NB"].is_default is (not passed)
+        run = ns["NB"]
+        assert isinstance(run, Run) and run.out_dir == out_dir and ns["out_dir"] == out_dir
+        assert run.is_default is (not passed) and run.smoke is bool(passed)
+        assert set(run.params) == set(declared_parameters(name))
+        assert all(ns[k] is v for k, v in run.params.items())  # the notebook reads the checked values
     ns = {}
     exec(cells[0].source, ns)  # noqa: S102
     ns["vmax"] = 30
-    with pytest.raises(ex.ParameterError, match="'vmax'"):
+    with pytest.raises(ParameterError, match="'vmax'"):
         exec(cells[1].source, ns)  # noqa: S102
 
 

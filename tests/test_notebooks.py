@@ -24,8 +24,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 NB_DIR = REPO / "notebooks"
 NOTEBOOKS = sorted(p.stem for p in NB_DIR.glob("*.ipynb"))
-COMMON_PARAMETERS = {"smoke", "out_dir", "data_root", "seed"}
-"""Parameters every notebook of the project has (the ones that need models also have ``models_dir``)."""
+COMMON_PARAMETERS = {"smoke", "out_dir", "data_root"}
+"""Parameters every notebook of the project has (the ones that read or train models also have ``models_dir``, and
+only they; ``seed`` only the ones with random draws)."""
 
 # Expected outputs of each notebook in smoke mode, relative to the temporary root (out/ and models/).
 FIG = ("png", "pdf", "json")
@@ -147,6 +148,8 @@ def test_notebook_has_parameters_cell(name):
     names = _parameter_names(code[0].source)
     required = COMMON_PARAMETERS | ({"models_dir"} if name in USES_MODELS else set())
     assert required <= names, f"{name}.ipynb: the parameters cell lacks {sorted(required - names)}"
+    assert ("models_dir" in names) is (name in USES_MODELS), f"{name}.ipynb: models_dir without models, or models"
+    assert "common interface" not in code[0].source, f"{name}.ipynb: a parameter kept only for a common interface"
     assert len(code) > 1, f"{name}.ipynb: no validation cell after the parameters"
 
 
@@ -344,85 +347,80 @@ def test_bad_smoke_value_is_named(tmp_path, name):
 
 
 def test_parameter_checks_name_the_parameter():
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.notebook import params
 
-    assert ex.check_int_list("seeds", "0 1, 2") == [0, 1, 2]
-    assert ex.check_int_list("seeds", 3) == [3]
-    assert ex.check_suffix("suffix", None, speed_planner=False) == "_noplanner"
-    assert ex.check_lane_changes("lc", "none") is None
-    for call, name in [(lambda: ex.check_bool("smoke", "yes"), "smoke"),
-                       (lambda: ex.check_int("n_steps", True), "n_steps"),
-                       (lambda: ex.check_int("drive_index", 7, 1, 6), "drive_index"),
-                       (lambda: ex.check_int_list("seeds", [0, 0]), "seeds"),
-                       (lambda: ex.check_int_list("seeds", []), "seeds"),
-                       (lambda: ex.check_float("v_max", float("nan")), "v_max"),
-                       (lambda: ex.check_lane_changes("lane_changes", "sometimes"), "lane_changes"),
-                       (lambda: ex.check_dir("data_root", "/no/such/folder", must_exist=True), "data_root")]:
+    assert params.check_int_list("seeds", "0 1, 2") == [0, 1, 2]
+    assert params.check_int_list("seeds", 3) == [3]
+    assert params.check_suffix("suffix", None, speed_planner=False) == "_noplanner"
+    assert params.check_lane_changes("lc", "none") is None
+    for call, name in [(lambda: params.check_bool("smoke", "yes"), "smoke"),
+                       (lambda: params.check_int("n_steps", True), "n_steps"),
+                       (lambda: params.check_int("drive_index", 7, 1, 6), "drive_index"),
+                       (lambda: params.check_int_list("seeds", [0, 0]), "seeds"),
+                       (lambda: params.check_int_list("seeds", []), "seeds"),
+                       (lambda: params.check_float("v_max", float("nan")), "v_max"),
+                       (lambda: params.check_lane_changes("lane_changes", "sometimes"), "lane_changes"),
+                       (lambda: params.check_dir("data_root", "/no/such/folder", must_exist=True), "data_root")]:
         with pytest.raises(ValueError, match=name):
             call()
 
 
 def test_common_checks_normalise_and_name_the_parameter(tmp_path):
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.notebook import params
 
-    common = ex.check_common(False, str(tmp_path / "out"), "../models", str(tmp_path), 3)
-    assert common == (False, tmp_path / "out", (ex.notebook_dir() / "../models").resolve(), tmp_path, 3)
+    common = params.check_common(False, str(tmp_path / "out"), "../models", str(tmp_path), 3)
+    assert common == (False, tmp_path / "out", (params.notebook_dir() / "../models").resolve(), tmp_path, 3)
     assert common.models_dir.name == "models" and common.models_dir.is_absolute()
-    assert ex.check_common(True, str(tmp_path), "ignored", None, 0, models=False).models_dir is None
+    assert params.check_common(True, str(tmp_path), "ignored", None, 0, models=False).models_dir is None
     for args, name in [((1, tmp_path, tmp_path, None, 0), "smoke"), ((False, "", tmp_path, None, 0), "out_dir"),
                        ((False, tmp_path, None, None, 0), "models_dir"),
                        ((False, tmp_path, tmp_path, tmp_path / "missing", 0), "data_root"),
                        ((False, tmp_path, tmp_path, None, -1), "seed")]:
         with pytest.raises(ValueError, match=name):
-            ex.check_common(*args)
-    assert ex.check_planner(False, None) == (False, "_noplanner")
-    assert ex.check_planner(True, None) == (True, "")
-    assert ex.check_planner(True, "_x") == (True, "_x")
-    with pytest.raises(ValueError, match="speed_planner"):
-        ex.check_planner("no", None)
+            params.check_common(*args)
 
 
 def test_get_models_gives_paths_by_seed_and_by_tag(tmp_path):
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.notebook.registry import get_models
 
     for s in (0, 2):
         (tmp_path / f"noplanner_seed{s}").mkdir()
         (tmp_path / f"noplanner_seed{s}" / "model.zip").write_bytes(b"")
-    paths, tags = ex.get_models(tmp_path, [2, 0], speed_planner=False)
+    paths, tags = get_models(tmp_path, [2, 0], speed_planner=False)
     assert paths == {2: tmp_path / "noplanner_seed2" / "model.zip", 0: tmp_path / "noplanner_seed0" / "model.zip"}
     assert tags == {"noplanner_seed2": paths[2], "noplanner_seed0": paths[0]}
     with pytest.raises(FileNotFoundError, match="noplanner_seed1"):
-        ex.get_models(tmp_path, [0, 1], speed_planner=False)
+        get_models(tmp_path, [0, 1], speed_planner=False)
 
 
 def test_smoke_limits_are_one_table():
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.notebook.smoke import SMOKE, effective
 
-    full = ex.effective(False, n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
+    full = effective(False, n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
     assert vars(full) == dict(n_vehicles=200, n_steps=None, seeds=[0, 1, 2, 3], drives=[1, 6], workers=2)
-    cut = ex.effective(True, n_vehicles=200, n_steps=None, seeds=[3, 1, 2], drives=[6, 5, 4], workers=2)
-    assert vars(cut) == dict(n_vehicles=ex.SMOKE.n_vehicles, n_steps=ex.SMOKE.n_steps, seeds=[3, 1],
+    cut = effective(True, n_vehicles=200, n_steps=None, seeds=[3, 1, 2], drives=[6, 5, 4], workers=2)
+    assert vars(cut) == dict(n_vehicles=SMOKE.n_vehicles, n_steps=SMOKE.n_steps, seeds=[3, 1],
                              drives=[6, 5], workers=1)
-    assert ex.effective(True, n_steps=100).n_steps == 100  # below the limit: kept
-    assert ex.effective(True, n_steps=None, many_runs=True).n_steps == ex.SMOKE.n_steps_many
+    assert effective(True, n_steps=100).n_steps == 100  # below the limit: kept
+    assert effective(True, n_steps=None, many_runs=True).n_steps == SMOKE.n_steps_many
     # no notebook spells a limit of the shared dimensions itself (lane_change_calibration has smoke cuts of its
     # own dimensions: drives per direction, events per fit piece, bootstrap draws)
     import re
 
     own = re.compile(r"(n_vehicles|n_steps|seeds|drives|workers)\b[^\n]*\bif smoke else")
     for nb in sorted(p for p in NB_DIR.glob("*.py") if p.stem != "lane_change_calibration"):
-        hits = [ln for ln in nb.read_text().splitlines() if own.search(ln) and "ex.effective" not in ln]
+        hits = [ln for ln in nb.read_text().splitlines() if own.search(ln) and "effective(" not in ln]
         assert not hits, f"{nb.name} spells smoke limits itself: {hits}"
 
 
 def test_models_root_keeps_smoke_models_away_from_real_ones(tmp_path):
     from trafficsmooth.common.paths import REPO_ROOT
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.notebook.registry import model_tag, models_root
 
-    assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=True) == tmp_path.resolve() / "smoke_models"
-    assert ex.models_root(REPO_ROOT / "models", tmp_path, smoke=False) == (REPO_ROOT / "models").resolve()
-    assert ex.models_root(tmp_path / "m", tmp_path, smoke=True) == (tmp_path / "m").resolve()
-    assert ex.model_tag(2, False) == "noplanner_seed2"
+    assert models_root(REPO_ROOT / "models", tmp_path, smoke=True) == tmp_path.resolve() / "smoke_models"
+    assert models_root(REPO_ROOT / "models", tmp_path, smoke=False) == (REPO_ROOT / "models").resolve()
+    assert models_root(tmp_path / "m", tmp_path, smoke=True) == (tmp_path / "m").resolve()
+    assert model_tag(2, False) == "noplanner_seed2"
 
 
 def test_paper_table1_constant_matches_the_paper_source():
@@ -430,7 +428,7 @@ def test_paper_table1_constant_matches_the_paper_source():
     import re
 
     from trafficsmooth.common.paths import REPO_ROOT
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.studies import table1
 
     tex = REPO_ROOT.parent / "shared" / "paper" / "paper.tex"
     if not tex.is_file():
@@ -438,53 +436,53 @@ def test_paper_table1_constant_matches_the_paper_source():
     rows = re.findall(r"^\s*([1-6]) & \+([\d.]+)\\% & \+([\d.]+)\\% & \+([\d.]+)\\% & \+([\d.]+)\\%",
                       tex.read_text(), flags=re.M)
     assert len(rows) == 6
-    columns = list(ex.PAPER_TABLE1)
+    columns = list(table1.PAPER_TABLE1)
     for index, *values in rows:
         for col, v in zip(columns, values, strict=True):
-            assert ex.PAPER_TABLE1[col][int(index) - 1] == float(v), (index, col)
-    assert np.isnan(ex.paper_value(6, 25, "calibrated"))
+            assert table1.PAPER_TABLE1[col][int(index) - 1] == float(v), (index, col)
+    assert np.isnan(table1.paper_value(6, 25, "calibrated"))
 
 
 def _fake_runs(seeds=(0, 1), offset=0.0) -> pd.DataFrame:
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.studies import table1
 
     rows = []
     for s in seeds:
         for i in (1, 6):
             for k in (10, 25):
                 for lc in ("none", "paper"):
-                    rows.append(dict(model_seed=s, drive_index=i, av_every=k, penetration=ex.penetration_label(k),
-                                     lane_changes=lc, config=ex.config_label(k, None if lc == "none" else lc),
-                                     mpg_gain_pct=i + s + offset, paper_mpg_gain_pct=ex.paper_value(
+                    rows.append(dict(model_seed=s, drive_index=i, av_every=k, penetration=table1.penetration_label(k),
+                                     lane_changes=lc, config=table1.config_label(k, None if lc == "none" else lc),
+                                     mpg_gain_pct=i + s + offset, paper_mpg_gain_pct=table1.paper_value(
                                          i, k, None if lc == "none" else lc),
                                      throughput_change_pct=-1.0, collisions=0, cut_ins=3, note=""))
     return pd.DataFrame(rows)
 
 
 def test_table1_shaping():
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.studies import table1
 
     runs = _fake_runs()
-    summary = ex.summarize_table1(runs)
+    summary = table1.summarize_table1(runs)
     assert len(summary) == 2 * 2 * 2
     r = summary[(summary.drive_index == 6) & (summary.av_every == 25) & (summary.lane_changes == "none")].iloc[0]
     assert r.mpg_gain_pct_mean == pytest.approx(6.5) and r.n_seeds == 2
     assert r.difference_pp == pytest.approx(6.5 - 19.96)
     assert r.mpg_gain_pct_std == pytest.approx(0.5**0.5) and bool(r.beyond_1std)  # 13.46 pp off, std 0.71
-    layout = ex.paper_layout(summary)
+    layout = table1.paper_layout(summary)
     assert list(layout.columns) == ["Index", "10% w/o LC", "10% w/ LC", "4% w/o LC", "4% w/ LC"]
     assert layout.loc[layout.Index == 6, "4% w/o LC"].iloc[0] == "+6.50% ± 0.71 (+19.96%) †"
     # within one std: gains 19.46 and 20.46 around the paper's 19.96 get no dagger
     close = _fake_runs(offset=19.96 - 6.5, seeds=(0, 1))
     close = close[(close.drive_index == 6) & (close.config == "4% w/o LC")]
-    row = ex.summarize_table1(close).iloc[0]
-    assert not bool(row.beyond_1std) and "†" not in ex.paper_layout(ex.summarize_table1(close)).iloc[0, 1]
-    by_seed = ex.mpg_by_seed(runs)
+    row = table1.summarize_table1(close).iloc[0]
+    assert not bool(row.beyond_1std) and "†" not in table1.paper_layout(table1.summarize_table1(close)).iloc[0, 1]
+    by_seed = table1.mpg_by_seed(runs)
     assert list(by_seed["mpg_gain_pct_seed1"]) == [2.0, 7.0]
-    ablation = ex.planner_ablation(runs, _fake_runs(offset=-3.0))
+    ablation = table1.planner_ablation(runs, _fake_runs(offset=-3.0))
     six = ablation[ablation.drive_index == 6].iloc[0]
     assert six.difference_pp == pytest.approx(3.0) and six.paper_without_planner == 16.87
-    per_seed = ex.planner_ablation_by_seed(runs, _fake_runs(offset=-3.0))
+    per_seed = table1.planner_ablation_by_seed(runs, _fake_runs(offset=-3.0))
     six = per_seed[per_seed.drive_index == 6].set_index("model_seed")
     assert list(six.index) == ["0", "1", "mean", "std"]
     assert six.loc["1", "with_planner_pct"] == 7.0 and six.loc["1", "difference_pp"] == pytest.approx(3.0)
@@ -492,37 +490,37 @@ def test_table1_shaping():
 
 
 def test_lane_change_seed_spread_by_hand():
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.studies import table1
 
     # one cell; gains[model seed][lc seed]: model 0 -> 10, 12, 14; model 1 -> 11, 13, 15
     rows = [dict(drive_index=6, av_every=25, penetration="4%", lane_changes="paper", config="4% w/ LC",
                  model_seed=m, lc_seed=c, mpg_gain_pct=10 + m + 2 * c, paper_mpg_gain_pct=15.4)
             for m in (0, 1) for c in (0, 1, 2)]
-    out = ex.lane_change_seed_spread(pd.DataFrame(rows), default_lc_seed=0).iloc[0]
+    out = table1.lane_change_seed_spread(pd.DataFrame(rows), default_lc_seed=0).iloc[0]
     assert out.mpg_gain_pct_mean == pytest.approx(12.5)
     assert out.std_across_lc_seeds == pytest.approx(2.0)  # means 10.5, 12.5, 14.5
     assert out.std_across_model_seeds == pytest.approx(0.5**0.5)  # means 12, 13
     assert out.default_protocol_pct == pytest.approx(10.5) and out.mean_minus_default_pp == pytest.approx(2.0)
     assert (out.n_lc_seeds, out.n_model_seeds, out.paper_mpg_gain_pct) == (3, 2, 15.4)
-    labels, values, paper = ex.lane_change_seed_dots(pd.DataFrame(rows))
+    labels, values, paper = table1.lane_change_seed_dots(pd.DataFrame(rows))
     assert labels == ["6 · 4% w/ LC"] and list(values[labels[0]]) == [10.5, 12.5, 14.5] and paper[labels[0]] == 15.4
 
 
 def test_planner_ablation_inputs_are_checked(tmp_path):
-    from trafficsmooth.notebook import experiments as ex
+    from trafficsmooth.studies import table1
 
     with pytest.raises(FileNotFoundError, match="runs_with: no runs table .*table1_mpg.ipynb"):
-        ex.read_runs(tmp_path / "table1_runs.csv", "runs_with")
+        table1.read_runs(tmp_path / "table1_runs.csv", "runs_with")
     (tmp_path / "other.csv").write_text("drive_index,mpg_gain_pct\n6,1.0\n")
     with pytest.raises(ValueError, match=r"runs_without: .*other.csv is not a Table I runs table .*model_seed"):
-        ex.read_runs(tmp_path / "other.csv", "runs_without")
+        table1.read_runs(tmp_path / "other.csv", "runs_without")
     runs = _fake_runs().assign(drive="d", n_vehicles=200, n_steps=4926, lc_seed=0)
     runs.to_csv(tmp_path / "table1_runs.csv", index=False)
-    back = ex.read_runs(tmp_path / "table1_runs.csv", "runs_with")
+    back = table1.read_runs(tmp_path / "table1_runs.csv", "runs_with")
     assert list(back.lane_changes.unique()) == ["none", "paper"]  # "none" stays a string, not NaN
-    ex.check_comparable_runs(back, runs)
+    table1.check_comparable_runs(back, runs)
     with pytest.raises(ValueError, match=r"different n_vehicles \(\[200\] vs \[100\]\)"):
-        ex.check_comparable_runs(back, runs.assign(n_vehicles=100))
+        table1.check_comparable_runs(back, runs.assign(n_vehicles=100))
 
 
 def test_plot_helpers_label_every_axis():

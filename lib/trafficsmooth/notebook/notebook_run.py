@@ -1,7 +1,5 @@
-"""Where a notebook run writes, decided in one place: every notebook's validation cell starts with
-
-    NB = ex.begin("<notebook>", globals())
-    smoke, out_dir, models_dir, data_root, seed = NB.check_common(smoke, out_dir, models_dir, data_root, seed)
+"""Where a notebook run writes, decided in one place (:func:`trafficsmooth.notebook.preamble.start`, every
+notebook's first call, calls :func:`begin` and :meth:`NotebookRun.check_common`):
 
 :func:`begin` reads the declared parameters and their defaults from the notebook's own parameters cell
 (``notebooks/<notebook>.ipynb``) and fails (:class:`~trafficsmooth.notebook.params.ParameterError`) on an injected name
@@ -369,12 +367,13 @@ def unknown_parameters(namespace: Mapping[str, Any], declared: Mapping[str, Any]
 
 
 def begin(notebook: str, namespace: Mapping[str, Any]) -> NotebookRun:
-    """The first statement of a notebook's validation cell (``NB = ex.begin("fig5_av_gap", globals())``): fails
+    """The start of a notebook run (:func:`trafficsmooth.notebook.preamble.start` calls it first): fails
     on a passed name the parameters cell does not declare (naming the closest declared one), and finds the
     run's overrides. Then call :meth:`NotebookRun.check_common`."""
     defaults = declared_parameters(notebook)
     # run again in a live session (the cell re-executed): the names the notebook's own cells bind are not passed
-    rerun = any(isinstance(v, NotebookRun) and v.notebook == notebook for v in namespace.values())
+    rerun = any(isinstance(r, NotebookRun) and r.notebook == notebook
+                for r in (getattr(v, "where", v) for v in namespace.values()))
     unknown = unknown_parameters(namespace, defaults, _assigned_names(notebook) if rerun else set())
     if unknown:
         hints = []

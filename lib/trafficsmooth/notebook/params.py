@@ -182,9 +182,3 @@ def check_common(smoke: Any, out_dir: Any, models_dir: Any, data_root: Any, seed
         data_root=check_dir("data_root", data_root, must_exist=True, optional=True),
         seed=check_int("seed", seed, minimum=0),
     )
-
-
-def check_planner(speed_planner: Any, suffix: Any) -> tuple[bool, str]:
-    """``speed_planner`` (bool) and the output-name ``suffix`` that follows from it (:func:`check_suffix`)."""
-    speed_planner = check_bool("speed_planner", speed_planner)
-    return speed_planner, check_suffix("suffix", suffix, speed_planner)

@@ -12,10 +12,6 @@ from pathlib import Path
 from ..common.paths import MODELS_DIR
 from ..rl.sidecars import read_sidecar
 from ..rl.train import TrainSettings, train_or_load
-from .smoke import SMOKE
-
-SMOKE_STEPS = SMOKE.n_steps
-"""Drive steps simulated in smoke mode (150 s; :data:`trafficsmooth.notebook.smoke.SMOKE`)."""
 
 
 def model_tag(seed: int, speed_planner: bool = True) -> str:
@@ -34,20 +30,6 @@ def models_root(models_dir: str | os.PathLike, out_dir: str | os.PathLike, smoke
     if smoke and models_dir == MODELS_DIR.resolve():
         return Path(out_dir).resolve() / "smoke_models"
     return models_dir
-
-
-def prepare_run(out_dir: Path, models_dir: Path | None, data_root: Path | None, smoke: bool
-                ) -> tuple[str | None, Path | None]:
-    """The common start of a notebook run, after its validation cell: creates ``out_dir`` and returns
-    ``(DATA_ROOT, MODELS)``: the data folder every library call of the notebook is given (None: the default
-    lookup, ``$I24_DATA`` then ../shared/data/i24) and the models folder (:func:`models_root`; None without
-    ``models_dir``). Nothing is passed through the environment."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    data = None if data_root is None else str(data_root)
-    models = None if models_dir is None else models_root(models_dir, out_dir, smoke)
-    where = f"; models in {models}" if models is not None else ""
-    print(f"outputs in {out_dir}{where}; data in {data or 'the default folder'}; smoke={smoke}")
-    return data, models
 
 
 def paper_train_settings(seed: int, speed_planner: bool = True, iterations: int = 2500, **overrides):

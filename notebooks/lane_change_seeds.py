@@ -80,8 +80,8 @@ MODEL_PATHS, TAGS = NB.models, NB.tags
 print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {seed}); {N_VEHICLES} vehicles")
 
 # %%
-runs = pd.concat([table1.table1(MODEL_PATHS, drives, av_every, [lane_changes], n_vehicles=N_VEHICLES, n_steps=STEPS,
-                            seed=s, data_root=DATA_ROOT) for s in LC_SEEDS], ignore_index=True)
+runs = pd.concat([table1.table1(MODEL_PATHS, drives, av_every, [lane_changes], n_vehicles=N_VEHICLES,
+                                n_steps=STEPS, seed=s, data_root=DATA_ROOT) for s in LC_SEEDS], ignore_index=True)
 REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, lc_seeds=LC_SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS))
 outputs.save_table(runs, out_dir / "lane_change_seeds_runs", REC)

@@ -105,7 +105,7 @@ print(f"{len(SEEDS)} model(s): {list(TAGS)}; lane-change sets {LANES}; {N_VEHICL
 
 # %%
 runs = table1.table1(MODEL_PATHS, drives, av_every, LANES, n_vehicles=N_VEHICLES, n_steps=STEPS, seed=seed,
-                 data_root=DATA_ROOT)
+                     data_root=DATA_ROOT)
 REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, lane_changes=LANES),
                 paper_table1=table1.PAPER_TABLE1)

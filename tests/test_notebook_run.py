@@ -36,10 +36,10 @@ NOTEBOOKS = sorted(p.stem for p in NB_DIR.glob("*.ipynb"))
 
 
 def _run(notebook: str, **passed):
-    """``begin`` and ``check_common`` as the notebook's validation cell calls them, with ``passed`` injected."""
+    """``begin`` and ``check_common`` as ``start`` (every validation cell) calls them, with ``passed`` injected."""
     ns = declared_parameters(notebook) | passed
     nb = begin(notebook, ns)
-    common = nb.check_common(ns["smoke"], ns["out_dir"], ns.get("models_dir"), ns["data_root"], ns["seed"],
+    common = nb.check_common(ns["smoke"], ns["out_dir"], ns.get("models_dir"), ns["data_root"], ns.get("seed", 0),
                              models="models_dir" in nb.defaults)
     assert (common.out_dir, common.models_dir) == (nb.out_dir, nb.models_dir)
     return nb

@@ -23,7 +23,7 @@ import functools
 from collections.abc import Iterable, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
+from types import MappingProxyType, SimpleNamespace
 from typing import Any
 
 from . import records
@@ -46,7 +46,7 @@ class Run:
 
     notebook: str
     params: Mapping[str, Any]
-    """Every declared parameter, checked, in the parameters cell's order: what the records name."""
+    """Every declared parameter, checked, in the parameters cell's order (read-only): what the records name."""
     smoke: bool
     out_dir: Path
     """The folder the run writes into (absolute; made by :func:`start`)."""
@@ -175,7 +175,7 @@ def start(notebook: str, namespace: MutableMapping[str, Any], spec: Mapping[str,
     if models is not None:
         given = eff.seeds if models == "seeds" and "seeds" in cut else values[models]
         seeds = tuple(given) if isinstance(given, list | tuple) else (given,)
-    return Run(notebook=notebook, params=values, smoke=common.smoke, out_dir=common.out_dir, data_root=data,
-               models_dir=models_folder, seed=common.seed if "seed" in declared else None, effective=eff,
-               where=where, model_seeds=seeds, speed_planner=values.get("speed_planner", True),
+    return Run(notebook=notebook, params=MappingProxyType(values), smoke=common.smoke, out_dir=common.out_dir,
+               data_root=data, models_dir=models_folder, seed=common.seed if "seed" in declared else None,
+               effective=eff, where=where, model_seeds=seeds, speed_planner=values.get("speed_planner", True),
                paper_settings=paper_settings)

@@ -116,3 +116,13 @@ def test_the_record_names_the_runs_parameters_and_seed(tmp_path):
     assert rec["seed"] == 4 and rec["note"] == "x"
     assert rec["parameters"]["suffix"] == "_x" and rec["parameters"]["seed"] == 4
     assert set(rec["parameters"]) == set(declared_parameters("fig5_av_gap"))
+
+
+def test_the_cell_again_in_a_live_session(tmp_path):
+    """Run again after the notebook ran: the names its cells bind are not unknown parameters, a new name is."""
+    ns = declared_parameters("smoothing") | {"out_dir": str(tmp_path / "out"), "models_dir": str(tmp_path / "m")}
+    ns["NB"] = start("smoothing", ns, SMOOTHING)
+    ns |= {"DATA_ROOT": None, "SEEDS": [0, 1], "smoothing": object()}
+    assert start("smoothing", ns, SMOOTHING).out_dir == (tmp_path / "out").resolve()
+    with pytest.raises(ParameterError, match="'vmax'"):
+        start("smoothing", ns | {"vmax": 3}, SMOOTHING)

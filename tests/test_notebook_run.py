@@ -67,8 +67,8 @@ def test_what_is_not_a_passed_parameter_is_not_unknown():
                                               "__builtins__": {}, "In": [""], "Out": {}}
     nb = begin("fig5_av_gap", ns)
     assert nb.overrides == {} and not nb.named
-    # the cell again, after the notebook ran (NB, PARAMS, MODEL, ... exist): no error; a new name still fails
-    ns |= {"NB": nb, "PARAMS": {"a": 1}, "TAG": "planner_seed0", "first": 1}
+    # the cell again, after the notebook ran (NB, DATA_ROOT, MODEL, ... exist): no error; a new name still fails
+    ns |= {"NB": nb, "DATA_ROOT": "x", "TAG": "planner_seed0", "first": 1}
     begin("fig5_av_gap", ns)
     with pytest.raises(ParameterError, match="'vmax'"):
         begin("fig5_av_gap", ns | {"vmax": 3})

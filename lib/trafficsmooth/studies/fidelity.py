@@ -31,7 +31,7 @@ from ..data.drives import eval_drive, file_sha256, load_drive
 from ..evaluation.evaluate import simulate
 from ..evaluation.jobs import keep_record, models_idm_set, run_jobs
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
-from ..evaluation.smoothing import ROAD_COLUMNS, road_smoothing, road_stretch
+from ..evaluation.smoothing import LAGGED_COLUMNS, common_span, lagged_smoothing, run_lags
 from ..sim.idm import idm_params
 from ..sim.simulator import AV, Platoon
 from .table1 import PAPER_TABLE1, RUN_COLUMNS, table1_jobs, table1_row
@@ -66,36 +66,47 @@ def common_window(recs: Sequence[Recorder], slots: Sequence[int]) -> tuple[float
     return t0, t1
 
 
-def slot_smoothing(rec: Recorder, window: tuple[float, float], road: tuple[float, float] | None = None
-                   ) -> pd.DataFrame:
-    """Smoothing metrics of every slot (0 = trajectory leader) of a run without lane changes, over ``window``
-    (and over the stretch of road ``road``, by default the run's own).
-
-    Columns: ``slot``, ``kind`` (leader / human / av), ``av_number`` (1, 2, ... for AVs, 0 otherwise),
-    :data:`SMOOTHING_METRICS`, and the same metrics on one stretch of road for every vehicle with the ratios to
-    the vehicle ahead and to the AV ahead (:func:`trafficsmooth.evaluation.smoothing.road_smoothing`,
-    :data:`~trafficsmooth.evaluation.smoothing.ROAD_COLUMNS`). Empty when the window is empty.
-    """
+def slot_series(rec: Recorder) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The slots of a run without lane changes in platoon order (0 = trajectory leader) and their speed,
+    acceleration and wave part (speed minus its centred :data:`WAVE_TREND_S` moving average), (n_samples,
+    n_slots) each, and their kinds."""
     n, dt = rec.n, rec.dt
-    t = np.arange(n) * dt
-    sel = (t >= window[0]) & (t <= window[1])
     kinds = rec.kind[0]
     cols = np.flatnonzero(kinds >= 0)
+    v, a = rec.v[:n][:, cols], rec.a[:n][:, cols]
+    trend = pd.DataFrame(v).rolling(round(WAVE_TREND_S / dt), center=True, min_periods=1).mean().to_numpy()
+    return cols, v, a, v - trend, kinds[cols]
+
+
+def slot_smoothing(rec: Recorder, window: tuple[float, float], lags: np.ndarray | None = None,
+                   span: float | None = None) -> pd.DataFrame:
+    """Smoothing metrics of every slot (0 = trajectory leader) of a run without lane changes, over ``window``,
+    and over each vehicle's window shifted by its lag behind the leader (``lags``, s, per slot; by default the
+    run's own, :func:`~trafficsmooth.evaluation.smoothing.run_lags`) for ``span`` s (by default the longest that
+    fits).
+
+    Columns: ``slot``, ``kind`` (leader / human / av), ``av_number`` (1, 2, ... for AVs, 0 otherwise),
+    :data:`SMOOTHING_METRICS`, and the lagged metrics with the ratios to the vehicle ahead and to the AV ahead
+    (:func:`trafficsmooth.evaluation.smoothing.lagged_smoothing`,
+    :data:`~trafficsmooth.evaluation.smoothing.LAGGED_COLUMNS`). Empty when the window is empty.
+    """
+    t = np.arange(rec.n) * rec.dt
+    sel = (t >= window[0]) & (t <= window[1])
     if sel.sum() < 3:
-        return pd.DataFrame(columns=["slot", "kind", "av_number", *SMOOTHING_METRICS, *ROAD_COLUMNS])
-    v = rec.v[:n][:, cols]
-    a = rec.a[:n][:, cols]
-    trend = pd.DataFrame(v).rolling(int(round(WAVE_TREND_S / dt)), center=True, min_periods=1).mean().to_numpy()
-    av_number = np.cumsum(kinds[cols] == AV) * (kinds[cols] == AV)
+        return pd.DataFrame(columns=["slot", "kind", "av_number", *SMOOTHING_METRICS, *LAGGED_COLUMNS])
+    cols, v, a, wave, kinds = slot_series(rec)
+    av_number = np.cumsum(kinds == AV) * (kinds == AV)
     table = pd.DataFrame({
         "slot": cols,
-        "kind": np.array(["leader", "human", "av"])[kinds[cols]],
+        "kind": np.array(["leader", "human", "av"])[kinds],
         "av_number": av_number,
         "speed_std_m_s": v[sel].std(axis=0),
         "accel_rms_m_s2": np.sqrt((a[sel] ** 2).mean(axis=0)),
-        "wave_std_m_s": (v - trend)[sel].std(axis=0),
+        "wave_std_m_s": wave[sel].std(axis=0),
     })
-    return pd.concat([table, road_smoothing(rec, window, trend, cols, av_number, road)], axis=1)
+    lags = run_lags(rec, window, wave) if lags is None else lags
+    span = common_span([rec], window, [lags]) if span is None else span
+    return pd.concat([table, lagged_smoothing(rec, window, v, a, wave, lags, span, av_number)], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -147,16 +158,18 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
 def _drive_smoothing(drive, drive_index: int, rl_recs: Mapping[tuple[int, int], Recorder], n_vehicles: int,
                      kw: dict) -> list[pd.DataFrame]:
     """Per-slot smoothing of one drive's RL runs ``{(seed, av_every): record}`` and of its all-IDM platoon,
-    over their common window and their common stretch of road."""
+    over their common window, and over each vehicle's lag-shifted window of one common span."""
     idm_rec = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kw).recorder
     av_slots = sorted({int(c) for r in rl_recs.values() for c in np.flatnonzero(r.kind[0] == AV)})
     window = common_window([idm_rec, *rl_recs.values()], av_slots)
     extra = dict(drive_index=drive_index, window_start_s=window[0], window_end_s=window[1])
-    road = road_stretch([idm_rec, *rl_recs.values()], window)
-    base = slot_smoothing(idm_rec, window, road)
+    recs = [idm_rec, *rl_recs.values()]
+    lags = [run_lags(r, window, slot_series(r)[3]) for r in recs]
+    span = common_span(recs, window, lags)  # one span for every run: the same part of the leader's drive
+    base = slot_smoothing(idm_rec, window, lags[0], span)
     out = [base.assign(controller="idm", model_seed=-1, av_every=k, **extra) for k in sorted({k for _, k in rl_recs})]
-    out += [slot_smoothing(r, window, road).assign(controller="rl", model_seed=s, av_every=k, **extra)
-            for (s, k), r in rl_recs.items()]
+    out += [slot_smoothing(r, window, lag, span).assign(controller="rl", model_seed=s, av_every=k, **extra)
+            for ((s, k), r), lag in zip(rl_recs.items(), lags[1:], strict=True)]
     return out
 
 
@@ -358,9 +371,9 @@ def smoothing_profiles(smoothing: pd.DataFrame, drive_index: int, metric: str = 
 
 def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) -> pd.DataFrame:
     """The Fig. 2 table: the trajectory leader and each AV (in platoon order), every smoothing metric as mean
-    and std over model seeds, with the same slot's value in the all-IDM platoon beside it; the metrics on one
-    stretch of road for every vehicle and the ratios to the vehicle ahead and the AV ahead too (where the
-    smoothing table has them: :func:`trafficsmooth.evaluation.smoothing.road_smoothing`)."""
+    and std over model seeds, with the same slot's value in the all-IDM platoon beside it; each vehicle's
+    metrics over its lag-shifted window and the ratios to the vehicle ahead and the AV ahead too (where the
+    smoothing table has them: :func:`trafficsmooth.evaluation.smoothing.lagged_smoothing`)."""
     s = smoothing[(smoothing["drive_index"] == drive_index) & (smoothing["av_every"] == av_every)]
     rl = s[(s["controller"] == "rl") & s["kind"].isin(["leader", "av"])]
     base = s[s["controller"] == "idm"].drop_duplicates("slot").set_index("slot")
@@ -368,7 +381,7 @@ def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) 
     for slot, g in rl.groupby("slot", sort=True):
         n = int(g["av_number"].iloc[0])
         row = {"vehicle": "trajectory leader" if n == 0 else f"AV {n}", "slot": int(slot), "n_seeds": len(g)}
-        for m in (*SMOOTHING_METRICS, *(c for c in ROAD_COLUMNS[2:] if c in s.columns)):
+        for m in (*SMOOTHING_METRICS, *(c for c in LAGGED_COLUMNS if c in s.columns)):
             row[f"{m}_mean"] = float(g[m].mean())
             row[f"{m}_std"] = float(g[m].std()) if len(g) > 1 else float("nan")
             row[f"{m}_all_idm"] = float(base[m].get(slot, np.nan)) if len(base) else float("nan")

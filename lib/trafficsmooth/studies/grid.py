@@ -1,23 +1,16 @@
-"""Training grids: named configurations (overrides of :class:`~trafficsmooth.rl.train.TrainSettings`) x seeds.
+"""Training grids (TOML): train on local processes or Ray Tune, status, evaluate.
 
-A grid is a TOML file (see ``grids/fidelity.toml``)::
-
-    name = "fidelity"
-    dir = "models/fidelity/{config}/seed{seed}"   # where each trial's model goes (relative to the repo)
-    first_seeds = 2                                  # these seeds of every config run before the others
-
-    [[config]]
-    name = "spawn_authors"
-    overrides = { spawn = "authors" }
-    seeds = [0, 1, 2, 3]
-    dir = "models/planner_seed{seed}"                # optional: this config's own folder template
+The local runner: the trials of a spec file (:mod:`trafficsmooth.studies.trial_spec`, TOML in ``grids/``)
+trained as local processes, one per trial; and the command line of every spec file.
 
 Every trial writes what :mod:`trafficsmooth.train` writes. ``python -m trafficsmooth.grid train GRID`` runs
 the trials that are not finished, ``--jobs`` at a time (one process per trial, one core each), in the
-order: the first ``first_seeds`` seeds of every config in file order, then the remaining seeds. A trial
-whose sidecar matches its settings and the data is skipped; a killed one resumes from its last
-checkpoint. ``status`` lists every trial and whether it is done; ``evaluate`` scores the finished models
-of every configuration on Table I and the smoothing metrics (:func:`trafficsmooth.studies.fidelity.evaluate_grid`).
+order of :meth:`~trafficsmooth.studies.trial_spec.Grid.trials`: the first ``first_seeds`` seeds of every
+config in file order, then the remaining seeds. A trial whose sidecar matches its settings and the data is
+skipped; a killed one resumes from its last checkpoint. ``train --runner ray`` trains the same trials on Ray
+Tune instead (:mod:`trafficsmooth.studies.sweep`; a local Ray, or a cluster with ``--address``). ``status``
+lists every trial and whether it is done; ``evaluate`` scores the finished models of every configuration
+on Table I and the smoothing metrics (:func:`trafficsmooth.studies.fidelity.evaluate_grid`).
 """
 
 from __future__ import annotations
@@ -27,137 +20,26 @@ import os
 import subprocess
 import sys
 import time
-import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
-from typing import Any
 
 from ..common import cli
 from ..common.paths import FIGURES_DIR, REPO_ROOT
-from ..rl.sidecars import cached_model, model_differences
-from ..rl.train import SETTING_CHOICES, TrainSettings
+from ..rl.sidecars import model_differences
+from ..rl.train import TrainSettings
+from . import sweep
 from .fidelity import evaluate_grid
-
-
-@dataclass(frozen=True)
-class Trial:
-    config: str
-    seed: int
-    settings: TrainSettings
-    out_dir: Path
-
-    @property
-    def label(self) -> str:
-        return f"{self.config}/seed{self.seed}"
-
-
-@dataclass(frozen=True)
-class GridConfig:
-    name: str
-    overrides: dict
-    seeds: tuple[int, ...]
-    dir_template: str
-
-    def settings(self, seed: int) -> TrainSettings:
-        return TrainSettings(seed=seed, **self.overrides)
-
-    def out_dir(self, seed: int) -> Path:
-        return REPO_ROOT / self.dir_template.format(config=self.name, seed=seed)
-
-    def finished_models(self, data_root: str | None = None) -> dict[int, Path]:
-        """``{seed: model.zip}`` of the seeds whose training is finished (sidecar matches settings and data)."""
-        found = {s: cached_model(self.settings(s), self.out_dir(s), data_root) for s in self.seeds}
-        return {s: p for s, p in found.items() if p is not None}
-
-
-@dataclass(frozen=True)
-class Grid:
-    name: str
-    configs: tuple[GridConfig, ...]
-    first_seeds: int
-    path: Path
-
-    def config(self, name: str) -> GridConfig:
-        for c in self.configs:
-            if c.name == name:
-                return c
-        raise KeyError(f"{self.path}: no configuration named {name!r}; have {[c.name for c in self.configs]}")
-
-    def trials(self) -> list[Trial]:
-        """Every trial, in run order."""
-        first = [(c, s) for c in self.configs for s in c.seeds[: self.first_seeds]]
-        rest = [(c, s) for c in self.configs for s in c.seeds[self.first_seeds:]]
-        return [Trial(c.name, s, c.settings(s), c.out_dir(s)) for c, s in first + rest]
-
-
-SETTING_TYPES = {f.name: type(getattr(TrainSettings(), f.name)) for f in fields(TrainSettings)}
-"""The type of every setting a grid or sweep file may set (a float setting also takes an integer)."""
-
-
-def check_setting(key: str, value: Any) -> Any:
-    """``value`` for the TrainSettings field ``key`` (an integer made float where a float is wanted), or
-    ValueError naming the setting and what is allowed; shared by grid files and sweep files."""
-    if key not in SETTING_TYPES:
-        raise ValueError(f"unknown setting {key!r}; allowed: {', '.join(sorted(SETTING_TYPES))}")
-    want = SETTING_TYPES[key]
-    if want is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if type(value) is not want:
-        raise ValueError(f"setting {key!r} must be {want.__name__}, got {value!r}")
-    if key in SETTING_CHOICES and value not in SETTING_CHOICES[key]:
-        raise ValueError(f"setting {key!r} must be one of {SETTING_CHOICES[key]}, got {value!r}")
-    return value
-
-
-def _check_overrides(path: Path, cname: str, overrides: dict) -> dict:
-    out = {}
-    for k, v in overrides.items():
-        if k == "seed":
-            raise ValueError(f"{path}: config {cname!r}: give seeds in 'seeds', not in overrides")
-        try:
-            out[k] = check_setting(k, v)
-        except ValueError as e:
-            raise ValueError(f"{path}: config {cname!r}: {e}") from None
-    TrainSettings(**out).validate()
-    return out
-
-
-def load_grid(path: str | os.PathLike) -> Grid:
-    """Read and check a grid file; errors name the file, the configuration and the key."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no grid file at {path}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{path}: not valid TOML: {e}") from None
-    unknown = set(raw) - {"name", "dir", "first_seeds", "config", "description"}
-    if unknown:
-        raise ValueError(f"{path}: unknown top-level keys {sorted(unknown)}")
-    default_dir = raw.get("dir", "models/{grid}/{config}/seed{seed}")
-    configs = []
-    for i, c in enumerate(raw.get("config", [])):
-        if "name" not in c:
-            raise ValueError(f"{path}: config #{i + 1} has no name")
-        bad = set(c) - {"name", "overrides", "seeds", "dir", "description"}
-        if bad:
-            raise ValueError(f"{path}: config {c['name']!r}: unknown keys {sorted(bad)}")
-        seeds = c.get("seeds", [0, 1])
-        if not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
-            raise ValueError(f"{path}: config {c['name']!r}: seeds must be a non-empty list of integers >= 0")
-        template = c.get("dir", default_dir).replace("{grid}", raw.get("name", path.stem))
-        configs.append(GridConfig(c["name"], _check_overrides(path, c["name"], c.get("overrides", {})),
-                                  tuple(seeds), template))
-    if not configs:
-        raise ValueError(f"{path}: the grid has no [[config]] entry")
-    names = [c.name for c in configs]
-    if len(set(names)) != len(names):
-        raise ValueError(f"{path}: configuration names repeat: {names}")
-    return Grid(raw.get("name", path.stem), tuple(configs), int(raw.get("first_seeds", 2)), path)
-
-
-def is_done(trial: Trial, data_root: str | None = None) -> bool:
-    return cached_model(trial.settings, trial.out_dir, data_root) is not None
+from .trial_spec import (  # noqa: F401  (the names other modules import from here)
+    SETTING_TYPES,
+    Grid,
+    GridConfig,
+    SpecError,
+    Trial,
+    check_setting,
+    is_done,
+    load_grid,
+    pending,
+)
 
 
 def _command(trial: Trial, data_root: str | None, overwrite: bool = False) -> list[str]:
@@ -197,10 +79,9 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
     failed: set[Path] = set()
 
     def todo() -> list[Trial]:
-        g = load_grid(grid.path)
         busy = {t.out_dir for t, _, _ in running} | failed
-        return [t for t in g.trials() if (only is None or t.config in only) and t.out_dir not in busy
-                and not _running_elsewhere(t) and not is_done(t, data_root)]
+        return [t for t in pending(load_grid(grid.path), data_root, only)
+                if t.out_dir not in busy and not _running_elsewhere(t)]
 
     def elsewhere() -> int:
         mine = {t.out_dir for t, _, _ in running}
@@ -248,7 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("command", choices=["train", "status", "evaluate"],
                     help="train the unfinished trials, list them, or evaluate the finished ones on Table I")
     ap.add_argument("grid", help="grid file (TOML), e.g. grids/fidelity.toml")
-    ap.add_argument("--jobs", type=cli.int_arg(1), default=2, help="trainings at a time (one core each, >= 1)")
+    ap.add_argument("--jobs", type=cli.int_arg(1), default=2,
+                    help="train, local runner: trainings at a time (one core each, >= 1)")
+    ap.add_argument("--runner", choices=["local", "ray"], default="local",
+                    help="train: local processes (default) or Ray Tune (the sweep's runner; needs ray[tune])")
+    ap.add_argument("--cpus", type=cli.int_arg(1), default=None,
+                    help="train --runner ray: CPUs of the local Ray (default: all); one per trial")
+    ap.add_argument("--address", default=None,
+                    help="train --runner ray: an existing Ray cluster ('auto' or host:port)")
     ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
     ap.add_argument("--overwrite", action="store_true",
                     help="train: replace trial models of other settings (e.g. after raising iterations in the file)")
@@ -258,6 +146,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="evaluate: folder of the per-configuration results (default figures/fidelity)")
     ap.add_argument("--data-root", default=None)
     args = ap.parse_args(argv)
+    if args.runner != "ray":
+        for flag in ("cpus", "address"):
+            if getattr(args, flag) is not None:
+                raise ValueError(f"--{flag}: only with train --runner ray")
     grid = load_grid(args.grid)
     if args.command == "status":
         for t in grid.trials():
@@ -271,6 +163,11 @@ def main(argv: list[str] | None = None) -> int:
         _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only,
                                       eval_spawn_authors=args.eval_spawn_authors)
         print(summary.to_string(index=False))
+        return 0
+    if args.runner == "ray":
+        ran = sweep.train_sweep(grid, args.cpus, args.address, args.data_root, overwrite=args.overwrite,
+                                only=args.only)
+        print(f"grid {grid.name}: {len(ran)} trial(s) trained on Ray Tune", flush=True)
         return 0
     train_grid(grid, args.jobs, args.data_root, args.only, args.overwrite)
     return 0

@@ -91,10 +91,10 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
     try:
         while True:
             while len(running) + elsewhere() < jobs:
-                pending = todo()
-                if not pending:
+                queue = todo()
+                if not queue:
                     break
-                t = pending[0]
+                t = queue[0]
                 t.out_dir.mkdir(parents=True, exist_ok=True)
                 log = open(t.out_dir / "train.log", "a")
                 p = subprocess.Popen(_command(t, data_root, overwrite), stdout=log, stderr=subprocess.STDOUT)

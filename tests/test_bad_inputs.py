@@ -226,7 +226,7 @@ def test_an_eval_index_out_of_range_names_the_flag(capsys):
 @pytest.mark.parametrize(("module", "argv", "flag"), [
     ("stress", ["--seed", "-1"], "--seed"), ("stress", ["--profiles", "0"], "--profiles"),
     ("grid", ["status", "grids/fidelity.toml", "--jobs", "0"], "--jobs"),
-    ("sweep", ["s.yaml", "--cpus", "0"], "--cpus"),
+    ("sweep", ["s.toml", "--cpus", "0"], "--cpus"), ("grid", ["train", "g.toml", "--cpus", "0"], "--cpus"),
 ])
 def test_integer_flags_of_the_other_commands_name_the_flag(capsys, module, argv, flag):
     import importlib

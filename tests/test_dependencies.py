@@ -170,7 +170,7 @@ def test_every_third_party_import_is_declared():
     assert fallbacks == set(FALLBACKS), "a fallback is no longer imported: drop it from FALLBACKS"
 
 
-@pytest.mark.parametrize("top", ["numba", "onnx", "onnxruntime", "ray", "yaml", "scipy", "matplotlib"])
+@pytest.mark.parametrize("top", ["numba", "onnx", "onnxruntime", "ray", "scipy", "matplotlib"])
 def test_the_optional_parts_are_extras(top):
     groups = declared()
     assert normalise(DISTRIBUTIONS.get(top, top)) in set().union(*(v for k, v in groups.items() if k != "base"))

@@ -18,8 +18,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("trafficsmooth.evaluate", "whole-drive evaluation of a controller (idm, rl, fs, pi, onnx)"),
     "train": ("trafficsmooth.train", "PPO training of the policy, resumable"),
     "export": ("trafficsmooth.export", "ONNX export of a trained policy"),
-    "grid": ("trafficsmooth.grid", "training grids (TOML): train, status, evaluate"),
-    "sweep": ("trafficsmooth.sweep", "sweeps of trainings on Ray Tune"),
+    "grid": ("trafficsmooth.grid", "training grids (TOML): train (local processes or Ray Tune), status, evaluate"),
+    "sweep": ("trafficsmooth.sweep", "a grid file trained on Ray Tune, then its results table"),
     "stress": ("trafficsmooth.stress", "fuzzed leader profiles through the simulator and its failsafes"),
     "data": ("trafficsmooth.data.__main__", "I-24 data utilities: check, catalogue"),
 }

@@ -1,4 +1,5 @@
-"""Command line ``python -m trafficsmooth.grid``: training grids (TOML): train, status, evaluate.
+"""Command line ``python -m trafficsmooth.grid``: training grids (TOML): train (local processes or
+Ray Tune), status, evaluate.
 
 Entry point only: the code is in :mod:`trafficsmooth.studies.grid`.
 """

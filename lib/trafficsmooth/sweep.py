@@ -1,4 +1,5 @@
-"""Command line ``python -m trafficsmooth.sweep``: sweeps of trainings on Ray Tune.
+"""Command line ``python -m trafficsmooth.sweep``: a grid file (TOML) trained on Ray Tune, then
+its results table.
 
 Entry point only: the code is in :mod:`trafficsmooth.studies.sweep`.
 """

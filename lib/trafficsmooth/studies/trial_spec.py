@@ -304,8 +304,8 @@ def load_grid(path: str | os.PathLike) -> Grid:
     name."""
     path = Path(path)
     if path.suffix in (".yaml", ".yml"):
-        raise SpecError(f"{path}: sweep files are TOML now, the same format as grid files (see "
-                        f"grids/gap_closing.toml, the former sweeps/gap_closing.yaml, and README 'Grids of trainings')")
+        raise SpecError(f"{path}: sweep files are TOML now, the same format as grid files (see grids/gap_closing.toml, "
+                        f"the former sweeps/gap_closing.yaml, and README 'Grids and sweeps of trainings')")
     try:
         raw = tomllib.loads(path.read_text())
     except FileNotFoundError:

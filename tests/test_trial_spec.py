@@ -292,3 +292,17 @@ def test_a_trial_is_its_configs_settings_and_folder(tmp_path):
     g = load_grid(_two_configs(tmp_path))
     t = g.trials()[1]
     assert t == g.config(t.config).trial(t.seed) and t.name == t.label == "gap_closing_accel=1.0/seed2"
+
+
+def test_grid_train_with_the_ray_runner_and_the_sweeps_status(tmp_path, monkeypatch, capsys):
+    path = _two_configs(tmp_path)
+    g = load_grid(path)
+    given = []
+    monkeypatch.setattr(sweep, "_import_ray", lambda: (type("FakeRay", (), {"is_initialized": lambda: True}), None))
+    monkeypatch.setattr(sweep, "_fit", lambda tune, name, todo, *a: given.extend(t.label for t in todo))
+    assert cli.run(grid.main, ["train", str(path), "--runner", "ray", "--cpus", "2", "--only", "a"]) == 0
+    assert given == ["a/seed0", "a/seed1"]
+    assert "grid both: 2 trial(s) trained on Ray Tune" in capsys.readouterr().out
+    assert cli.run(sweep.main, [str(path), "--status"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[:2] for line in lines] == [["todo", t.label] for t in g.trials()]

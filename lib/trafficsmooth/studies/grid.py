@@ -27,7 +27,6 @@ from ..common import cli
 from ..common.paths import FIGURES_DIR, REPO_ROOT
 from ..rl.sidecars import model_differences
 from ..rl.train import TrainSettings
-from . import sweep
 from .fidelity import evaluate_grid
 from .trial_spec import (  # noqa: F401  (the names other modules import from here)
     SETTING_TYPES,
@@ -165,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         print(summary.to_string(index=False))
         return 0
     if args.runner == "ray":
+        from . import sweep  # the Ray runner; ray itself is imported only when there is something to train
+
         ran = sweep.train_sweep(grid, args.cpus, args.address, args.data_root, overwrite=args.overwrite,
                                 only=args.only)
         print(f"grid {grid.name}: {len(ran)} trial(s) trained on Ray Tune", flush=True)

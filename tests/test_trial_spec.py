@@ -154,6 +154,8 @@ BAD = [
     ('[[config]]\nname = "a"\nextra = 1\n', "unknown key(s) ['extra']; allowed: name, description"),
     ('colour = "red"\n[[config]]\nname = "a"\n', "unknown top-level key(s) ['colour']; allowed:"),
     ('[[config]]\nname = "a"\n[evaluation]\nvehicles = 3\n', "unknown evaluation key(s) ['vehicles']"),
+    ('[[config]]\nname = "a"\n[evaluation]\nn_vehicles = "many"\n', "evaluation 'n_vehicles' must be an integer"),
+    ('[[config]]\nname = "a"\n[evaluation]\ndrives = []\n', "evaluation 'drives' must be a non-empty list"),
     ('[[config]]\nname = "a"\noverrides = { spwan = "authors" }\n', "unknown setting 'spwan'; allowed:"),
     ('overrides = { iterations = "many" }\n[[config]]\nname = "a"\n', "setting 'iterations' must be int"),
     ('[[config]]\nname = "a"\noverrides = { spawn = "nearest" }\n', "setting 'spawn' must be one of"),

@@ -236,6 +236,21 @@ def _evaluation(path: Path, value: Any) -> dict | None:
     bad = sorted(set(value) - set(EVALUATION_KEYS))
     if bad:
         raise SpecError(f"{path}: unknown evaluation key(s) {bad}; allowed: {', '.join(EVALUATION_KEYS)}")
+
+    def whole(v: Any, least: int) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= least
+
+    checks = {"n_vehicles": (lambda v: whole(v, 2), "an integer >= 2"),
+              "n_steps": (lambda v: whole(v, 1), "an integer >= 1 (absent: whole drives)"),
+              "drives": (lambda v: isinstance(v, list) and v and all(whole(d, 1) for d in v),
+                         "a non-empty list of evaluation drive indices >= 1"),
+              "av_every": (lambda v: isinstance(v, list) and v and all(whole(d, 1) for d in v),
+                           "a non-empty list of integers >= 1 (one AV every N vehicles)"),
+              "lane_changes": (lambda v: isinstance(v, list) and v and all(isinstance(m, str) for m in v),
+                               'a non-empty list of lane-change models ("none" for none)')}
+    for key, (ok, allowed) in checks.items():
+        if key in value and not ok(value[key]):
+            raise SpecError(f"{path}: evaluation {key!r} must be {allowed}, got {value[key]!r}")
     return dict(value)
 
 

@@ -308,3 +308,8 @@ def test_grid_train_with_the_ray_runner_and_the_sweeps_status(tmp_path, monkeypa
     assert cli.run(sweep.main, [str(path), "--status"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[:2] for line in lines] == [["todo", t.label] for t in g.trials()]
+
+
+def test_a_trial_built_by_hand_has_the_default_name(tmp_path):
+    t = trial_spec.Trial("a", 3, TrainSettings(seed=3), tmp_path)
+    assert t.label == "a/seed3" and t.axes == {}

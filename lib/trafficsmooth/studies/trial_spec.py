@@ -94,9 +94,14 @@ class Trial:
     seed: int
     settings: TrainSettings
     out_dir: Path
-    label: str
+    label: str = ""
+    """Its name; empty: the default, ``<config>/seed<seed>``."""
     axes: dict = field(default_factory=dict)
     """The product values of its configuration (``{}`` for a configuration without ``product``)."""
+
+    def __post_init__(self):
+        if not self.label:
+            object.__setattr__(self, "label", DEFAULT_TRIAL.format(config=self.config, seed=self.seed))
 
     @property
     def name(self) -> str:

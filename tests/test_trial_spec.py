@@ -305,9 +305,10 @@ def test_grid_train_with_the_ray_runner_and_the_sweeps_status(tmp_path, monkeypa
     assert cli.run(grid.main, ["train", str(path), "--runner", "ray", "--cpus", "2", "--only", "a"]) == 0
     assert given == ["a/seed0", "a/seed1"]
     assert "grid both: 2 trial(s) trained on Ray Tune" in capsys.readouterr().out
-    assert cli.run(sweep.main, [str(path), "--status"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert [line.split()[:2] for line in lines] == [["todo", t.label] for t in g.trials()]
+    for main, argv in ((sweep.main, [str(path), "--status"]), (grid.main, ["status", str(path)])):
+        assert cli.run(main, argv) == 0  # folders outside the repository too
+        lines = capsys.readouterr().out.splitlines()
+        assert [line.split() for line in lines] == [["todo", t.label, str(t.out_dir)] for t in g.trials()]
 
 
 def test_a_trial_built_by_hand_has_the_default_name(tmp_path):

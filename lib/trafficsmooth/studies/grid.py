@@ -24,7 +24,8 @@ from dataclasses import fields
 from pathlib import Path
 
 from ..common import cli
-from ..common.paths import FIGURES_DIR, REPO_ROOT
+from ..common.outputs import portable_path
+from ..common.paths import FIGURES_DIR, REPO_ROOT  # noqa: F401  (REPO_ROOT: read as grid.REPO_ROOT)
 from ..rl.sidecars import model_differences
 from ..rl.train import TrainSettings
 from .fidelity import evaluate_grid
@@ -156,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             state = "todo" if diffs is None else "done" if not diffs else "differs"
             note = (f"  (a model of other settings: {'; '.join(diffs)}; grid train --overwrite replaces it)"
                     if diffs else "")
-            print(f"{state:7s}  {t.label:40s}  {t.out_dir.relative_to(REPO_ROOT)}{note}")
+            print(f"{state:7s}  {t.label:40s}  {portable_path(t.out_dir)}{note}")
         return 0
     if args.command == "evaluate":
         _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only,

@@ -81,3 +81,24 @@ def test_a_trained_set_speed_policy_reads_its_action_type_back(tmp_path):
     m = compare(load_drive(eval_drive(6)), 20, 10, controller, n_steps=600)
     assert np.isfinite(m["mpg_gain_pct"]) and m["collisions"] == 0
     assert controller.acc is not None and np.all((controller.acc.set_speed >= 0) & (controller.acc.set_speed <= 36))
+
+
+def test_an_exported_set_speed_policy_runs_through_the_same_acc(tmp_path):
+    from trafficsmooth.data.drives import eval_drive, load_drive
+    from trafficsmooth.evaluation.evaluate import compare
+    from trafficsmooth.rl.export import OnnxController, export_onnx, read_metadata
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed",
+                                acc_time_gap=2.2, speed_planner=False, seed=1), tmp_path / "m")
+    onnx_path = export_onnx(model, tmp_path / "policy.onnx")
+    meta = read_metadata(onnx_path)
+    assert meta["action_type"] == "acc_set_speed" and meta["acc_time_gap"] == 2.2
+    assert meta["action"]["span_m_s"] == SET_SPEED_SPAN and meta["action"]["acc_parameters"]["speed_gain"] == 0.4
+    onnx = OnnxController(onnx_path)
+    assert onnx.action_type == "acc_set_speed" and onnx.acc_time_gap == 2.2
+    drive = load_drive(eval_drive(5))
+    a = compare(drive, 20, 10, PolicyController.load(model), n_steps=500)
+    b = compare(drive, 20, 10, onnx, n_steps=500)
+    assert b["system_mpg"] == pytest.approx(a["system_mpg"], rel=1e-6)

@@ -2,9 +2,11 @@
 
 The graph maps ``obs`` (batch, n_obs) float32, the observation of :mod:`trafficsmooth.rl.env` (scaled and
 clipped to [-1, 1]; with a value-augmented model only its first ``n_policy_obs`` entries are read) to
-``accel`` (batch, 1) float32, the mean commanded acceleration in m/s^2 before the AV wrappers. The ONNX
+``accel`` (batch, 1) float32, the mean commanded acceleration in m/s^2 before the AV wrappers (for a policy
+trained with ``action=acc_set_speed``, the ACC set-speed action in [-1, 1]; ``action_type`` says which). The ONNX
 metadata carries what a car needs to build the input and interpret the output (JSON strings):
-``observation_layout`` (index, entry, unit, scale), ``action`` (unit and wrapper bounds), ``speed_planner``,
+``observation_layout`` (index, entry, unit, scale), ``action`` (what the output is, its unit and bounds; for
+the ACC action the ACC's model, constants and gap setting), ``action_type``, ``acc_time_gap``, ``speed_planner``,
 ``gap_closing_accel``, ``gap_closing_min`` and ``gap_closing_time`` (h_max), ``action_repeat``, the source
 model's SHA-256 and its training parameters.
 
@@ -21,6 +23,7 @@ import argparse
 import json
 import sys
 import warnings
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -28,9 +31,11 @@ import torch as th
 
 from ..common import cli
 from ..common.outputs import atomic_path, blocking_file
+from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS
 from ..controllers.base import register
 from ..data.drives import file_sha256
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, GapClosing
+from .acc_action import SET_SPEED_SPAN
 from .env import ACTION_REPEAT
 from .observation import GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from .policy import BasePolicyController, PolicyController
@@ -86,8 +91,8 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
         record = read_sidecar(Path(model_path))
         meta = dict(
             observation_layout=observation_layout(), n_obs=n_obs, n_policy_obs=actor.n_policy_obs,
-            action=dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
-                        wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL]),
+            action=action_metadata(controller), action_type=controller.action_type,
+            acc_time_gap=controller.acc_time_gap,
             speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing.accel,
             gap_closing_min=controller.gap_closing.min_gap, gap_closing_time=controller.gap_closing.time_gap,
             action_repeat=ACTION_REPEAT, source_model=Path(model_path).name,
@@ -98,6 +103,20 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
             entry.key, entry.value = key, json.dumps(value)
         onnx.save(graph, str(tmp))
     return out
+
+
+def action_metadata(controller: BasePolicyController) -> dict:
+    """What the graph's output is: the commanded acceleration, or the ACC set-speed action with the ACC's model,
+    constants, gap setting and the set-speed rule (:mod:`trafficsmooth.rl.acc_action`)."""
+    if controller.action_type == "accel":
+        return dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
+                    wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
+    return dict(entry="ACC set-speed action u (mean of the policy): set speed = clip(v + span u, 0, max_set_speed) "
+                      "with v the AV's speed when it decides, held for action_repeat steps",
+                unit="1", clip=[-1.0, 1.0], span_m_s=SET_SPEED_SPAN, max_set_speed_m_s=MAX_SET_SPEED,
+                acc_model="Xiao, Wang & van Arem 2017 (TRR 2623), trafficsmooth.controllers.acc",
+                acc_time_gap_s=controller.acc_time_gap, acc_parameters=asdict(ACC_PARAMS),
+                acc_output_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
 
 
 def read_metadata(path: str | Path) -> dict:
@@ -141,7 +160,9 @@ class OnnxController(BasePolicyController):
             speed_planner=bool(meta.get("speed_planner", True) if speed_planner is None else speed_planner),
             action_repeat=int(meta.get("action_repeat", ACTION_REPEAT) if action_repeat is None else action_repeat),
             data_root=data_root,
-            gap_closing=metadata_gap_closing(meta) if gap_closing is None else gap_closing)
+            gap_closing=metadata_gap_closing(meta) if gap_closing is None else gap_closing,
+            action=str(meta.get("action_type", "accel")),
+            acc_time_gap=float(meta.get("acc_time_gap", TIME_GAP_SETTINGS[0])))
 
     @classmethod
     def make(cls, model: str | None = None, **kwargs) -> OnnxController:

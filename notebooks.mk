@@ -114,12 +114,13 @@ $(call output,train,$(FIG)/training_curves_noplanner.png,)
 $(FIG)/training_curves_noplanner.png: $(NOPLANNER_MODELS) $(NB)/train.ipynb $(call nb_lib,train) | $(STAMP)
 	$(call run_nb,train,train_noplanner,-p seeds "$(ABLATION_SEEDS)" -p iterations $(ITERATIONS) -p speed_planner False -p suffix _noplanner)
 
-# ---- data and models overview: fig3_eval_drives, training_drives, drive_catalogue; fuel_map, idm_string_stability
+# ---- data and models overview: fig3_eval_drives, training_drives, drive_catalogue; fuel_map, idm_string_stability,
+# acc_string_stability
 $(call output,data_overview,$(FIG)/fig3_eval_drives.png,fig3_eval_drives training_drives drive_catalogue)
 $(FIG)/fig3_eval_drives.png: $(NB)/data_overview.ipynb $(call nb_lib,data_overview) | $(STAMP)
 	$(call run_nb,data_overview,data_overview,)
 
-$(call output,models_overview,$(FIG)/fuel_map.png,fuel_map idm_string_stability)
+$(call output,models_overview,$(FIG)/fuel_map.png,fuel_map idm_string_stability acc_string_stability)
 $(FIG)/fuel_map.png: $(NB)/models_overview.ipynb $(call nb_lib,models_overview) | $(STAMP)
 	$(call run_nb,models_overview,models_overview,)
 

@@ -14,7 +14,7 @@
 # ---
 
 # %% [markdown]
-# # The models inside the simulation: fuel consumption and human-driver string stability
+# # The models inside the simulation: fuel consumption, human-driver and ACC string stability
 #
 # * `fuel_map`: fuel rate (gal/h) of the 2019 Toyota RAV4 polynomial model (§II-C, zero grade) over speed and
 #   acceleration, with the feasible-acceleration limit a_max(v) = b1 exp(−b2 v) + b3 of the same model file and
@@ -22,6 +22,8 @@
 # * `idm_string_stability`: the linear string-stability criterion f_v² − 2 f_v f_Δv − 2 f_s of the IDM at each
 #   equilibrium speed, for our two parameter sets: "authors" (the authors' code) and "paper18" (adjusted so the
 #   boundary is the paper's claimed 18 m/s, §II-D). Negative = string-unstable.
+# * `acc_string_stability`: the same criterion for the adaptive cruise control's three gap laws
+#   (`trafficsmooth.controllers.acc`, Xiao et al. 2017) over the time gap, with the ACC's gap settings.
 #
 # Run it from the repository root with `make figures`, or alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/models_overview.ipynb output/notebooks/models_overview.ipynb`
@@ -73,6 +75,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from trafficsmooth.common import outputs
+from trafficsmooth.controllers import acc
 from trafficsmooth.data.drives import file_sha256
 from trafficsmooth.sim.fuel import MODEL_FILE, load_fuel_model
 from trafficsmooth.sim.idm import IDM_SETS, instability_boundary, string_stability
@@ -115,3 +118,24 @@ with plots.paper_style():
                                   idm_sets={k: vars(p) for k, p in IDM_SETS.items()}))
 plt.show()
 print({k: round(b, 2) for k, b in bounds.items()})
+
+# %% [markdown]
+# ## ACC string stability
+#
+# The ACC's gap laws a = k_Δv Δv + k_e (s − t_h v) are linear, so the criterion does not depend on the speed:
+# k_e² t_h² + 2 k_e k_Δv t_h − 2 k_e, string-stable from t_h = (√(k_Δv² + 2 k_e) − k_Δv) / k_e.
+
+# %%
+t_gap = np.linspace(0.5, 3.5, 301)
+laws = acc.acc_laws()
+acc_curves = {name: acc.linear_law_stability(t_gap, k_dv, k_e) for name, (k_dv, k_e) in laws.items()}
+acc_bounds = {name: acc.acc_stability_boundary(k_dv, k_e) for name, (k_dv, k_e) in laws.items()}
+with plots.paper_style():
+    fig, ax = plt.subplots(figsize=(plots.SINGLE_COLUMN, 3.1))
+    plots.acc_stability_plot(ax, t_gap, acc_curves, acc_bounds, acc.TIME_GAP_SETTINGS)
+    ax.set_title("Linear string stability of the ACC's gap laws")
+    outputs.save_figure(fig, out_dir / "acc_string_stability",
+                        NB.record(boundaries_s=acc_bounds, gap_settings_s=list(acc.TIME_GAP_SETTINGS),
+                                  acc_parameters=vars(acc.ACC_PARAMS)))
+plt.show()
+print({k: round(b, 3) for k, b in acc_bounds.items()})

@@ -429,6 +429,37 @@ def string_stability_plot(ax, v: np.ndarray, curves: Mapping[str, np.ndarray], b
     return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=1, frameon=False)
 
 
+def acc_stability_plot(ax, t: np.ndarray, curves: Mapping[str, np.ndarray], boundaries: Mapping[str, float],
+                       settings: Sequence[float], linthresh: float = 1e-2):
+    """The linear string-stability criterion (s^-2) of the ACC's gap laws (name -> values) over the time gap
+    ``t`` (s), each law's boundary (a marker on the zero line and a dotted line) and the ACC's gap settings
+    ``settings`` (s, dashed). Symmetric-log y axis; the legend goes below the axes."""
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    ax.axhspan(0.0, 1e3, color="tab:green", alpha=0.07, lw=0)
+    ax.axhspan(-1e3, 0.0, color="tab:red", alpha=0.07, lw=0)
+    ax.axhline(0.0, color="black", lw=0.7)
+    for i, (name, y) in enumerate(curves.items()):
+        c = colours[i % len(colours)]
+        b = boundaries[name]
+        ax.plot(t, y, color=c, lw=1.1, label=f"{name}: stable from {b:.2f} s")
+        ax.axvline(b, color=c, lw=0.7, ls=":")
+        ax.plot([b], [0.0], marker="o", color=c, ms=4, zorder=5)
+    for k, g in enumerate(settings):
+        ax.axvline(g, color="0.3", lw=0.9, ls="--", label="the ACC's gap settings" if k == 0 else None)
+    lo = min(float(np.nanmin(y)) for y in curves.values())
+    hi = max(float(np.nanmax(y)) for y in curves.values())
+    ax.set_yscale("symlog", linthresh=linthresh)
+    ax.set_ylim(1.5 * lo, 1.5 * hi)
+    ax.set_xlim(float(t[0]), float(t[-1]))
+    ax.set_xlabel("Time gap $t_h$ (s)")
+    ax.set_ylabel(r"$f_v^2 - 2 f_v f_{\Delta v} - 2 f_s$ (s$^{-2}$)")
+    box = dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8)
+    ax.text(0.02, 0.96, "> 0: string-stable", transform=ax.transAxes, ha="left", va="top", bbox=box)
+    ax.text(0.98, 0.04, "< 0: string-unstable", transform=ax.transAxes, ha="right", va="bottom", bbox=box)
+    ax.grid(True, which="major")
+    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=1, frameon=False)
+
+
 @contextlib.contextmanager
 def figure(width: float = SINGLE_COLUMN, height: float = 2.2, nrows: int = 1, ncols: int = 1,
            **kwargs) -> Iterator[tuple]:

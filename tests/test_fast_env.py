@@ -208,3 +208,25 @@ def test_an_explicit_fast_request_that_cannot_be_met_says_so():
     with pytest.warns(RuntimeWarning, match="at most 128 followers"):
         batch = PlatoonBatch(1, EnvConfig(speed_planner=False, n_humans=fast.PAIRWISE_MAX), fast=True)
     assert not batch.fast
+
+
+def test_fast_path_is_bit_for_bit_with_the_human_safe_speed_off():
+    """The simulator's human_safe_speed off (pure IDM humans) reaches the kernel through its constants: both paths
+    agree bit for bit, and differ from a batch with it on (the bound binds in these episodes: the setting acts)."""
+    config = EnvConfig(speed_planner=False, horizon=40, n_humans=12)
+    batches = [PlatoonBatch(N_ENVS, config, seed=4, fast=f) for f in (False, True, False)]
+    for b in batches:
+        b.reset()
+    for b in batches[:2]:
+        b.sim.human_safe_speed = False
+        b._constants[fast.C_HUMAN_SAFE_SPEED] = 0.0
+    rng = np.random.default_rng(1)
+    differs = False
+    for act in episode_actions(rng, config.horizon):
+        outs = [b.step(act) for b in batches]
+        for a, b in zip(outs[0][:2], outs[1][:2], strict=True):
+            np.testing.assert_array_equal(a, b)
+        for f in ("x", "v", "a"):
+            np.testing.assert_array_equal(getattr(batches[0].sim.state, f), getattr(batches[1].sim.state, f))
+        differs |= not np.array_equal(batches[0].sim.state.v, batches[2].sim.state.v)
+    assert differs, "the safe-speed bound never bound: the test would not see the setting"

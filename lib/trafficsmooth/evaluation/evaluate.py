@@ -145,7 +145,8 @@ def gap_closing_of(controller: Controller, gap_closing_min: float | None = None,
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = DEFAULT_IDM,
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
-             gap_closing_min: float | None = None, gap_closing_time: float | None = None) -> RunResult:
+             gap_closing_min: float | None = None, gap_closing_time: float | None = None,
+             human_safe_speed: bool = True) -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`): the IDM equilibrium by default;
@@ -153,7 +154,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v); None takes the controller's (a policy's
     training values), else the paper's 120 m and 6 s. A run that would not fit in the available memory is
     refused before anything is allocated (:func:`check_memory`). ``av_failsafe_share`` is NaN when the
-    controller never commands the AVs (all-IDM: they have no failsafe).
+    controller never commands the AVs (all-IDM: they have no failsafe). ``human_safe_speed=False`` lets the humans
+    follow pure IDM (no safe-speed bound; :class:`~trafficsmooth.sim.simulator.Simulator`), as SUMO's do.
     """
     gap_closing_min, gap_closing_time = gap_closing_of(controller, gap_closing_min, gap_closing_time)
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
@@ -164,7 +166,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
         capacity = lane_change_capacity(len(platoon.kinds))
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
                     gap_closing_accel=controller.gap_closing.accel,
-                    gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time)
+                    gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time,
+                    human_safe_speed=human_safe_speed)
     if lane_changes is not None:
         changer = LaneChanger.for_simulator(sim, lane_changes, seed)
     controller.reset(sim, drive)
@@ -367,6 +370,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--emissions", default=None,
                     help="write the emissions table (.parquet or .csv); with several drives one file each, "
                          "<stem>_<drive><suffix>")
+    ap.add_argument("--human-safe-speed", default="on", choices=["on", "off"],
+                    help="on (the default): the humans obey the safe-speed bound, as the authors' do; off: pure IDM, "
+                         "as SUMO's humans")
     ap.add_argument("--json", action="store_true", help="print one JSON object per drive as the last line(s)")
     args = ap.parse_args(argv)
     if args.drive is None and args.eval_index is None:
@@ -383,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         for note in drive.repairs:
             print(f"warning: {drive.path}: {note}", file=sys.stderr)
         kwargs = dict(idm=args.idm, lane_changes=lane, seed=args.seed, n_steps=args.steps, progress=not args.json,
-                      spawn=args.spawn)
+                      spawn=args.spawn, human_safe_speed=args.human_safe_speed == "on")
         run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
         metrics = run.metrics
         if args.controller != "idm":  # compare() without simulating the run a second time for its emissions

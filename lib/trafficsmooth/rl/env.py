@@ -200,6 +200,7 @@ class PlatoonBatch:
         self.cum_gallons = np.zeros(self.n_envs)
         self.x_start = self.sim.state.x[self._rows, 1].copy()
         self.leader_span = leader.x[self._rows, -1] - leader.x[self._rows, 0]
+        self._constants[fast_kernel.C_HUMAN_SAFE_SPEED] = 1.0 if self.sim.human_safe_speed else 0.0
         self._is_av = fast_kernel.is_av_array(self.platoon.kinds)
         self._idm_coeffs = fast_kernel.idm_array(self.sim.idm)
         return self.observe()

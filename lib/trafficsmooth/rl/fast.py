@@ -60,7 +60,8 @@ TERM_NAMES = ("energy", "accel", "gap_band", "time_gap")
 # Physical constants reach the kernel as an array argument, not as globals: numba's cache would keep a
 # global's compiled value after it changed in safety.py, sim.py or fuel.py. Indices into that array:
 (C_LENGTH, C_MAX_DECEL, C_MAX_ACCEL, C_MAX_SPEED, C_TTC, C_TTC_FACTOR, C_TTC_MARGIN, C_CLOSE_MIN, C_CLOSE_TIME,
- C_SAFE_DECEL, C_MIN_SAFE_GAP, C_HARD_MIN_GAP, C_MILE, C_HOUR) = range(14)
+ C_SAFE_DECEL, C_MIN_SAFE_GAP, C_HARD_MIN_GAP, C_MILE, C_HOUR, C_HUMAN_SAFE_SPEED) = range(15)
+# C_HUMAN_SAFE_SPEED is the simulator's human_safe_speed setting, 1.0 (on, the default) or 0.0 (off: pure IDM humans)
 
 
 def available() -> bool:
@@ -79,10 +80,11 @@ def _njit(func):
 
 
 def constants_array() -> np.ndarray:
-    """The constants of safety.py, sim.py and fuel.py that the kernel uses, shape (14,), indexed by ``C_*``."""
+    """The constants of safety.py, sim.py and fuel.py that the kernel uses, shape (15,), indexed by ``C_*``; the
+    last, ``C_HUMAN_SAFE_SPEED``, is 1.0 (the humans obey the safe-speed bound, the simulator's default)."""
     return np.array([VEHICLE_LENGTH, AV_MAX_DECEL, AV_MAX_ACCEL, AV_MAX_SPEED, TTC_THRESHOLD, TTC_SPEED_FACTOR,
                      TTC_SPEED_MARGIN, GAP_CLOSING_MIN, GAP_CLOSING_TIME, SAFE_DECEL, MIN_SAFE_GAP, HARD_MIN_GAP,
-                     METERS_PER_MILE, SECONDS_PER_HOUR])
+                     METERS_PER_MILE, SECONDS_PER_HOUR, 1.0])
 
 
 def is_av_array(kinds) -> np.ndarray:
@@ -206,7 +208,7 @@ def substep(x, v, a, is_av, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
     at step ``k``. ``cmd`` (n_rows,) the AVs' commanded accelerations (m/s^2). ``free_road`` (n_rows,
     n_slots - 1) the IDM term ``(v / v0) ** delta`` of every follower (:func:`trafficsmooth.sim.idm.free_road_term`).
     ``idm`` from :func:`idm_array`, ``fuel`` from :func:`fuel_array`, ``weights`` (c1, c2, c3, c4), ``c``
-    from :func:`constants_array`.
+    from :func:`constants_array` (its ``C_HUMAN_SAFE_SPEED`` entry the simulator's ``human_safe_speed``).
 
     Outputs, indexed by environment (``env_of_row`` (n_rows,) maps simulator rows to environments):
     ``terms`` (4, n_envs) reward terms (each step adds its term / ``n_rep``), ``cum_miles`` and
@@ -234,6 +236,8 @@ def substep(x, v, a, is_av, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
                 v_cap = min(v_cap, c[C_MAX_SPEED])
             else:
                 acc = idm_accel(vj, v_ahead, gap, free_road[r, j - 1], idm)
+                if c[C_HUMAN_SAFE_SPEED] == 0.0:  # human_safe_speed off: pure IDM
+                    v_cap = np.inf
             v_new = vj + acc * dt
             v_new = min(v_new, v_cap)
             v_new = max(v_new, 0.0)

@@ -9,6 +9,11 @@ with dt = 0.1 s and a ballistic position update::
     v_{k+1}  = clip(v_k + a_k dt, 0, v_safe)   (AVs also at most 35 m/s)
     x_{k+1}  = x_k + (v_k + v_{k+1}) dt / 2
 
+``v_safe`` is the safe-speed bound of :func:`~trafficsmooth.sim.safety.safe_speed`. The humans obey it too
+(the authors' humans do) unless the simulator's ``human_safe_speed`` setting is off: then a human (and an AV
+while it drives as one) follows pure IDM, clipped only at 0, as SUMO's IDM does; a commanded AV keeps the
+bound either way (it is part of the AV's safety layer).
+
 Lane changes (evaluation only) insert and remove vehicles, so a row may hold fewer vehicles than its
 capacity: the empty slots are at the tail, with kind ``EMPTY`` and vehicle id -1, and are parked far
 behind. :func:`insert_vehicle` and :func:`remove_vehicle` shift one row; they are called only on events.
@@ -222,12 +227,14 @@ class Simulator:
         spawn: start-gap rule, "equilibrium" or "authors" (:func:`spawn_gaps`).
         gap_closing_accel: acceleration the AV wrapper forces at or beyond h_max (m/s^2).
         gap_closing_min, gap_closing_time: g (m) and τ (s) of h_max = max(g, τ v) (the paper's 120 m, 6 s).
+        human_safe_speed: whether the humans obey the safe-speed bound (True, the default and the authors'
+            humans) or follow pure IDM (False, as SUMO's IDM); commanded AVs obey it either way.
     """
 
     def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = DEFAULT_IDM,
                  capacity: int | None = None, dt: float = DT, spawn: str = "equilibrium",
                  gap_closing_accel: float = GAP_CLOSING_ACCEL, gap_closing_min: float = GAP_CLOSING_MIN,
-                 gap_closing_time: float = GAP_CLOSING_TIME):
+                 gap_closing_time: float = GAP_CLOSING_TIME, human_safe_speed: bool = True):
         if not (gap_closing_min > 0 and gap_closing_time > 0):
             raise ValueError(f"h_max = max(g, τ v) needs g > 0 m and τ > 0 s, got g={gap_closing_min}, "
                              f"τ={gap_closing_time}")
@@ -238,6 +245,7 @@ class Simulator:
         self.gap_closing_accel = gap_closing_accel
         self.gap_closing_min = gap_closing_min
         self.gap_closing_time = gap_closing_time
+        self.human_safe_speed = bool(human_safe_speed)
         self.state = initial_state(platoon, leader.x[:, 0], leader.v[:, 0], self.idm, capacity, spawn)
         self.k = 0
         self._has_empty = bool((self.state.kind == EMPTY).any())
@@ -281,7 +289,9 @@ class Simulator:
         gap = x[:, :-1] - xf - VEHICLE_LENGTH
         # IDM for every follower; AV slots are overwritten below.
         acc = idm_accel(vf, vl, gap, p)
-        v_cap = safe_speed(gap, vf, vl, dt)
+        safe = safe_speed(gap, vf, vl, dt)
+        # the humans' bound: the safe speed (the same array), or none (pure IDM) with human_safe_speed off
+        v_cap = safe if self.human_safe_speed else np.full_like(safe, np.inf)
         if self.n_avs:
             r, c = self.av_rows, self.av_cols - 1
             if av_accel is not None:
@@ -291,11 +301,12 @@ class Simulator:
                                      "(expected accelerations in m/s^2)")
                 wrapped = av_wrapped_accel(av_accel, vf[r, c], vl[r, c], gap[r, c],
                                            self.gap_closing_accel, self.gap_closing_min, self.gap_closing_time)
+                av_cap = np.minimum(safe[r, c], AV_MAX_SPEED)
                 if av_as_human is not None:
                     wrapped = np.where(av_as_human, acc[r, c], wrapped)
-                    v_cap[r, c] = np.where(av_as_human, v_cap[r, c], np.minimum(v_cap[r, c], AV_MAX_SPEED))
+                    v_cap[r, c] = np.where(av_as_human, v_cap[r, c], av_cap)
                 else:
-                    v_cap[r, c] = np.minimum(v_cap[r, c], AV_MAX_SPEED)
+                    v_cap[r, c] = av_cap
                 acc[r, c] = wrapped
         v_new = vf + acc * dt
         np.minimum(v_new, v_cap, out=v_new)

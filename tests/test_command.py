@@ -13,13 +13,13 @@ import trafficsmooth
 from trafficsmooth import __main__ as command
 
 ROOT = Path(__file__).resolve().parents[1]
-ENTRY_MODULES = ["evaluate", "train", "export", "grid", "sweep", "stress", "data"]
+ENTRY_MODULES = ["evaluate", "train", "export", "grid", "sweep", "stress", "data", "sumo"]
 
 
 def test_every_entry_module_is_a_subcommand():
     assert list(command.COMMANDS) == ENTRY_MODULES
     for name, (module, _) in command.COMMANDS.items():
-        entry = f"trafficsmooth.{name}" + (".__main__" if name == "data" else "")
+        entry = f"trafficsmooth.{name}" + (".__main__" if name in ("data", "sumo") else "")
         assert module == entry
 
 

@@ -25,6 +25,7 @@ DISTRIBUTIONS = {
     "sklearn": "scikit-learn",
     "PIL": "pillow",
     "stable_baselines3": "stable-baselines3",
+    "sumo": "eclipse-sumo",
 }
 """Import name -> distribution where they differ (names compared after PEP 503 normalisation)."""
 
@@ -204,7 +205,9 @@ def test_nothing_declared_is_unused():
     """A declared package that no module of lib/ imports is a leftover (as seaborn was), unless it is a tool or a
     notebook's."""
     tools = {"papermill", "jupytext", "jupyterlab", "ipykernel", "pytest", "hypothesis", "ruff", "import-linter",
-             "pyarrow"}  # pyarrow: pandas' parquet engine (evaluate --emissions x.parquet)
+             "pyarrow",  # pyarrow: pandas' parquet engine (evaluate --emissions x.parquet)
+             "sumolib", "traci"}  # the sumo extra's SUMO tools: traci is libsumo's own dependency, sumolib reads
+    # SUMO's files; trafficsmooth.sumo drives SUMO through libsumo only
     used = {normalise(DISTRIBUTIONS.get(top, top)) for name in MODULES
             for module, _ in imports(name, top_level_only=False) if (top := third_party(module))}
     unused = set().union(*declared().values()) - used - tools

@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("trafficsmooth.sweep", "sweeps of trainings on Ray Tune"),
     "stress": ("trafficsmooth.stress", "fuzzed leader profiles through the simulator and its failsafes"),
     "data": ("trafficsmooth.data.__main__", "I-24 data utilities: check, catalogue"),
+    "sumo": ("trafficsmooth.sumo.__main__", "SUMO as a referee: the one-lane cross-check (needs the sumo extra)"),
 }
 """Each subcommand: the entry module whose ``main(argv)`` it calls, and its line in ``--help``."""
 

@@ -1,0 +1,87 @@
+"""SUMO as a referee of the one-lane simulator: ``python -m trafficsmooth.sumo crosscheck`` (also ``trafficsmooth sumo
+crosscheck``).
+
+Example (all-IDM, pure IDM humans in both engines, the six evaluation drives)::
+
+    python -m trafficsmooth.sumo crosscheck --eval-index all --controller idm --human-safe-speed off --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..common import cli
+from ..controllers import base as controllers
+from ..data.drives import load_drive
+from ..evaluation import evaluate
+from ..evaluation.evaluate import MAX_VEHICLES, MIN_STEPS, json_record
+from ..sim.idm import DEFAULT_IDM, IDM_SETS
+from ..sim.simulator import SPAWN_RULES
+from .network import require_sumo
+
+PROG = "python -m trafficsmooth.sumo"
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    cc = sub.add_parser("crosscheck", help="a platoon in both engines, side by side, per drive")
+    cli.add_debug_flag(cc)
+    src = cc.add_mutually_exclusive_group(required=True)
+    src.add_argument("--drive", help="drive name in the data folder, or path of a trajectory.csv")
+    src.add_argument("--eval-index", type=evaluate._eval_index,
+                     help="evaluation drive 1..6 (data/splits.json), or 'all'")
+    cc.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
+    cc.add_argument("--controller", default="idm", choices=controllers.names(),
+                    help="idm (all humans), rl (trained policy), onnx (exported policy), fs, pi")
+    cc.add_argument("--model", default=None, help="policy file: .zip for --controller rl, .onnx for onnx")
+    cc.add_argument("--av-every", type=cli.int_arg(1), default=25, help="one AV every N vehicles (25 = 4%%)")
+    cc.add_argument("--vehicles", type=cli.int_arg(1, MAX_VEHICLES), default=200,
+                    help=f"followers behind the trajectory leader (1..{MAX_VEHICLES})")
+    cc.add_argument("--steps", type=cli.int_arg(MIN_STEPS), default=None,
+                    help="simulate only the first N steps of 0.1 s (default: the whole drive)")
+    cc.add_argument("--human-safe-speed", default="on", choices=["on", "off"],
+                    help="the project's humans obey the safe-speed bound (on, the default) or follow pure IDM (off, "
+                         "as SUMO's)")
+    cc.add_argument("--idm", default=DEFAULT_IDM, choices=sorted(IDM_SETS), help="IDM parameter set of the humans")
+    cc.add_argument("--spawn", default="equilibrium", choices=SPAWN_RULES, help="start-gap rule")
+    cc.add_argument("--jobs", type=cli.int_arg(1, 64), default=1, help="SUMO runs at once (one process each)")
+    cc.add_argument("--json", action="store_true", help="one JSON object per drive")
+    return ap
+
+
+def _line(r: dict) -> str:
+    gain = ""
+    if "sumo_mpg_gain_pct" in r:
+        gain = f", MPG gain project {r['project_mpg_gain_pct']:+.2f} % / SUMO {r['sumo_mpg_gain_pct']:+.2f} %"
+    return (f"{r['drive']}: system MPG project {r['project_mpg']:.3f}, SUMO {r['sumo_mpg']:.3f} "
+            f"({r['mpg_diff_pct']:+.3f} %){gain}; max |dv| {r['max_dv_followers']:.2e} m/s "
+            f"(AVs {r.get('max_dv_avs', float('nan')):.2e}, humans {r.get('max_dv_humans', float('nan')):.2e}); "
+            f"min gap {r['project_min_gap_m']:.2f} / {r['sumo_min_gap_m']:.2f} m; collisions "
+            f"{r['project_collisions']} / {r['sumo_collisions']} (SUMO reported {r['sumo_reported_collisions']}); "
+            f"wall {r['project_wall_s']:.1f} s / {r['sumo_wall_s']:.1f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    require_sumo()
+    if args.controller in ("rl", "onnx") and not args.model:
+        raise ValueError(f"--controller {args.controller} needs --model (the policy file)")
+    from .crosscheck import crosscheck
+
+    names = [args.drive] if args.drive else evaluate._drives_from_args(args)
+    drives = [load_drive(name, args.data_root) for name in names]
+    for drive in drives:
+        if args.steps is not None and args.steps > drive.n_steps - 1:
+            raise ValueError(f"--steps {args.steps}: drive {drive.name} has {drive.n_steps - 1} steps of 0.1 s")
+    records = crosscheck(drives, args.vehicles, args.controller, args.av_every, n_workers=args.jobs,
+                         model=args.model, data_root=args.data_root, n_steps=args.steps, idm=args.idm,
+                         spawn=args.spawn, human_safe_speed=args.human_safe_speed == "on")
+    for r in records:
+        print(json_record(r) if args.json else _line(r))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli.run(main))

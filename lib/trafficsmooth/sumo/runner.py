@@ -4,8 +4,10 @@
 this process, in the project's simulator (through :func:`trafficsmooth.evaluation.evaluate.simulate`, the
 project's own evaluation) or in SUMO (:class:`~trafficsmooth.sumo.adapter.SumoSimulator`, stepped by the same loop
 as ``simulate``: the controller acts, an AV behind ``warmup_end`` drives as a human, the run is recorded each
-step). libsumo runs one simulation per process, so :func:`run_sumo_jobs` runs every SUMO job in a fresh
-``spawn`` process (``max_tasks_per_child=1``), several at once with ``jobs`` > 1.
+step). libsumo runs one simulation per process at a time, so :func:`run_sumo_jobs` runs the SUMO jobs in
+``spawn`` worker processes, one job at a time in each (a worker closes its simulation before it starts the
+next: libsumo starts again in the same process, bit for bit the same, which tests/test_sumo.py checks), several
+workers at once with ``n_workers`` > 1.
 """
 
 from __future__ import annotations
@@ -127,12 +129,13 @@ def _worker(job: Job) -> EngineRun:
 
 
 def run_sumo_jobs(jobs: Sequence[Job], n_workers: int = 1) -> Iterator[EngineRun]:
-    """Run every job in a fresh spawn process (``n_workers`` at once); yield the results in the jobs' order."""
+    """Run every job in ``n_workers`` spawn processes (one simulation at a time in each); yield the results in the
+    jobs' order."""
     if not jobs:
         return
     require_sumo()
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=max(1, int(n_workers)), mp_context=context, max_tasks_per_child=1) as pool:
+    with ProcessPoolExecutor(max_workers=max(1, min(int(n_workers), len(jobs))), mp_context=context) as pool:
         futures = [pool.submit(_worker, job) for job in jobs]
         for f in futures:
             yield f.result()

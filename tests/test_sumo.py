@@ -2,7 +2,7 @@
 thing, and bad input is one clear error.
 
 The whole check (200 vehicles, every evaluation drive to its end) is the command ``python -m trafficsmooth.sumo
-crosscheck --eval-index all --human-safe-speed off`` (about 15 s a drive on 2 cores, README "SUMO cross-check");
+crosscheck --eval-index all --human-safe-speed off`` (10-15 s a drive on 2 cores, README "SUMO cross-check");
 here the six drives run with 40 followers for their first 2000 steps (200 s, where the waves of drives 3-6 begin),
 and the leader's replay over a whole drive."""
 
@@ -130,6 +130,13 @@ def test_a_drive_longer_than_the_road_is_refused(tmp_path):
     with pytest.raises(SumoError, match="the drive is longer than the road"):
         SumoSimulator(Platoon.build(5), LeaderSchedule.from_drive(drive), workdir=tmp_path, road_length=2000.0)
     assert not (tmp_path / "road.net.xml").exists()  # refused before anything was built
+
+
+def test_a_controller_that_fails_in_a_sumo_worker_is_one_sumo_error():
+    from trafficsmooth.sumo.runner import Job, _worker
+
+    with pytest.raises(SumoError, match=r"the nope run on .* failed in SUMO: ValueError: unknown controller 'nope'"):
+        _worker(Job("sumo", load_drive(eval_drive(1)), 3, controller="nope"))
 
 
 def test_the_road_holds_the_platoon_and_the_drive():

@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("trafficsmooth.sweep", "a grid file trained on Ray Tune, then its results table"),
     "stress": ("trafficsmooth.stress", "fuzzed leader profiles through the simulator and its failsafes"),
     "data": ("trafficsmooth.data.__main__", "I-24 data utilities: check, catalogue"),
+    "sumo": ("trafficsmooth.sumo.__main__", "SUMO as a referee: the one-lane cross-check (needs the sumo extra)"),
 }
 """Each subcommand: the entry module whose ``main(argv)`` it calls, and its line in ``--help``."""
 

@@ -70,6 +70,8 @@ class Job:
     """IDM parameter set of the humans (:data:`trafficsmooth.sim.idm.IDM_SETS`)."""
     spawn: str = "equilibrium"
     """Start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`)."""
+    human_safe_speed: bool = True
+    """The humans' safe-speed clip (the authors' humans have it); False: pure IDM humans, as SUMO's."""
     record_hook: Callable[[Recorder], Any] | None = None
     """Called with the controlled run's :class:`~trafficsmooth.evaluation.metrics.Recorder`; what it returns is the
     result's ``extra`` (None: no hook, the record is dropped). In worker processes it must be picklable (a
@@ -112,7 +114,8 @@ def run_job(job: Job) -> JobResult:
     controller = controller_of(job.controller, job.data_root)
     g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
     kw: dict[str, Any] = dict(lane_changes=job.lane_changes, seed=job.lc_seed, n_steps=job.n_steps, idm=job.idm,
-                              spawn=job.spawn, gap_closing_min=g, gap_closing_time=tau)
+                              spawn=job.spawn, gap_closing_min=g, gap_closing_time=tau,
+                              human_safe_speed=job.human_safe_speed)
     base = baseline_metrics(drive, job.n_vehicles, **kw)
     run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
     metrics = compare_runs(base.metrics, run)

@@ -109,7 +109,7 @@ def test_a_subcommands_usage_names_it_as_it_was_invoked(name, capsys):
     entry = importlib.import_module(command.COMMANDS[name][0])
     with pytest.raises(SystemExit):
         entry.main(["--help"])
-    module = "trafficsmooth.data" if name == "data" else command.COMMANDS[name][0]
+    module = command.COMMANDS[name][0].removesuffix(".__main__")  # a package's command names the package
     assert capsys.readouterr().out.startswith(f"usage: python -m {module} [")
 
 

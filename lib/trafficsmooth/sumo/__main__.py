@@ -20,11 +20,9 @@ from ..sim.idm import DEFAULT_IDM, IDM_SETS
 from ..sim.simulator import SPAWN_RULES
 from .network import require_sumo
 
-PROG = "python -m trafficsmooth.sumo"
-
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.sumo"), description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     cc = sub.add_parser("crosscheck", help="a platoon in both engines, side by side, per drive")
     cli.add_debug_flag(cc)

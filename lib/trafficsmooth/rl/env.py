@@ -33,7 +33,7 @@ from ..controllers.acc import TIME_GAP_SETTINGS, check_time_gap
 from ..controllers.planner import make_planner_stack
 from ..data.drives import load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
-from ..sim.idm import DEFAULT_IDM, free_road_term
+from ..sim.idm import DEFAULT_IDM, IDM_SETS, free_road_term
 from ..sim.safety import (
     AV_MAX_ACCEL,
     AV_MAX_DECEL,
@@ -43,7 +43,7 @@ from ..sim.safety import (
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
-from .acc_action import ACCActuator, check_action_type
+from .acc_action import ACTION_TYPES, ACCActuator, check_action_type
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
 from .reward import REWARD_TERMS, RewardWeights, reward_terms
 
@@ -53,6 +53,9 @@ EPISODE_ENDS = ("terminal", "time_limit", "continuing")
 """What the horizon is to the learner. ``terminal``: a true end, no value bootstrap (the paper's
 finite-horizon POMDP). ``time_limit``: a truncation (SB3 bootstraps V(s_T)). ``continuing``: not signalled
 at all, as in the authors' code; the platoon jumps to a new chunk and the value targets run across it."""
+EPISODE_CHOICES: dict[str, tuple] = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "idm": tuple(IDM_SETS),
+                                     "action": ACTION_TYPES, "acc_time_gap": TIME_GAP_SETTINGS}
+"""The allowed values of the enumerated episode settings."""
 
 
 @dataclass(frozen=True)

@@ -44,12 +44,8 @@ from tqdm.auto import tqdm
 
 from ..common import cli
 from ..common.outputs import atomic_path, json_text, provenance, write_json
-from ..controllers.acc import TIME_GAP_SETTINGS
 from ..data.drives import file_sha256
-from ..sim.idm import IDM_SETS
-from ..sim.simulator import SPAWN_RULES
-from .acc_action import ACTION_TYPES
-from .env import EPISODE_ENDS, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
+from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
 from .reward import REWARD_SETS, REWARD_TERMS
@@ -131,8 +127,7 @@ class SettingError(ValueError):
         super().__init__(f"{setting} (--{setting.replace('_', '-')}) {problem}")
 
 
-SETTING_CHOICES = {"episode_end": EPISODE_ENDS, "spawn": SPAWN_RULES, "reward": tuple(REWARD_SETS),
-                   "idm": tuple(IDM_SETS), "action": ACTION_TYPES, "acc_time_gap": TIME_GAP_SETTINGS}
+SETTING_CHOICES = {**EPISODE_CHOICES, "reward": tuple(REWARD_SETS)}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
 
 class ProgressLogger(BaseCallback):

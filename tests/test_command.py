@@ -91,15 +91,7 @@ def test_every_subcommand_has_help(name, capsys):
     assert name in _usage(capsys, [name, "--help"])
 
 
-PROG_IN_PHASE_2 = {"evaluate", "grid", "sweep"}
-"""Subcommands whose parsers still name themselves ``python -m trafficsmooth.<name>`` whatever the invocation
-(their modules were being edited elsewhere): their parser's ``prog`` becomes ``cli.prog_name(...)`` in phase 2."""
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(name in PROG_IN_PHASE_2, strict=True,
-                                               reason="phase 2: the parser's prog is still fixed"))
-    for name in ENTRY_MODULES])
+@pytest.mark.parametrize("name", ENTRY_MODULES)
 def test_a_subcommands_usage_names_it_as_it_was_invoked(name, capsys):
     """``trafficsmooth train --help`` says ``usage: trafficsmooth train``, ``python -m trafficsmooth train --help``
     says ``usage: python -m trafficsmooth train``, and afterwards the entry module says its own name again."""

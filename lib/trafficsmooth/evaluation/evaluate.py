@@ -350,7 +350,7 @@ def _check_run(drive: Drive, args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.evaluate", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.evaluate"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--drive", help="drive name in the data folder, or path of a trajectory.csv")

@@ -124,7 +124,7 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.grid", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.grid"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("command", choices=["train", "status", "evaluate"],
                     help="train the unfinished trials, list them, or evaluate the finished ones on Table I")

@@ -213,7 +213,7 @@ def run_sweep(path: str | os.PathLike, cpus: int | None = None, address: str | N
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m trafficsmooth.sweep", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.sweep"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
     ap.add_argument("file", help="spec file (TOML, the grid format), e.g. grids/gap_closing.toml")
     ap.add_argument("--cpus", type=cli.int_arg(1), default=None,

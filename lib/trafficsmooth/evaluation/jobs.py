@@ -116,6 +116,7 @@ def run_job(job: Job) -> JobResult:
     base = baseline_metrics(drive, job.n_vehicles, **kw)
     run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
     metrics = compare_runs(base.metrics, run)
+    assert run.recorder is not None  # simulate always records
     extra = job.record_hook(run.recorder) if job.record_hook is not None else None
     return JobResult(job, drive.name, metrics, (g, tau), run.recorder.n - 1, extra)
 

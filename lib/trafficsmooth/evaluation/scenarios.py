@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from ..controllers.base import IDMController
+from ..controllers.base import Controller, IDMController
 from ..data.drives import eval_drive, load_drive
 from ..sim.simulator import AV, VEHICLE_LENGTH, Platoon
 from .evaluate import make_controller, simulate
@@ -24,12 +24,14 @@ def run_scenario(drive_index: int, controller: str = "rl", model_path: str | os.
     rescored at ``throughput_positions`` (m) when given, so that panels share throughput lines.
     """
     drive = load_drive(eval_drive(drive_index), data_root)
+    ctrl: Controller
     if controller == "idm":
         platoon, ctrl = Platoon.build(n_vehicles), IDMController()
     else:
         platoon = Platoon.build(n_vehicles, av_every=av_every)
         ctrl = make_controller("rl", str(model_path), data_root=data_root)
     run = simulate(drive, platoon, ctrl, lane_changes=lane_changes, seed=seed, n_steps=n_steps)
+    assert run.recorder is not None  # simulate always records
     if throughput_positions is not None:
         extra = score(run.recorder, throughput_positions=throughput_positions)
         run.metrics["throughput_by_position"] = extra["throughput_by_position"]

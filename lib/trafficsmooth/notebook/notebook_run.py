@@ -82,6 +82,7 @@ def declared_parameters(notebook: str) -> dict[str, Any]:
             node.target if isinstance(node, ast.AnnAssign) and node.value is not None else None
         if not isinstance(target, ast.Name):
             continue
+        assert isinstance(node, ast.Assign | ast.AnnAssign) and node.value is not None  # a target came from one
         try:
             out[target.id] = ast.literal_eval(node.value)
         except ValueError:
@@ -299,7 +300,8 @@ class NotebookRun:
         self.out_dir, self.models_dir, self.reason = self.locations(common.smoke, common.out_dir, common.models_dir,
                                                                     common.data_root)
         self.overrides.update(self.input_overrides(common.models_dir, common.data_root))
-        where = f"; models in {_shown(self.models_dir)}" if self.models_dir != common.models_dir else ""
+        where = (f"; models in {_shown(self.models_dir)}"  # locations() keeps a None models_dir None
+                 if self.models_dir is not None and self.models_dir != common.models_dir else "")
         print(f"{self.notebook}: outputs in {_shown(self.out_dir)}{where} ({self.reason})")
         return common._replace(out_dir=self.out_dir, models_dir=self.models_dir)
 

@@ -7,7 +7,7 @@ import math
 import os
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple, overload
 
 import numpy as np
 
@@ -28,7 +28,13 @@ def check_bool(name: str, value: Any) -> bool:
     return bool(value)
 
 
-def check_int(name: str, value: Any, minimum: int | None = None, maximum: int | None = None,
+@overload
+def check_int(name: str, value: Any, minimum: float | None = None, maximum: float | None = None,
+              optional: Literal[False] = False) -> int: ...
+@overload
+def check_int(name: str, value: Any, minimum: float | None = None, maximum: float | None = None,
+              optional: bool = False) -> int | None: ...
+def check_int(name: str, value: Any, minimum: float | None = None, maximum: float | None = None,
               optional: bool = False) -> int | None:
     """An integer in [minimum, maximum]; ``None`` too when ``optional``."""
     if value is None and optional:
@@ -69,7 +75,7 @@ def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
     return value
 
 
-def check_int_list(name: str, value: Any, minimum: int | None = None, maximum: int | None = None,
+def check_int_list(name: str, value: Any, minimum: float | None = None, maximum: float | None = None,
                    allow_empty: bool = False) -> list[int]:
     """A list of distinct integers; also accepts one integer or a string such as ``"0 1 2"`` or ``"0,1"``
     (what ``papermill -p seeds "$(SEEDS)"`` passes)."""
@@ -112,6 +118,12 @@ def notebook_dir() -> Path:
     return NOTEBOOKS_DIR
 
 
+@overload
+def check_dir(name: str, value: Any, must_exist: bool = False, optional: Literal[False] = False,
+              base: str | os.PathLike | None = None) -> Path: ...
+@overload
+def check_dir(name: str, value: Any, must_exist: bool = False, optional: bool = False,
+              base: str | os.PathLike | None = None) -> Path | None: ...
 def check_dir(name: str, value: Any, must_exist: bool = False, optional: bool = False,
               base: str | os.PathLike | None = None) -> Path | None:
     """A folder path (str or Path) made absolute: a relative one is taken from ``base`` (default: the

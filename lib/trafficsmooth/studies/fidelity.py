@@ -20,6 +20,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -160,6 +161,7 @@ def _drive_smoothing(drive, drive_index: int, rl_recs: Mapping[tuple[int, int], 
     """Per-slot smoothing of one drive's RL runs ``{(seed, av_every): record}`` and of its all-IDM platoon,
     over their common window, and over each vehicle's lag-shifted window of one common span."""
     idm_rec = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kw).recorder
+    assert idm_rec is not None  # simulate always records
     av_slots = sorted({int(c) for r in rl_recs.values() for c in np.flatnonzero(r.kind[0] == AV)})
     window = common_window([idm_rec, *rl_recs.values()], av_slots)
     extra = dict(drive_index=drive_index, window_start_s=window[0], window_end_s=window[1])
@@ -200,7 +202,7 @@ def table1_cells(runs: pd.DataFrame) -> pd.DataFrame:
     return cells[list(CELL_COLUMNS)]
 
 
-def _ordered_pairs_pass(values: Sequence[float], increasing: bool = True) -> tuple[int, int]:
+def _ordered_pairs_pass(values: Sequence[float] | np.ndarray, increasing: bool = True) -> tuple[int, int]:
     """How many adjacent pairs of ``values`` move in the stated direction, out of how many (NaN pairs skipped)."""
     v = np.asarray(values, dtype=float)
     d = np.diff(v)
@@ -354,7 +356,8 @@ def smoothing_profiles(smoothing: pd.DataFrame, drive_index: int, metric: str = 
     std)}`` with labels "all IDM", "4 %", "10 %", and ``{label: AV slots}``.
     """
     s = smoothing[smoothing["drive_index"] == drive_index]
-    profiles, av_slots = {}, {}
+    profiles: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    av_slots: dict[str, np.ndarray] = {}
     base = s[s["controller"] == "idm"].drop_duplicates("slot").sort_values("slot")
     if len(base):
         profiles["all IDM"] = (base["slot"].to_numpy(), base[metric].to_numpy(), np.zeros(len(base)))
@@ -380,7 +383,7 @@ def av_table(smoothing: pd.DataFrame, drive_index: int = 6, av_every: int = 25) 
     rows = []
     for slot, g in rl.groupby("slot", sort=True):
         n = int(g["av_number"].iloc[0])
-        row = {"vehicle": "trajectory leader" if n == 0 else f"AV {n}", "slot": int(slot), "n_seeds": len(g)}
+        row = {"vehicle": "trajectory leader" if n == 0 else f"AV {n}", "slot": int(cast(int, slot)), "n_seeds": len(g)}
         for m in (*SMOOTHING_METRICS, *(c for c in LAGGED_COLUMNS if c in s.columns)):
             row[f"{m}_mean"] = float(g[m].mean())
             row[f"{m}_std"] = float(g[m].std()) if len(g) > 1 else float("nan")

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -117,7 +118,7 @@ def controller_layout(summary: pd.DataFrame) -> pd.DataFrame:
     names = {"rl": "RL", "fs": "FS", "pi": "PI"}
     rows = []
     for i, sub in summary.groupby("drive_index", sort=True):
-        row: dict = {"Index": int(i), "bound gain": f"{sub['bound_gain_pct'].iloc[0]:+.2f}%"}
+        row: dict = {"Index": int(cast(int, i)), "bound gain": f"{sub['bound_gain_pct'].iloc[0]:+.2f}%"}
         for _, r in sub.sort_values(["av_every", "controller"], key=lambda c: c.map(order) if c.name == "controller"
                                     else c).iterrows():
             cell = f"{r['mpg_gain_pct_mean']:+.2f}%"
@@ -188,8 +189,8 @@ def generalisation_runs(models: Mapping[int, str | os.PathLike], drives: pd.Data
     info = drives.set_index("drive")
     jobs = [Job(name, spec, av_every, n_vehicles, n_steps, data_root=data_root,
                 tags=(("direction", info.at[name, "direction"]), ("role", info.at[name, "role"]),
-                      ("waviness_m_s_per_s", float(info.at[name, "waviness_m_s_per_s"])),
-                      ("mean_speed_m_s", float(info.at[name, "mean_speed_m_s"])),
+                      ("waviness_m_s_per_s", float(cast(float, info.at[name, "waviness_m_s_per_s"]))),
+                      ("mean_speed_m_s", float(cast(float, info.at[name, "mean_speed_m_s"]))),
                       ("has_inrix", bool(info.at[name, "has_inrix"]))))
             for name in drives["drive"] for spec in rl_specs(models)]
     return study_runs(jobs, workers, progress, desc="drives")

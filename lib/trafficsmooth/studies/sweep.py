@@ -89,11 +89,11 @@ def local_ray_env():
     try:
         yield
     finally:
-        for key, value in saved.items():
-            if value is None:
+        for key, old in saved.items():
+            if old is None:
                 os.environ.pop(key, None)
             else:
-                os.environ[key] = value
+                os.environ[key] = old
 
 
 def init_local_ray(cpus: int | None = None, verbose: int = 1) -> None:
@@ -208,6 +208,7 @@ def run_sweep(path: str | os.PathLike, cpus: int | None = None, address: str | N
     table = evaluate_sweep(grid, data_root, progress=verbose > 0)
     record = provenance({"sweep": portable_path(Path(path).resolve()), "trials": [t.label for t in grid.trials()],
                          "trained_now": [t.label for t in ran], "evaluation": grid.evaluation})
+    assert grid.results is not None  # load_grid always sets it
     save_table(table, grid.results, record)
     return table
 
@@ -231,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'todo' if t.out_dir in todo else 'done':5} {t.label:50} {portable_path(t.out_dir)}")
         return 0
     table = run_sweep(args.file, args.cpus, args.address, args.data_root, overwrite=args.overwrite)
+    assert grid.results is not None  # load_grid always sets it
     print(f"{len(table)} trial(s) evaluated; results in {portable_path(grid.results.with_suffix('.csv'))}")
     print(json.dumps({"trials": len(grid.trials()), "evaluated": len(table)}))
     return 0

@@ -11,7 +11,7 @@ import os
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -172,9 +172,9 @@ def summarize_table1(runs: pd.DataFrame) -> pd.DataFrame:
         n_seeds=("mpg_gain_pct", "count"),
         note=("note", "first"),
     ).reset_index()
-    out.insert(out.columns.get_loc("paper_mpg_gain_pct") + 1, "difference_pp",
+    out.insert(cast(int, out.columns.get_loc("paper_mpg_gain_pct")) + 1, "difference_pp",
                out["mpg_gain_pct_mean"] - out["paper_mpg_gain_pct"])
-    out.insert(out.columns.get_loc("difference_pp") + 1, "beyond_1std", beyond_one_std(out))
+    out.insert(cast(int, out.columns.get_loc("difference_pp")) + 1, "beyond_1std", beyond_one_std(out))
     order = {k: i for i, k in enumerate(["none", "paper", "calibrated"])}
     out["_lc"] = out["lane_changes"].map(lambda s: order.get(s, 9))
     out = out.sort_values(["drive_index", "av_every", "_lc"]).drop(columns="_lc").reset_index(drop=True)
@@ -203,7 +203,7 @@ def paper_layout(summary: pd.DataFrame) -> pd.DataFrame:
     configs = list(dict.fromkeys(summary["config"]))
     rows = []
     for i, sub in summary.groupby("drive_index", sort=True):
-        row: dict[str, Any] = {"Index": int(i)}
+        row: dict[str, Any] = {"Index": int(cast(int, i))}
         for c in configs:
             r = sub[sub["config"] == c]
             if r.empty:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -169,7 +170,7 @@ def calibrate(detections: list[Detection], direction: str, config: DetectorConfi
         if valid.empty:
             raise ValueError("calibrate: no candidate breakpoint is valid in every cross-validation fold; "
                              "lower min_events or use breakpoint_method='ml'")
-        chosen = float(valid.loc[valid["cv_loglik"].idxmax(), "breakpoint"])
+        chosen = float(cast(float, valid.loc[cast(int, valid["cv_loglik"].idxmax()), "breakpoint"]))
         fit = fit_piecewise_cut_in(*args, choose=chosen)
         cut_in = PiecewiseFit(fit.breakpoint, fit.low, fit.high, scan, "cv")
     cut_out = fit_poly_rate(outs["v_lead_before"], xv, resolution=0.25)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -92,6 +93,7 @@ def fit_poly_rate(event_x, exposure_x, resolution: float = 0.5) -> PolyFit:
                               options={"xatol": 1e-9, "fatol": 1e-11, "maxiter": 20000, "maxfev": 40000})
         if best is None or r.fun < best.fun:
             best = r
+    assert best is not None  # starts is never empty
     a = best.x
     coeffs = (float(rate0 * a[0]), float(rate0 * a[1] / scale_x), float(rate0 * a[2] / scale_x**2))
     return PolyFit(coeffs, float(-best.fun), int(ev.size), int(ex.size), xr)
@@ -145,7 +147,7 @@ def fit_piecewise_cut_in(event_h, event_v, exposure_h, exposure_v,
             f"({eh.size} events in all); lower min_events or widen the candidates"
         )
     if choose is None:
-        best, method = float(scan.loc[scan["loglik"].idxmax(), "breakpoint"]), "ml"
+        best, method = float(cast(float, scan.loc[cast(int, scan["loglik"].idxmax()), "breakpoint"])), "ml"
     elif float(choose) in fits:
         best, method = float(choose), "given"
     else:

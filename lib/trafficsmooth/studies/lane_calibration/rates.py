@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 from scipy import stats
 
 from .radar import Z95
@@ -36,7 +35,7 @@ def poisson_interval(k, exposure, level: float = 0.95) -> tuple[np.ndarray, np.n
         return np.where(e > 0, lo / e, 0.0), np.where(e > 0, hi / e, np.inf)
 
 
-def bin_rates(event_x, exposure_x, edges: Sequence[float]) -> pd.DataFrame:
+def bin_rates(event_x: ArrayLike, exposure_x: ArrayLike, edges: ArrayLike) -> pd.DataFrame:
     """Per-step event rate in bins of a variable, with Wilson 95 % intervals.
 
     ``event_x``: the variable at each event, ``exposure_x``: at each exposure step (same unit). Returns one

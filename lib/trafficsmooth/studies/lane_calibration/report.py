@@ -64,8 +64,8 @@ def operating_points(cal: Calibration, paper: LaneChangeParams, boot: pd.DataFra
     out["P_out ours"] = cal.cut_out(v)
     out["P_out authors'"] = p_cut_out(v, paper)
     if not boot.empty:
-        def draws(key):
-            return [boot[f"{key}_c{i}"].to_numpy() for i in range(3)]
+        def draws(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return boot[f"{key}_c0"].to_numpy(), boot[f"{key}_c1"].to_numpy(), boot[f"{key}_c2"].to_numpy()
 
         draws_in = np.where(v[None, :] <= cal.cut_in.breakpoint, _clipped_poly(*draws("in_low"), h),
                             _clipped_poly(*draws("in_high"), h))

@@ -227,6 +227,7 @@ def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller
 def compare_runs(base: dict, run: RunResult) -> dict:
     """The metrics of ``run`` with the MPG and throughput changes against the all-IDM metrics ``base``."""
     positions = list(base["throughput_by_position"])
+    assert run.recorder is not None  # a simulated run (only baseline_metrics' runs drop their recorder)
     tp_run = score(run.recorder, throughput_positions=positions)["throughput_by_position"]
     common = [p for p in positions if np.isfinite(tp_run[p]) and np.isfinite(base["throughput_by_position"][p])]
     tp_b = np.mean([base["throughput_by_position"][p] for p in common]) if common else np.nan
@@ -414,6 +415,7 @@ def main(argv: list[str] | None = None) -> int:
                        av_every=args.av_every, idm=args.idm, spawn=args.spawn, lane_changes=args.lane_changes,
                        seed=args.seed, drive_sha256=drive.sha256, repairs=list(drive.repairs))
         if args.emissions:
+            assert run.recorder is not None  # simulate always records
             _write_emissions(run.recorder, emissions_path(Path(args.emissions), drive.name, len(drives)))
         if args.json:
             print(json_record(metrics))

@@ -158,7 +158,7 @@ class PlatoonBatch:
         self._constants = fast_kernel.constants_array()  # the gap-closing entries are set at each reset
         self._drive_rows = np.array([d.n_steps for d in self.drives])
         self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
-        self.sim: Simulator | None = None
+        self.sim: Simulator = None  # type: ignore[assignment]  # made by reset(), which every step follows
         self.acc: ACCActuator | None = None  # the ACC of action=acc_set_speed (episode state: its set speeds, mode)
         self.t_action = 0
 
@@ -308,8 +308,9 @@ class PlatoonBatch:
         if self.acc is None:
             terms, speeds = repeat(np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL)[self._order])
         else:
-            self.acc.decide(actions, self._av_state()[0])
-            terms, speeds = repeat(lambda: self.acc.accel(*self._av_state()[:3])[self._order])
+            acc = self.acc
+            acc.decide(actions, self._av_state()[0])
+            terms, speeds = repeat(lambda: acc.accel(*self._av_state()[:3])[self._order])
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
         self.t_action += 1
         reward = -(terms["energy"] + terms["accel"] + terms["gap_band"] + terms["time_gap"])

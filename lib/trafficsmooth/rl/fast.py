@@ -46,7 +46,7 @@ from ..sim.simulator import AV, VEHICLE_LENGTH
 try:
     import numba
 except ImportError:  # pragma: no cover - numba is in environment.lock
-    numba = None
+    numba = None  # type: ignore[assignment]  # no numba: the numpy reference path runs
 
 FAST_ENV_VAR = "TRAFFICSMOOTH_FAST"
 """Set to 0 to force the numpy reference path of the training environment."""

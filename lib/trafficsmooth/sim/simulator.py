@@ -95,7 +95,7 @@ class State:
     a: np.ndarray
     kind: np.ndarray
     vid: np.ndarray
-    next_vid: np.ndarray = field(default=None)  # (n_envs,) first unused vehicle id per row
+    next_vid: np.ndarray = field(default=None)  # type: ignore[arg-type]  # (n_envs,) next unused id per row; always given
 
     @property
     def n_envs(self) -> int:

@@ -101,7 +101,7 @@ from trafficsmooth.viz import plots, study_plots
 
 DATA_ROOT = NB.data_root
 RUN = NB.effective
-THRESHOLDS = thresholds[:2] + [(120.0, 6.0)] if smoke else thresholds
+THRESHOLDS = [*thresholds[:2], (120.0, 6.0)] if smoke else thresholds
 runs = studies.gap_threshold_runs(NB.models, THRESHOLDS, RUN.drives, av_every,
                                   RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
 summary = runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).agg(

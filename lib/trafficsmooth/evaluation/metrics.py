@@ -215,7 +215,7 @@ def emissions_table(rec: Recorder, fuel: FuelModel | None = None) -> pd.DataFram
     fuel = fuel or load_fuel_model()
     n = rec.n
     alive = rec.vid[:n] >= 0
-    k, slot = np.nonzero(alive)
+    k, _ = np.nonzero(alive)
     v, a = rec.v[:n][alive], rec.a[:n][alive]
     return pd.DataFrame({
         "time_s": k * rec.dt,

@@ -178,7 +178,7 @@ def same_value(a: Any, b: Any) -> bool:
         return a.keys() == b.keys() and all(same_value(a[k], b[k]) for k in a)
     try:
         return bool(a == b) and type(a) is type(b)
-    except Exception:  # noqa: BLE001 - an exotic value: not the default
+    except Exception:  # an exotic value: not the default
         return False
 
 

@@ -442,7 +442,7 @@ class TrafficSmoothingVecEnv(VecEnv):
 class TrafficSmoothingEnv(gym.Env):
     """One platoon as a gymnasium environment (the batch of one); see the module docstring."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium.Env declares it an instance attribute)
 
     def __init__(self, config: EnvConfig | None = None, fast: bool | None = None, **overrides):
         """``config``, or :class:`EnvConfig` fields as keywords (as ``gymnasium.make`` passes them)."""

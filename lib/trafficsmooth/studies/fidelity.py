@@ -258,7 +258,7 @@ def distance_to_paper(cells: pd.DataFrame, smoothing: pd.DataFrame | None = None
     diff = (c["mean_pct"] - c["paper_pct"]).abs()
     std = c["std_pct"].fillna(0.0)
     out = {
-        "cells": int(len(c)),
+        "cells": len(c),
         "mean_abs_diff_pp": float(diff.mean()),
         "max_abs_diff_pp": float(diff.max()),
         "within_1std_or_2pp": int((diff <= np.maximum(std, 2.0)).sum()),

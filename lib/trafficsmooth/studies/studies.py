@@ -46,7 +46,7 @@ def penetration_av_every(pct: float) -> int:
     """One AV every N followers for a penetration of ``pct`` % (N = round(100 / pct))."""
     if not 0 < pct <= 100:
         raise ValueError(f"a penetration must be in (0, 100] %, got {pct}")
-    return max(1, int(round(100.0 / pct)))
+    return max(1, round(100.0 / pct))
 
 
 def classic_specs(names: Iterable[str] = ("fs", "pi")) -> list[ControllerSpec]:

@@ -102,7 +102,7 @@ class Calibration:
             "balancing": ("as lane_change_paper.json: exp(-10*(N-N0)/N0) on cut-ins, "
                           "exp(-10*(N0-N)/N0) on cut-outs"),
             "counts": {
-                "cut_ins": int(len(cut_ins)), "cut_outs": int(len(cut_outs)),
+                "cut_ins": len(cut_ins), "cut_outs": len(cut_outs),
                 "exposure_steps": int(self.exposure_gap.size),
                 "valid_rows": int(sum(d.valid_rows for d in self.detections)),
                 "candidates_by_reason": {str(k): int(v) for k, v in cand["reason"].value_counts().items()},

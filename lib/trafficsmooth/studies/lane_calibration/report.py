@@ -80,7 +80,7 @@ def calibrated_document(cal: Calibration, boot: pd.DataFrame, points: pd.DataFra
     ``lane_change_paper.json``), the bootstrap intervals and draw count, the operating points, the provenance."""
     doc = cal.to_json()
     doc["bootstrap_95ci"] = {col: list(bootstrap_ci(boot, col)) for col in boot.columns} if not boot.empty else {}
-    doc["bootstrap_draws"] = int(len(boot))
+    doc["bootstrap_draws"] = len(boot)
     doc["operating_points"] = points.to_dict(orient="records")
     doc["provenance"] = provenance
     return doc

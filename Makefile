@@ -25,16 +25,15 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m ipykernel install --sys-prefix --name python3 >/dev/null
 	touch $(STAMP)
 
-test: $(STAMP)            ## lint (ruff, the layer contracts) and all tests (about 11 min on 2 cores)
-	$(PY) -m ruff check lib tests scripts notebooks
-	$(VENV)/bin/lint-imports
+test: lint                ## lint (ruff, mypy, the layer contracts) and all tests (about 11 min on 2 cores)
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP)       ## tests without the slow ones
 	$(PY) -m pytest -q -m "not slow"
 
-lint: $(STAMP)            ## ruff, then the package's layer contracts (import-linter, [tool.importlinter] in pyproject.toml)
+lint: $(STAMP)            ## ruff, mypy (as make typecheck), then the layer contracts (import-linter, [tool.importlinter])
 	$(PY) -m ruff check lib tests scripts notebooks
+	$(PY) -m mypy
 	$(VENV)/bin/lint-imports
 
 typecheck: $(STAMP)       ## mypy over the package ([tool.mypy] in pyproject.toml)

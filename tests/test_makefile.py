@@ -74,3 +74,33 @@ def test_clean_figures_keeps_the_calibration_and_what_is_not_generated():
             assert f not in removed, f"clean-figures would remove {f}, a file of a kept stem"
         elif _covered(name, generated):
             assert f in removed, f"clean-figures would leave {f} behind"
+
+
+def _dry_run(target: str) -> list[str]:
+    """The commands ``make -n <target>`` would run (nothing is run; a missing venv adds its own lines first)."""
+    out = subprocess.run(["make", "-n", "-s", "--no-print-directory", target], cwd=ROOT, capture_output=True,
+                         text=True, check=True, timeout=120)
+    return out.stdout.splitlines()
+
+
+def _positions(lines: list[str], commands: list[str]) -> list[int]:
+    found = []
+    for command in commands:
+        at = [i for i, line in enumerate(lines) if command in line]
+        assert at, f"no {command!r} among the commands: {lines}"
+        found.append(at[0])
+    return found
+
+
+LINTERS = ["-m ruff check lib tests scripts notebooks", "-m mypy", "/lint-imports"]
+
+
+def test_lint_runs_ruff_then_mypy_then_the_layer_contracts():
+    at = _positions(_dry_run("lint"), LINTERS)
+    assert at == sorted(at), at
+
+
+def test_make_test_lints_before_the_tests():
+    """`make test` runs `make lint`'s checks, mypy included, and only then pytest."""
+    at = _positions(_dry_run("test"), [*LINTERS, "-m pytest"])
+    assert at == sorted(at), at

@@ -104,6 +104,7 @@ def run_job(job: Job) -> EngineRun:
     if job.engine == "project":
         run = simulate(job.drive, job.platoon, controller, idm=job.idm, n_steps=job.n_steps,
                        warmup_end=job.warmup_end, spawn=job.spawn, human_safe_speed=job.human_safe_speed)
+        assert run.recorder is not None  # simulate always returns its record
         return EngineRun(job, run.recorder, None, {"total": time.perf_counter() - t0}, metrics=run.metrics)
     from .adapter import SumoSimulator
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -101,7 +102,7 @@ class Calibration:
             "balancing": ("as lane_change_paper.json: exp(-10*(N-N0)/N0) on cut-ins, "
                           "exp(-10*(N0-N)/N0) on cut-outs"),
             "counts": {
-                "cut_ins": int(len(cut_ins)), "cut_outs": int(len(cut_outs)),
+                "cut_ins": len(cut_ins), "cut_outs": len(cut_outs),
                 "exposure_steps": int(self.exposure_gap.size),
                 "valid_rows": int(sum(d.valid_rows for d in self.detections)),
                 "candidates_by_reason": {str(k): int(v) for k, v in cand["reason"].value_counts().items()},
@@ -169,7 +170,7 @@ def calibrate(detections: list[Detection], direction: str, config: DetectorConfi
         if valid.empty:
             raise ValueError("calibrate: no candidate breakpoint is valid in every cross-validation fold; "
                              "lower min_events or use breakpoint_method='ml'")
-        chosen = float(valid.loc[valid["cv_loglik"].idxmax(), "breakpoint"])
+        chosen = float(cast(float, valid.loc[cast(int, valid["cv_loglik"].idxmax()), "breakpoint"]))
         fit = fit_piecewise_cut_in(*args, choose=chosen)
         cut_in = PiecewiseFit(fit.breakpoint, fit.low, fit.high, scan, "cv")
     cut_out = fit_poly_rate(outs["v_lead_before"], xv, resolution=0.25)

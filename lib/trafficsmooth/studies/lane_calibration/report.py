@@ -64,8 +64,8 @@ def operating_points(cal: Calibration, paper: LaneChangeParams, boot: pd.DataFra
     out["P_out ours"] = cal.cut_out(v)
     out["P_out authors'"] = p_cut_out(v, paper)
     if not boot.empty:
-        def draws(key):
-            return [boot[f"{key}_c{i}"].to_numpy() for i in range(3)]
+        def draws(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return boot[f"{key}_c0"].to_numpy(), boot[f"{key}_c1"].to_numpy(), boot[f"{key}_c2"].to_numpy()
 
         draws_in = np.where(v[None, :] <= cal.cut_in.breakpoint, _clipped_poly(*draws("in_low"), h),
                             _clipped_poly(*draws("in_high"), h))
@@ -80,7 +80,7 @@ def calibrated_document(cal: Calibration, boot: pd.DataFrame, points: pd.DataFra
     ``lane_change_paper.json``), the bootstrap intervals and draw count, the operating points, the provenance."""
     doc = cal.to_json()
     doc["bootstrap_95ci"] = {col: list(bootstrap_ci(boot, col)) for col in boot.columns} if not boot.empty else {}
-    doc["bootstrap_draws"] = int(len(boot))
+    doc["bootstrap_draws"] = len(boot)
     doc["operating_points"] = points.to_dict(orient="records")
     doc["provenance"] = provenance
     return doc

@@ -230,3 +230,20 @@ def test_fast_path_is_bit_for_bit_with_the_human_safe_speed_off():
             np.testing.assert_array_equal(getattr(batches[0].sim.state, f), getattr(batches[1].sim.state, f))
         differs |= not np.array_equal(batches[0].sim.state.v, batches[2].sim.state.v)
     assert differs, "the safe-speed bound never bound: the test would not see the setting"
+
+
+def test_a_checkpoint_from_before_the_human_safe_speed_setting_resumes_the_same():
+    """An episode state saved with 14 kernel constants and a simulator without ``human_safe_speed`` (the clip
+    always on then) resumes as the current code would have continued it."""
+    config = EnvConfig(speed_planner=False, horizon=6)
+    for fast_path in (False, True):
+        batch = PlatoonBatch(N_ENVS, config, seed=2, fast=fast_path)
+        batch.reset()
+        state = batch.episode_state()
+        old = dict(state, _constants=state["_constants"][: fast.C_HUMAN_SAFE_SPEED])
+        del vars(old["sim"])["human_safe_speed"]
+        act = np.full(N_ENVS, 0.5)
+        expected = batch.step(act)[0]
+        batch.restore_episode_state(old)
+        np.testing.assert_array_equal(batch.step(act)[0], expected)
+        assert batch._constants.size == fast.C_HUMAN_SAFE_SPEED + 1 and batch.sim.human_safe_speed

@@ -185,6 +185,11 @@ class PlatoonBatch:
         if unknown:
             raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
         self.__dict__.update(copy.deepcopy(state))
+        # a checkpoint written before the kernel's human_safe_speed constant (14 constants, the clip always on)
+        if self._constants.size < fast_kernel.C_HUMAN_SAFE_SPEED + 1:
+            self._constants = np.r_[self._constants, fast_kernel.constants_array()[self._constants.size:]]
+        if self.sim is not None and "human_safe_speed" not in vars(self.sim):
+            self.sim.human_safe_speed = True
 
     def reset(self) -> np.ndarray:
         """New chunks for all environments; returns the observations (n_envs, n_obs)."""

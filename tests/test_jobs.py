@@ -86,3 +86,12 @@ def test_an_idm_job_is_the_baseline_itself():
     assert result.metrics["mpg_gain_pct"] == 0.0
     alone = evaluate.simulate(load_drive(eval_drive(2)), Platoon.build(20), IDMController(), n_steps=400)
     assert result.metrics["baseline_system_mpg"] == alone.metrics["system_mpg"]
+
+
+def test_a_controller_spec_carries_the_controllers_options():
+    slow = jobs.ControllerSpec("acc", options=(("set_speed", 15.0), ("time_gap", 2.2)))
+    assert jobs.controller_of(slow, None).set_speed == 15.0
+    runs = jobs.run_jobs([jobs.Job(eval_drive(1), spec, 10, 20, 600)
+                          for spec in (slow, jobs.ControllerSpec("acc", options=(("set_speed", 30.0),)))],
+                         progress=False)
+    assert runs[0].metrics["system_mpg"] != runs[1].metrics["system_mpg"]

@@ -36,11 +36,15 @@ from .metrics import Recorder
 class ControllerSpec:
     """What drives the AVs of a run: ``name`` a registered controller (:mod:`trafficsmooth.controllers.base`:
     "rl", "onnx", "fs", "pi", "idm"), built by :func:`~trafficsmooth.evaluation.evaluate.make_controller`;
-    ``model`` the policy file of "rl" and "onnx"; ``model_seed`` the seed it was trained with (-1: none)."""
+    ``model`` the policy file of "rl" and "onnx"; ``model_seed`` the seed it was trained with (-1: none);
+    ``options`` its other settings."""
 
     name: str
     model: str | None = None
     model_seed: int = -1
+    options: tuple[tuple[str, Any], ...] = ()
+    """Keyword arguments of the controller, as (name, value) pairs (e.g. ``(("set_speed", "planner"),)`` for
+    "acc")."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +108,8 @@ _CONTROLLERS: BoundedCache[Controller] = BoundedCache(CONTROLLER_CACHE_SIZE)
 def controller_of(spec: ControllerSpec, data_root: str | None) -> Controller:
     """The controller of ``spec`` (loaded once per process, :data:`CONTROLLER_CACHE_SIZE` at most)."""
     return _CONTROLLERS.get_or_make((spec, data_root),
-                                    lambda: make_controller(spec.name, spec.model, data_root=data_root))
+                                    lambda: make_controller(spec.name, spec.model, data_root=data_root,
+                                                            **dict(spec.options)))
 
 
 def run_job(job: Job) -> JobResult:

@@ -73,11 +73,12 @@ def test_a_trained_set_speed_policy_reads_its_action_type_back(tmp_path):
 
     out = tmp_path / "acc"
     train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed",
-                        acc_time_gap=1.6, speed_planner=False, seed=0), out)
+                        acc_time_gap=1.6, speed_planner=False, seed=0, action_repeat=5), out)
     params = read_sidecar(out / "model.zip")["parameters"]
     assert params["action"] == "acc_set_speed" and params["acc_time_gap"] == 1.6
     controller = PolicyController.load(out / "model.zip")
     assert controller.action_type == "acc_set_speed" and controller.acc_time_gap == 1.6
+    assert controller.action_repeat == 5  # the sidecar's, as in training
     m = compare(load_drive(eval_drive(6)), 20, 10, controller, n_steps=600)
     assert np.isfinite(m["mpg_gain_pct"]) and m["collisions"] == 0
     assert controller.acc is not None and np.all((controller.acc.set_speed >= 0) & (controller.acc.set_speed <= 36))
@@ -102,3 +103,12 @@ def test_an_exported_set_speed_policy_runs_through_the_same_acc(tmp_path):
     a = compare(drive, 20, 10, PolicyController.load(model), n_steps=500)
     b = compare(drive, 20, 10, onnx, n_steps=500)
     assert b["system_mpg"] == pytest.approx(a["system_mpg"], rel=1e-6)
+
+
+def test_switching_the_action_back_to_acceleration_drops_the_acc_at_the_next_reset():
+    env = TrafficSmoothingVecEnv(2, EnvConfig(action="acc_set_speed", speed_planner=False, horizon=5), seed=0)
+    env.reset()
+    assert env.batch.acc is not None
+    env.set_attr("action", "accel")
+    env.reset()
+    assert env.batch.acc is None

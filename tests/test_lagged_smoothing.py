@@ -81,3 +81,13 @@ def test_the_fig2_table_reports_the_lagged_measure():
     assert table["speed_std_lagged_m_s_mean"].tolist() == [2.5, 2.5]
     assert table["speed_std_lagged_vs_ahead_mean"].iloc[1] == pytest.approx(0.91)
     assert table["speed_std_lagged_m_s_all_idm"].iloc[1] == 1.0
+
+
+def test_a_run_too_short_for_every_av_to_be_controlled_gives_empty_smoothing():
+    from trafficsmooth.common.paths import REPO_ROOT
+    from trafficsmooth.studies import fidelity
+
+    model = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
+    runs, smoothing = fidelity.evaluate_models({0: model}, drives=[1], av_every=[25], lane_changes=[None],
+                                               n_vehicles=100, n_steps=200, progress=False)
+    assert len(runs) == 1 and smoothing.empty  # before, the lags of an infinite window raised OverflowError

@@ -222,6 +222,7 @@ class PlatoonBatch:
         self._constants[fast_kernel.C_HUMAN_SAFE_SPEED] = 1.0 if self.sim.human_safe_speed else 0.0
         self._is_av = fast_kernel.is_av_array(self.platoon.kinds)
         self._idm_coeffs = fast_kernel.idm_array(self.sim.idm)
+        self.acc = None
         if self.config.action != "accel":
             v, _, gap, _ = self._av_state()
             self.acc = ACCActuator(self.config.acc_time_gap)

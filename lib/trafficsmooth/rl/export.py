@@ -95,7 +95,7 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
             acc_time_gap=controller.acc_time_gap,
             speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing.accel,
             gap_closing_min=controller.gap_closing.min_gap, gap_closing_time=controller.gap_closing.time_gap,
-            action_repeat=ACTION_REPEAT, source_model=Path(model_path).name,
+            action_repeat=controller.action_repeat, source_model=Path(model_path).name,
             source_model_sha256=file_sha256(model_path), training_parameters=record.get("parameters", {}),
         )
         for key, value in meta.items():

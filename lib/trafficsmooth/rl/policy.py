@@ -255,6 +255,7 @@ class PolicyController(BasePolicyController):
                                  f"observations (augmented_value={params.get('augmented_value', True)}), but "
                                  f"{path.name} has {n_obs}: the sidecar belongs to another model")
             kwargs.setdefault("speed_planner", bool(params.get("speed_planner", True)))
+            kwargs.setdefault("action_repeat", int(params.get("action_repeat", ACTION_REPEAT)))
             kwargs.setdefault("action", params["action"])
             kwargs.setdefault("acc_time_gap", float(params["acc_time_gap"]))
             kwargs.setdefault("gap_closing", GapClosing(accel=float(params["gap_closing_accel"]),

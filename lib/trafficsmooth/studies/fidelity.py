@@ -166,8 +166,11 @@ def _drive_smoothing(drive, drive_index: int, rl_recs: Mapping[tuple[int, int], 
     window = common_window([idm_rec, *rl_recs.values()], av_slots)
     extra = dict(drive_index=drive_index, window_start_s=window[0], window_end_s=window[1])
     recs = [idm_rec, *rl_recs.values()]
-    lags = [run_lags(r, window, slot_series(r)[3]) for r in recs]
-    span = common_span(recs, window, lags)  # one span for every run: the same part of the leader's drive
+    lags: list[np.ndarray | None] = [None] * len(recs)
+    span: float | None = None
+    if np.isfinite(window[0]):  # else some AV never reached x >= 0 (a short run): slot_smoothing gives empty tables
+        found = [run_lags(r, window, slot_series(r)[3]) for r in recs]
+        lags, span = list(found), common_span(recs, window, found)  # one span for all runs: the same part of the drive
     base = slot_smoothing(idm_rec, window, lags[0], span)
     out = [base.assign(controller="idm", model_seed=-1, av_every=k, **extra) for k in sorted({k for _, k in rl_recs})]
     out += [slot_smoothing(r, window, lag, span).assign(controller="rl", model_seed=s, av_every=k, **extra)

@@ -101,6 +101,7 @@ def lagged_smoothing(rec: Recorder, window: tuple[float, float], v: np.ndarray, 
     is_av = np.asarray(av_number) > 0
     for name in ("speed_std_lagged_m_s", "wave_std_lagged_m_s"):
         values = out[name].to_numpy(dtype=float)
-        out[name.replace("_m_s", "_vs_ahead")] = values / np.r_[np.nan, values[:-1]]
-        out[name.replace("_m_s", "_vs_av_ahead")] = values / previous_av_values(values, is_av)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a vehicle ahead at constant speed: inf, as it is
+            out[name.replace("_m_s", "_vs_ahead")] = values / np.r_[np.nan, values[:-1]]
+            out[name.replace("_m_s", "_vs_av_ahead")] = values / previous_av_values(values, is_av)
     return out[list(LAGGED_COLUMNS)]

@@ -395,38 +395,51 @@ def fuel_map(ax, fuel, v_max: float = 35.0, a_range: tuple[float, float] = (-3.5
     return cs
 
 
-def string_stability_plot(ax, v: np.ndarray, curves: Mapping[str, np.ndarray], boundaries: Mapping[str, float],
-                          claimed: float | None = 18.0, linthresh: float = 1e-3):
-    """The linear string-stability criterion ``f_v^2 - 2 f_v f_dv - 2 f_s`` (s^-2) over speed for several IDM
-    sets (name -> values), a zero line, each set's boundary (a marker on the zero line and a dotted line) and
-    the paper's claimed boundary ``claimed`` (m/s). Symmetric-log y axis (``linthresh`` in s^-2); the legend
-    goes below the axes."""
+def _stability_curves(ax, x: np.ndarray, curves: Mapping[str, np.ndarray], boundaries: Mapping[str, float],
+                      label) -> None:
+    """The shared part of the string-stability plots: stable/unstable shading, the zero line, and each curve
+    with its boundary (a marker on the zero line and a dotted line) where it has a finite one; ``label(name,
+    boundary)`` names each curve."""
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     ax.axhspan(0.0, 1e3, color="tab:green", alpha=0.07, lw=0)
     ax.axhspan(-1e3, 0.0, color="tab:red", alpha=0.07, lw=0)
     ax.axhline(0.0, color="black", lw=0.7)
-    lo = min(float(np.nanmin(y)) for y in curves.values())
-    hi = max(float(np.nanmax(y)) for y in curves.values())
     for i, (name, y) in enumerate(curves.items()):
         c = colours[i % len(colours)]
         b = boundaries.get(name)
-        label = f"IDM '{name}'" + (f": unstable below {b:.1f} m/s" if b is not None and np.isfinite(b) else "")
-        ax.plot(v, y, color=c, lw=1.1, label=label)
+        ax.plot(x, y, color=c, lw=1.1, label=label(name, b))
         if b is not None and np.isfinite(b):
             ax.axvline(b, color=c, lw=0.7, ls=":")
             ax.plot([b], [0.0], marker="o", color=c, ms=4, zorder=5)
-    if claimed is not None:
-        ax.axvline(claimed, color="0.3", lw=0.9, ls="--", label=f"paper's claim: unstable below {claimed:g} m/s")
+
+
+def _stability_axes(ax, x: np.ndarray, curves: Mapping[str, np.ndarray], xlabel: str, linthresh: float):
+    """Symmetric-log y axis around the curves, labels, the stable/unstable notes and the legend below."""
+    lo = min(float(np.nanmin(y)) for y in curves.values())
+    hi = max(float(np.nanmax(y)) for y in curves.values())
     ax.set_yscale("symlog", linthresh=linthresh)
     ax.set_ylim(1.5 * lo if lo < 0 else -linthresh, 1.5 * hi if hi > 0 else linthresh)
-    ax.set_xlim(float(v[0]), float(v[-1]))
-    ax.set_xlabel("Equilibrium speed (m/s)")
+    ax.set_xlim(float(x[0]), float(x[-1]))
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(r"$f_v^2 - 2 f_v f_{\Delta v} - 2 f_s$ (s$^{-2}$)")
     box = dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8)
     ax.text(0.02, 0.96, "> 0: string-stable", transform=ax.transAxes, ha="left", va="top", bbox=box)
     ax.text(0.98, 0.04, "< 0: string-unstable", transform=ax.transAxes, ha="right", va="bottom", bbox=box)
     ax.grid(True, which="major")
     return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=1, frameon=False)
+
+
+def string_stability_plot(ax, v: np.ndarray, curves: Mapping[str, np.ndarray], boundaries: Mapping[str, float],
+                          claimed: float | None = 18.0, linthresh: float = 1e-3):
+    """The linear string-stability criterion ``f_v^2 - 2 f_v f_dv - 2 f_s`` (s^-2) over speed for several IDM
+    sets (name -> values), a zero line, each set's boundary (a marker on the zero line and a dotted line) and
+    the paper's claimed boundary ``claimed`` (m/s). Symmetric-log y axis (``linthresh`` in s^-2); the legend
+    goes below the axes."""
+    _stability_curves(ax, v, curves, boundaries, lambda name, b: f"IDM '{name}'" + (
+        f": unstable below {b:.1f} m/s" if b is not None and np.isfinite(b) else ""))
+    if claimed is not None:
+        ax.axvline(claimed, color="0.3", lw=0.9, ls="--", label=f"paper's claim: unstable below {claimed:g} m/s")
+    return _stability_axes(ax, v, curves, "Equilibrium speed (m/s)", linthresh)
 
 
 def acc_stability_plot(ax, t: np.ndarray, curves: Mapping[str, np.ndarray], boundaries: Mapping[str, float],
@@ -434,30 +447,10 @@ def acc_stability_plot(ax, t: np.ndarray, curves: Mapping[str, np.ndarray], boun
     """The linear string-stability criterion (s^-2) of the ACC's gap laws (name -> values) over the time gap
     ``t`` (s), each law's boundary (a marker on the zero line and a dotted line) and the ACC's gap settings
     ``settings`` (s, dashed). Symmetric-log y axis; the legend goes below the axes."""
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    ax.axhspan(0.0, 1e3, color="tab:green", alpha=0.07, lw=0)
-    ax.axhspan(-1e3, 0.0, color="tab:red", alpha=0.07, lw=0)
-    ax.axhline(0.0, color="black", lw=0.7)
-    for i, (name, y) in enumerate(curves.items()):
-        c = colours[i % len(colours)]
-        b = boundaries[name]
-        ax.plot(t, y, color=c, lw=1.1, label=f"{name}: stable from {b:.2f} s")
-        ax.axvline(b, color=c, lw=0.7, ls=":")
-        ax.plot([b], [0.0], marker="o", color=c, ms=4, zorder=5)
+    _stability_curves(ax, t, curves, boundaries, lambda name, b: f"{name}: stable from {b:.2f} s")
     for k, g in enumerate(settings):
         ax.axvline(g, color="0.3", lw=0.9, ls="--", label="the ACC's gap settings" if k == 0 else None)
-    lo = min(float(np.nanmin(y)) for y in curves.values())
-    hi = max(float(np.nanmax(y)) for y in curves.values())
-    ax.set_yscale("symlog", linthresh=linthresh)
-    ax.set_ylim(1.5 * lo, 1.5 * hi)
-    ax.set_xlim(float(t[0]), float(t[-1]))
-    ax.set_xlabel("Time gap $t_h$ (s)")
-    ax.set_ylabel(r"$f_v^2 - 2 f_v f_{\Delta v} - 2 f_s$ (s$^{-2}$)")
-    box = dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8)
-    ax.text(0.02, 0.96, "> 0: string-stable", transform=ax.transAxes, ha="left", va="top", bbox=box)
-    ax.text(0.98, 0.04, "< 0: string-unstable", transform=ax.transAxes, ha="right", va="bottom", bbox=box)
-    ax.grid(True, which="major")
-    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=1, frameon=False)
+    return _stability_axes(ax, t, curves, "Time gap $t_h$ (s)", linthresh)
 
 
 @contextlib.contextmanager

@@ -22,16 +22,15 @@ from __future__ import annotations
 
 import ast
 import difflib
-import hashlib
 import json
 import os
-import re
 import types
 from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
 from ..common import paths
+from ..common.variants import VARIANTS, variant_name
 from ..data.drives import DATA_ENV
 from .params import CommonParameters, ParameterError, check_common
 
@@ -43,10 +42,7 @@ processes; train.ipynb's ``curves``): never overrides."""
 MODEL_PARAMETERS = ("iterations",)
 """Parameters that shape the models a notebook trains (train.ipynb): an override of one of them moves a
 ``models_dir`` that is the repository's models/ to ``models/variants/<those overrides>/``."""
-VARIANTS = "variants"
-"""The folder of figures/ (and of models/) that holds the outputs of runs with other parameters."""
 IPYTHON_NAMES = frozenset({"In", "Out"})
-_MAX_NAME = 120
 
 
 def notebook_file(notebook: str) -> Path:
@@ -180,34 +176,6 @@ def same_value(a: Any, b: Any) -> bool:
         return bool(a == b) and type(a) is type(b)
     except Exception:  # an exotic value: not the default
         return False
-
-
-# ---- naming a variant ------------------------------------------------------------------------------------------
-
-
-def _text(value: Any) -> str:
-    if isinstance(value, list | tuple):
-        parts = [_text(v) for v in value]
-        return ("_" if any(isinstance(v, list | tuple) for v in value) else "-").join(parts) or "empty"
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, str) and ("/" in value or os.sep in value):
-        value = Path(value).name or "root"
-    return str(value)
-
-
-def variant_name(overrides: Mapping[str, Any]) -> str:
-    """A deterministic, filesystem-safe folder name for a set of overrides: ``key=value`` sorted by key, joined
-    with commas; a list's items joined with "-" (``seeds=0-1``), a path by its file name; other characters than
-    letters, digits and ``._+-`` become "_"; a name over 120 characters is cut and ends with a hash of the whole."""
-    items = []
-    for key in sorted(overrides):
-        text = re.sub(r"[^A-Za-z0-9._+-]", "_", _text(overrides[key])).lstrip(".") or "_"
-        items.append(f"{key}={text}")
-    name = ",".join(items)
-    if len(name) > _MAX_NAME:
-        name = name[:_MAX_NAME - 11] + "~" + hashlib.sha1(name.encode()).hexdigest()[:10]
-    return name
 
 
 def _inside(path: Path, folder: Path) -> bool:

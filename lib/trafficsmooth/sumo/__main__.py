@@ -46,7 +46,38 @@ def _parser() -> argparse.ArgumentParser:
     cc.add_argument("--spawn", default="equilibrium", choices=SPAWN_RULES, help="start-gap rule")
     cc.add_argument("--jobs", type=cli.int_arg(1, 64), default=1, help="SUMO runs at once (one process each)")
     cc.add_argument("--json", action="store_true", help="one JSON object per drive")
+    _table_parser(sub)
     return ap
+
+
+def _table_parser(sub) -> None:
+    from .table import TableSpec
+
+    d = TableSpec()
+    tb = sub.add_parser("table", help="RL seeds, FS and PI in both engines on the evaluation drives: "
+                                      "figures/sumo_crosscheck.csv (+ _summary)")
+    cli.add_debug_flag(tb)
+    tb.add_argument("--eval-index", type=cli.int_arg(1, 6), nargs="+", default=list(d.drives),
+                    help="evaluation drives 1..6 (default: all six)")
+    tb.add_argument("--seeds", type=cli.int_arg(0), nargs="*", default=list(d.seeds),
+                    help="RL model seeds: models/planner_seed<s>/model.zip (default 0 1 2 3)")
+    tb.add_argument("--classic", nargs="*", default=list(d.classic), choices=["fs", "pi"],
+                    help="classic controllers (default: fs pi)")
+    tb.add_argument("--av-every", type=cli.int_arg(1), nargs="+", default=list(d.av_every),
+                    help="AV spacings (default: 25 10, i.e. 4 %% and 10 %%)")
+    tb.add_argument("--vehicles", type=cli.int_arg(1, MAX_VEHICLES), default=d.n_vehicles, help="followers")
+    tb.add_argument("--steps", type=cli.int_arg(MIN_STEPS), default=None, help="only the first N steps of 0.1 s")
+    tb.add_argument("--human-safe-speed", default="on", choices=["on", "off"],
+                    help="the project's humans obey the safe-speed bound (on, the default) or not (off, as SUMO's)")
+    tb.add_argument("--models-dir", default=d.models_dir, help="folder of planner_seed<s>/ (default: models/)")
+    tb.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
+    tb.add_argument("--out", default=None,
+                    help="output stem (default: figures/sumo_crosscheck for the default settings, "
+                         "figures/variants/sumo_crosscheck/<settings>/sumo_crosscheck for others)")
+    tb.add_argument("--smoke", action="store_true",
+                    help="drive 6, seed 0, 4 %%, 20 vehicles, 600 steps, into output/smoke/sumo_crosscheck/")
+    tb.add_argument("--overwrite", action="store_true", help="replace a finished table of other settings")
+    tb.add_argument("--jobs", type=cli.int_arg(1, 64), default=1, help="runs at once (one process each)")
 
 
 def _line(r: dict) -> str:
@@ -61,9 +92,44 @@ def _line(r: dict) -> str:
             f"wall {r['project_wall_s']:.1f} s / {r['sumo_wall_s']:.1f} s")
 
 
+def table_main(args) -> int:
+    """``table``: build the spec, choose where it goes, refuse to overwrite other work, run, save."""
+    from ..common.outputs import provenance, save_table
+    from .table import TableSpec, crosscheck_table, output_stem, partial_path, summary
+
+    spec = TableSpec(drives=tuple(args.eval_index), av_every=tuple(args.av_every), seeds=tuple(args.seeds),
+                     classic=tuple(args.classic), n_vehicles=args.vehicles, n_steps=args.steps,
+                     human_safe_speed=args.human_safe_speed == "on", models_dir=args.models_dir,
+                     data_root=args.data_root)
+    if args.smoke:
+        spec = TableSpec(drives=(6,), av_every=(25,), seeds=(0,), classic=("fs",), n_vehicles=20, n_steps=600,
+                         human_safe_speed=spec.human_safe_speed, models_dir=spec.models_dir,
+                         data_root=spec.data_root)
+    spec.models()  # every model file exists, before anything runs
+    stem = output_stem(spec, args.out, args.smoke)
+    sidecar = stem.with_suffix(".json")
+    if stem.with_suffix(".csv").exists() and not args.overwrite:
+        import json
+
+        there = json.loads(sidecar.read_text()).get("parameters") if sidecar.is_file() else None
+        if there == spec.record():
+            print(f"{stem}.csv is up to date (same settings): nothing to do")
+            return 0
+        raise ValueError(f"{stem}.csv holds a table of other settings; pass --overwrite to replace it, or --out")
+    table = crosscheck_table(spec, stem, workers=args.jobs)
+    record = provenance(spec.record(), data_root=args.data_root)
+    save_table(table, stem, record)
+    save_table(summary(table), stem.with_name(stem.name + "_summary"), record)
+    partial_path(stem).unlink(missing_ok=True)
+    print(f"wrote {stem}.csv ({len(table)} rows) and {stem.name}_summary.csv")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     require_sumo()
+    if args.command == "table":
+        return table_main(args)
     if args.controller in ("rl", "onnx") and not args.model:
         raise ValueError(f"--controller {args.controller} needs --model (the policy file)")
     from .crosscheck import crosscheck

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -132,12 +132,12 @@ def _partial(stem: Path) -> Path:
     return stem.with_name(stem.name + ".partial.jsonl")
 
 
-def _done_drives(path: Path, spec: TableSpec) -> dict[int, list[dict]]:
+def _done_drives(path: Path, record: dict) -> dict[int, list[dict]]:
     """The rows of the drives a former run of the same spec finished (none when the file is another spec's)."""
     if not path.is_file():
         return {}
     lines = path.read_text().splitlines()
-    if not lines or json.loads(lines[0]).get("spec") != spec.record():
+    if not lines or json.loads(lines[0]).get("spec") != record:
         return {}
     done: dict[int, list[dict]] = {}
     for line in lines[1:]:
@@ -146,31 +146,40 @@ def _done_drives(path: Path, spec: TableSpec) -> dict[int, list[dict]]:
     return done
 
 
+def rows_by_drive(record: dict, drives: Sequence[int], stem: str | os.PathLike,
+                  run_drive: Callable[[int], list[dict]]) -> list[dict]:
+    """``run_drive(index)`` for every drive not already in ``<stem>.partial.jsonl`` of the same spec ``record``,
+    each drive's rows appended there as it finishes (an interrupted run resumes); every drive's rows in order."""
+    partial = _partial(Path(stem))
+    done = _done_drives(partial, record)
+    if not done:
+        partial.parent.mkdir(parents=True, exist_ok=True)
+        partial.write_text(json.dumps({"spec": record}) + "\n")
+    for index in drives:
+        if index not in done:
+            rows = run_drive(index)
+            with partial.open("a") as f:
+                f.write(json.dumps({"index": index, "rows": rows}) + "\n")
+            done[index] = rows
+    return [r for i in drives for r in done[i]]
+
+
 def crosscheck_table(spec: TableSpec, stem: str | os.PathLike, workers: int = 1,
                      progress: bool = True) -> pd.DataFrame:
     """Every row of :class:`TableSpec` (columns :data:`TABLE_COLUMNS`), drive by drive, resuming from
     ``<stem>.partial.jsonl`` (module docstring); the caller saves the table and removes the partial file."""
-    stem = Path(stem)
-    partial = _partial(stem)
-    done = _done_drives(partial, spec)
-    if not done:
-        partial.parent.mkdir(parents=True, exist_ok=True)
-        partial.write_text(json.dumps({"spec": spec.record()}) + "\n")
-    todo = [i for i in spec.drives if i not in done]
-    n_jobs = sum(len(drive_jobs(spec, i)) for i in todo)
-    bar = tqdm(total=n_jobs, desc="SUMO cross-check runs", disable=not progress)
-    for index in todo:
-        jobs = drive_jobs(spec, index)
+    bar = tqdm(total=len(spec.drives) * len(drive_jobs(spec, spec.drives[0])), desc="SUMO cross-check runs",
+               disable=not progress)
+
+    def run_drive(index: int) -> list[dict]:
         runs = []
-        for run in run_sumo_jobs(jobs, workers):
+        for run in run_sumo_jobs(drive_jobs(spec, index), workers):
             runs.append(run)
             bar.update()
-        rows = crosscheck_rows(spec, index, runs)
-        with partial.open("a") as f:
-            f.write(json.dumps({"index": index, "rows": rows}) + "\n")
-        done[index] = rows
+        return crosscheck_rows(spec, index, runs)
+
+    rows = rows_by_drive(spec.record(), spec.drives, stem, run_drive)
     bar.close()
-    rows = [r for i in spec.drives for r in done[i]]
     return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
 
 
@@ -201,17 +210,22 @@ TABLE_NAME = "sumo_crosscheck"
 
 
 def output_stem(spec: TableSpec, out: str | os.PathLike | None = None, smoke: bool = False) -> Path:
-    """Where the table goes: ``out`` when given; a smoke run in ``output/smoke/sumo_crosscheck/``; the default
-    spec in ``figures/sumo_crosscheck``; any other in ``figures/variants/sumo_crosscheck/<settings>/`` (never over
-    the default output)."""
+    """Where the table goes (:func:`stem_for`, with :class:`TableSpec`'s defaults)."""
+    return stem_for(TABLE_NAME, spec.record(), TableSpec().record(), out, smoke)
+
+
+def stem_for(name: str, record: dict, default: dict, out: str | os.PathLike | None = None,
+             smoke: bool = False) -> Path:
+    """Where table ``name`` goes: ``out`` when given; a smoke run in ``output/smoke/<name>/``; the default spec in
+    ``figures/<name>``; any other in ``figures/variants/<name>/<settings>/`` (never over the default output)."""
     if out is not None:
         return Path(out).with_suffix("") if Path(out).suffix in (".csv", ".md", ".json") else Path(out)
     if smoke:
-        return OUTPUT_DIR / "smoke" / TABLE_NAME / TABLE_NAME
-    default = TableSpec().record()
-    changed = {k: v for k, v in spec.record().items() if v != default[k]}
+        return OUTPUT_DIR / "smoke" / name / name
+    changed = {k: v for k, v in record.items() if v != default.get(k)}
     if not changed:
-        return FIGURES_DIR / TABLE_NAME
-    if "human_safe_speed" in changed:
-        changed["human_safe_speed"] = "on" if spec.human_safe_speed else "off"
-    return FIGURES_DIR / VARIANTS / TABLE_NAME / variant_name(changed) / TABLE_NAME
+        return FIGURES_DIR / name
+    for k, v in changed.items():
+        if isinstance(v, bool):
+            changed[k] = "on" if v else "off"
+    return FIGURES_DIR / VARIANTS / name / variant_name(changed) / name

@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-train train lock stress
+.PHONY: venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-sumo sumo-tables bench-train train lock stress
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -57,6 +57,14 @@ baseline: $(STAMP)        ## all-IDM evaluation of the six evaluation drives
 
 bench: $(STAMP)           ## simulator speed: vehicle-steps per second (train and eval workloads)
 	$(PY) scripts/bench_sim.py
+
+bench-sumo: $(STAMP)      ## both engines' vehicle-steps per second on drive 6 (one lane), and SUMO's 3-lane highway
+	$(PY) scripts/bench_sumo.py
+
+sumo-tables: $(STAMP)     ## SUMO tables (figures/sumo_crosscheck, sumo_multilane, data/sumo_lc2013_calibrated.json): hours on 2 cores
+	$(PY) -m trafficsmooth.sumo calibrate-lc --jobs 2
+	$(PY) -m trafficsmooth.sumo table --jobs 2
+	$(PY) -m trafficsmooth.sumo multilane --jobs 2
 
 bench-train: $(STAMP)     ## PPO speed: environment steps per second, projected time of 2,500 iterations
 	$(PY) scripts/bench_train.py

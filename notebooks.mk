@@ -194,6 +194,15 @@ $(call output,classic_controllers,$(FIG)/classic_controllers.png,classic_control
 $(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipynb $(call nb_lib,classic_controllers) | $(STAMP)
 	$(call run_nb,classic_controllers,classic_controllers,-p seeds "$(SEEDS)")
 
+# ---- SUMO as a referee: one lane and a 3-lane highway -------------------------------------------------------
+# The tables it draws (figures/sumo_crosscheck*, figures/sumo_multilane*) take more than an hour on 2 cores: they are
+# made by `make sumo-tables` (Makefile), committed, and kept by clean-figures; the notebook reads them.
+$(call output,sumo_validation,$(FIG)/sumo_validation_traces.png,sumo_validation)
+KEPT_STEMS += sumo_crosscheck sumo_multilane
+$(FIG)/sumo_validation_traces.png: $(FIG_MODEL) $(NB)/sumo_validation.ipynb $(call nb_lib,sumo_validation) \
+		$(wildcard figures/sumo_crosscheck.csv figures/sumo_multilane.csv) | $(STAMP)
+	$(call run_nb,sumo_validation,sumo_validation,-p model_seed $(MODEL_SEED))
+
 $(call output,penetration_sweep,$(FIG)/penetration_sweep.png,penetration_sweep)
 $(FIG)/penetration_sweep.png: $(FIG_MODEL) $(NB)/penetration_sweep.ipynb $(call nb_lib,penetration_sweep) | $(STAMP)
 	$(call run_nb,penetration_sweep,penetration_sweep,-p seeds $(MODEL_SEED))

@@ -26,7 +26,7 @@ from ..common.paths import MODELS_DIR
 from ..data.drives import eval_drive, load_drive
 from ..evaluation.evaluate import make_controller
 from ..evaluation.jobs import models_idm_set
-from .highway import HighwayJob, run_highway
+from .highway import HighwayJob, HighwayRecord, run_highway
 from .highway_metrics import score_highway
 from .lc_calibration import calibrated_lane_change
 from .table import rows_by_drive
@@ -148,3 +148,14 @@ def multilane_summary(table: pd.DataFrame) -> pd.DataFrame:
                  throughput_change_mean=("throughput_change_pct", "mean"),
                  cut_ins_per_av_h=("cut_ins_per_av_h", "mean"), av_follower_collisions=("av_follower", "sum"),
                  collisions=("collisions", "sum"), escaped=("escaped", "sum")).reset_index()
+
+
+def _record_worker(job: HighwayJob) -> HighwayRecord:
+    extra = {"data_root": job.data_root} if job.controller != "idm" else {}
+    return run_highway(job, make_controller(job.controller, job.model, **extra))
+
+
+def run_record(job: HighwayJob) -> HighwayRecord:
+    """The record of one multi-lane run, made in a worker process (libsumo holds one simulation per process)."""
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(_record_worker, job).result()

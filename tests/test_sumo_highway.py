@@ -15,7 +15,7 @@ import pytest
 from trafficsmooth.common.paths import FIGURES_DIR, OUTPUT_DIR
 from trafficsmooth.data.drives import DT, eval_drive, load_drive
 from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
-from trafficsmooth.sim.simulator import AV, HUMAN, LEADER
+from trafficsmooth.sim.simulator import AV, HUMAN, LEADER, VEHICLE_LENGTH
 from trafficsmooth.sumo.highway import HighwayJob, HighwayRecord, lane_leaders, leader_positions
 from trafficsmooth.sumo.highway_metrics import collisions, lane_events, score_highway
 from trafficsmooth.sumo.lc_calibration import loss
@@ -132,6 +132,9 @@ def test_a_short_highway_run_replays_every_leader_and_keeps_every_av_in_its_lane
     assert avs.sum() == 9 and rec.commanded
     assert (rec.lane[:, avs] == rec.lane[0, avs]).all()
     assert np.nanmin(rec.gap[:, rec.kind != LEADER]) > 0
+    k, i = np.nonzero(rec.leader >= 0)  # the recorded gap is the bumper-to-bumper gap to the leader
+    j = rec.leader[k, i]
+    np.testing.assert_allclose(rec.gap[k, i], rec.x[k, j] - rec.x[k, i] - VEHICLE_LENGTH, atol=1e-6)
 
 
 def test_loss_is_zero_at_the_targets_and_infinite_without_lane_changes():

@@ -200,14 +200,22 @@ BASELINE_NEUTRAL_ARGUMENTS = frozenset({"progress", "gap_closing_min", "gap_clos
 left out of the baseline cache's key, so that a study of gap-closing thresholds simulates each baseline once."""
 
 
-def baseline_metrics(drive: Drive, n_vehicles: int, **kwargs) -> RunResult:
+def baseline_metrics(drive: Drive, n_vehicles: int, start_av_every: int | None = None, **kwargs) -> RunResult:
     """The all-IDM run of ``n_vehicles`` behind ``drive`` (metrics only; memoised in a cache of at most
-    :data:`BASELINE_CACHE_SIZE` runs, it is deterministic)."""
-    key = (drive.sha256, n_vehicles,
+    :data:`BASELINE_CACHE_SIZE` runs, it is deterministic). It starts where the controlled platoon with an AV
+    every ``start_av_every`` starts (its start gaps, :meth:`~trafficsmooth.sim.simulator.Platoon.start_from`):
+    the same positions under every spawn rule (under "equilibrium" every slot has the same gap, so the AV
+    spacing changes nothing there and is left out of the cache key)."""
+    if kwargs.get("spawn", "equilibrium") == "equilibrium":
+        start_av_every = None
+    key = (drive.sha256, n_vehicles, start_av_every,
            tuple(sorted((k, v) for k, v in kwargs.items() if k not in BASELINE_NEUTRAL_ARGUMENTS)))
 
     def run_baseline() -> RunResult:
-        run = simulate(drive, Platoon.build(n_vehicles), IDMController(), **kwargs)
+        platoon = Platoon.build(n_vehicles)
+        if start_av_every is not None:
+            platoon = platoon.start_from(Platoon.build(n_vehicles, av_every=start_av_every))
+        run = simulate(drive, platoon, IDMController(), **kwargs)
         return RunResult(run.drive, run.metrics, None, run.lane_change_counts)
 
     return _BASELINES.get_or_make(key, run_baseline)
@@ -222,7 +230,7 @@ def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller
     is the change of the total distance the scored vehicles cover in the same time (a platoon that opens
     gaps drives less far, and slower driving is cheaper per mile in this fuel model).
     """
-    base = baseline_metrics(drive, n_vehicles, **kwargs)
+    base = baseline_metrics(drive, n_vehicles, av_every, **kwargs)
     run = simulate(drive, Platoon.build(n_vehicles, av_every=av_every), controller, **kwargs)
     return compare_runs(base.metrics, run)
 
@@ -416,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
         run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
         metrics = run.metrics
         if args.controller != "idm":  # compare() without simulating the run a second time for its emissions
-            metrics = compare_runs(baseline_metrics(drive, args.vehicles, **kwargs).metrics, run)
+            metrics = compare_runs(baseline_metrics(drive, args.vehicles, args.av_every, **kwargs).metrics, run)
         metrics = dict(_public(metrics), drive=drive.name, controller=controller.name, vehicles=args.vehicles,
                        av_every=args.av_every, idm=args.idm, spawn=args.spawn, lane_changes=args.lane_changes,
                        seed=args.seed, drive_sha256=drive.sha256, repairs=list(drive.repairs))

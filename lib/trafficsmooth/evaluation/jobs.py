@@ -121,7 +121,7 @@ def run_job(job: Job) -> JobResult:
     kw: dict[str, Any] = dict(lane_changes=job.lane_changes, seed=job.lc_seed, n_steps=job.n_steps, idm=job.idm,
                               spawn=job.spawn, gap_closing_min=g, gap_closing_time=tau,
                               human_safe_speed=job.human_safe_speed)
-    base = baseline_metrics(drive, job.n_vehicles, **kw)
+    base = baseline_metrics(drive, job.n_vehicles, job.av_every, **kw)
     run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
     metrics = compare_runs(base.metrics, run)
     assert run.recorder is not None  # simulate always records

@@ -39,9 +39,18 @@ PARK_POSITION = -1e7
 
 @dataclass(frozen=True)
 class Platoon:
-    """The kinds of the vehicles of one platoon, leader first: ``kinds[0] == LEADER``."""
+    """The kinds of the vehicles of one platoon, leader first: ``kinds[0] == LEADER``. ``start_kinds``, when
+    set, are the kinds whose start gaps the platoon takes (:func:`spawn_gaps`): an all-IDM baseline of a
+    controlled platoon starts where that platoon starts (:meth:`start_from`)."""
 
     kinds: tuple[int, ...]
+    start_kinds: tuple[int, ...] | None = None
+
+    def start_from(self, other: Platoon) -> Platoon:
+        """This platoon, starting at the start gaps of ``other`` (a platoon of the same size)."""
+        if len(other.kinds) != len(self.kinds):
+            raise ValueError(f"a platoon of {len(self.kinds)} vehicles cannot start as one of {len(other.kinds)}")
+        return Platoon(self.kinds, start_kinds=tuple(other.kinds))
 
     @property
     def n_followers(self) -> int:
@@ -171,10 +180,11 @@ def spawn_gaps(platoon: Platoon, leader_v0: np.ndarray, idm: IDMParams, rule: st
 
     ``equilibrium``: the IDM equilibrium gap at the leader's first speed (every follower the same).
     ``authors``: ``max(v0 * headway, 5 m)`` with a 3 s headway for AVs and 1.1 s for humans (the authors'
-    code); it needs no equilibrium, so it works for any IDM set and any start speed.
+    code); it needs no equilibrium, so it works for any IDM set and any start speed. The kinds are the
+    platoon's ``start_kinds`` where set (a baseline starting as its controlled platoon).
     """
     leader_v0 = np.asarray(leader_v0, dtype=float)
-    kinds = np.asarray(platoon.kinds[1:])
+    kinds = np.asarray((platoon.start_kinds or platoon.kinds)[1:])
     if rule == "equilibrium":
         if np.any(leader_v0 >= idm.v0):
             bad = float(leader_v0[leader_v0 >= idm.v0].max())

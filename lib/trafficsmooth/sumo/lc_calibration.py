@@ -43,7 +43,7 @@ GAP_RATIO_SCALE = 0.1
 """Gap-ratio difference that weighs as much as a factor e in a rate."""
 
 
-def targets(n_vehicles: int = 200, n_steps: int | None = 2000, seed: int = 0,
+def targets(n_vehicles: int = 200, n_steps: int | None = 1500, seed: int = 0,
             data_root: str | None = None) -> dict[str, float]:
     """The project's calibrated model on the training drives: cut-ins and cut-outs per vehicle-hour of
     followers, and the model's mean gap ratio."""
@@ -82,7 +82,7 @@ def loss(measured: dict[str, float], target: dict[str, float]) -> float:
     return float(sum(terms))
 
 
-def calibrate(n_per_lane: int = 70, n_steps: int = 2000, workers: int = 1, data_root: str | None = None,
+def calibrate(n_per_lane: int = 70, n_steps: int = 1500, workers: int = 1, data_root: str | None = None,
               speed_gain: Sequence[float] = SPEED_GAIN_GRID, assertive: Sequence[float] = ASSERTIVE_GRID,
               out: str | Path | None = CALIBRATED_FILE) -> dict[str, Any]:
     """Fit (module docstring); the record (targets, every grid point, the best) written to ``out``."""

@@ -84,7 +84,7 @@ SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
 
 # $(call run_nb,notebook,executed copy name,papermill arguments); in a make-level variant it passes the variant's
 # out_dir, and models_dir to the notebooks that have one (all but NO_MODELS_DIR)
-NO_MODELS_DIR := data_overview fidelity lane_change_calibration models_overview planner_ablation speed_planner
+NO_MODELS_DIR := data_overview fidelity lane_change_calibration models_overview speed_planner
 variant_args = $(if $(MAKE_VARIANT),-p out_dir $(abspath $(FIG))$(if $(filter $(1),$(NO_MODELS_DIR)),, \
                -p models_dir $(abspath $(MODELS_DIR))))
 run_nb = mkdir -p $(NB_OUT) && $(PAPERMILL) $(NB)/$(1).ipynb $(NB_OUT)/$(2).ipynb $(call variant_args,$(1)) $(3)
@@ -170,9 +170,9 @@ $(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(NB)/table1_mpg.ipynb $(ca
 	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False -p suffix _noplanner)
 
 # the speed-planner ablation compares the runs of both tables (table1_runs*.csv are written with table1_mpg*.csv)
-$(call output,planner_ablation,$(FIG)/planner_ablation.csv,planner_ablation)
-$(FIG)/planner_ablation.csv: $(FIG)/table1_mpg.csv $(FIG)/table1_mpg_noplanner.csv $(NB)/planner_ablation.ipynb $(call nb_lib,planner_ablation) | $(STAMP)
-	$(call run_nb,planner_ablation,planner_ablation,)
+$(call output,planner_ablation,$(FIG)/planner_ablation.csv,planner_ablation planner_use)
+$(FIG)/planner_ablation.csv: $(FIG)/table1_mpg.csv $(FIG)/table1_mpg_noplanner.csv $(PLANNER_MODELS) $(NB)/planner_ablation.ipynb $(call nb_lib,planner_ablation) | $(STAMP)
+	$(call run_nb,planner_ablation,planner_ablation,-p seeds "$(SEEDS)")
 
 # ---- smoothing along the platoon (Figs. 2 and 4 claims) for the default policies ------------------------------
 $(call output,smoothing,$(FIG)/smoothing_drive6.png,smoothing_drive6 smoothing_all_drives fig2_smoothing_table smoothing_slots)
@@ -257,7 +257,7 @@ smoke-figures: $(STAMP)
 	    -p speed_planner False -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models; \
 	done
 	$(PAPERMILL) $(NB)/planner_ablation.ipynb $(SMOKE_OUT)/notebooks/planner_ablation.ipynb -p smoke True \
-	  -p out_dir $(abspath $(SMOKE_OUT))
+	  -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models
 	@echo "smoke outputs in $(SMOKE_OUT)/"
 
 # ---- cleaning: generated figures and tables only (models and data are kept) --------------------------------

@@ -23,8 +23,10 @@
 # changes (the paper's setting).
 #
 # Outputs (in `out_dir`, each CSV + MD + JSON): `planner_ablation` (per drive: the mean gain over model seeds
-# with and without the planner, their difference, the paper's values where it gives them) and
-# `planner_ablation_by_seed` (the same per model seed).
+# with and without the planner, their difference, the paper's values where it gives them),
+# `planner_ablation_by_seed` (the same per model seed) and `planner_use` (does a planner policy use its targets?
+# each planner seed fed its own drive's targets, the constant 33 m/s a no-planner policy sees, and another
+# drive's targets: free-flow drive 1's, or drive 6's on drive 1).
 #
 # Run it from the repository root with `make figures` (after both Table I runs), or alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/planner_ablation.ipynb output/notebooks/planner_ablation.ipynb`
@@ -37,12 +39,24 @@ out_dir = "../figures"  # where the two runs tables are read and (see notebook_r
 data_root = None  # I-24 data folder (for the drives' checksums); None: $I24_DATA, else ../shared/data/i24
 runs_with = "table1_runs.csv"  # Table I runs with the planner, in out_dir
 runs_without = "table1_runs_noplanner.csv"  # Table I runs without the planner, in out_dir
+models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip, for planner_use; smoke: tiny models
+seeds = [0, 1, 2, 3]  # planner model seeds of planner_use (smoke: first 2)
+use_drives = [6]  # evaluation drives of planner_use
+use_av_every = [25]  # AV spacings of planner_use (25 = 4 %)
+n_vehicles = 200  # followers of planner_use's runs (smoke: 40)
+n_steps = None  # simulate only the first N steps; None: whole drives (smoke: 1500)
+workers = 2  # worker processes for planner_use (smoke: 1)
 
 # %%
 from trafficsmooth.notebook import spec
 from trafficsmooth.notebook.preamble import start
 
-NB = start("planner_ablation", globals(), {"runs_with": spec.text(), "runs_without": spec.text()})
+NB = start("planner_ablation", globals(), {
+    "runs_with": spec.text(), "runs_without": spec.text(),
+    "seeds": spec.integers(0), "use_drives": spec.integers(1, 6), "n_vehicles": spec.integer(2, 2000),
+    "use_av_every": spec.integers(1, "n_vehicles"), "n_steps": spec.integer(10, optional=True),
+    "workers": spec.integer(1, 64),
+}, models="seeds", cut=("n_vehicles", "n_steps", "workers", "seeds"))
 
 # %%
 from IPython.display import display
@@ -69,3 +83,22 @@ if len(r6):
     r6 = r6.iloc[0]
     print(f"drive 6, 4 %, no lane changes: with planner {r6.mpg_gain_pct_with_planner:+.2f} % "
           f"(paper +19.96 %), without {r6.mpg_gain_pct_without_planner:+.2f} % (paper +16.87 %)")
+
+# %% [markdown]
+# ## Does a planner policy use its targets?
+#
+# The same planner policies on the same drive, fed three sources of targets at test time. If the policy ignored
+# its targets, the three gains would be the same.
+
+# %%
+from trafficsmooth.data.drives import eval_drive
+from trafficsmooth.studies import studies
+
+RUN = NB.effective
+use = studies.planner_use_runs(NB.models, use_drives, use_av_every, RUN.n_vehicles, RUN.n_steps, NB.data_root,
+                               RUN.workers)
+outputs.save_table(use, out_dir / "planner_use",
+                   NB.record([eval_drive(i) for i in use_drives], models=NB.tags, effective=vars(RUN)))
+display(use.pivot_table(index=["drive_index", "penetration_pct", "model_seed"], columns="targets",
+                        values="mpg_gain_pct").round(2))
+display(use.groupby(["drive_index", "penetration_pct", "targets"])["mpg_gain_pct"].agg(["mean", "std"]).round(2))

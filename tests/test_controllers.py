@@ -152,3 +152,24 @@ def test_the_onnx_controller_runs_the_base_initialisation(onnx_file, monkeypatch
                                                            meta["gap_closing_time"])
     given = GapClosing(accel=1.0)
     assert export.OnnxController(onnx_file, gap_closing=given, speed_planner=False).gap_closing is given
+
+
+def test_a_planner_policy_can_be_fed_constant_or_another_drives_targets():
+    """issue 24, item 5 (a): the targets a planner policy sees can come from another source than its drive."""
+    from trafficsmooth.controllers.planner import DEFAULT_TARGET_SPEED, make_planner
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.sim.simulator import LeaderSchedule, Simulator
+
+    drive, other = load_drive(eval_drive(6)), load_drive(eval_drive(1))
+    sim = Simulator(Platoon.build(30, av_every=10), LeaderSchedule.from_drive(drive, 0, 20))
+    t, x = np.full(3, 900.0), np.array([2000.0, 5000.0, 9000.0])
+    own = make_planner(drive, True).targets(t, x)
+    seen = {}
+    for source in (None, "constant", other.name):
+        c = PolicyController.load(MODEL, targets_from=source)
+        c.reset(sim, drive)
+        seen[source] = c.planner.targets(t, x)
+    np.testing.assert_array_equal(seen[None], own)
+    assert (seen["constant"] == DEFAULT_TARGET_SPEED).all()
+    np.testing.assert_array_equal(seen[other.name], make_planner(other, True).targets(t, x))
+    assert not np.array_equal(seen[other.name], own)

@@ -26,7 +26,8 @@ from torch import nn
 
 from ..controllers.acc import TIME_GAP_SETTINGS, check_time_gap
 from ..controllers.base import Controller, register
-from ..controllers.planner import make_planner
+from ..controllers.planner import ConstantPlanner, make_planner
+from ..data.drives import load_drive
 from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
 from .acc_action import ACCActuator, check_action_type
@@ -148,12 +149,16 @@ class BasePolicyController(Controller):
         action: what the policy's action is (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`): an acceleration,
             or the set speed of an ACC (:class:`~trafficsmooth.rl.acc_action.ACCActuator`) with gap setting
             ``acc_time_gap`` (s), which then drives the AV at every step.
+        targets_from: where a planner policy's targets come from: None, the run's drive (the paper's);
+            "constant", the constant 33 m/s a policy trained without the planner sees; or another drive (a name or
+            a trajectory.csv), whose planner then gives the targets (a test of whether the policy uses them).
     """
 
     def __init__(self, n_obs: int, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
                  data_root: str | None = None, gap_closing: GapClosing | None = None, action: str = "accel",
-                 acc_time_gap: float = TIME_GAP_SETTINGS[0]):
+                 acc_time_gap: float = TIME_GAP_SETTINGS[0], targets_from: str | None = None):
         super().__init__(gap_closing)
+        self.targets_from = targets_from
         self.n_obs = n_obs
         self.speed_planner = speed_planner
         self.action_repeat = action_repeat
@@ -174,7 +179,7 @@ class BasePolicyController(Controller):
         if drive is None and self.speed_planner:
             raise ValueError("this policy was trained with the speed planner, whose targets come from the drive: "
                              "pass the drive to reset (or load a policy trained with speed_planner=False)")
-        self.planner = make_planner(drive, self.speed_planner, self.data_root)
+        self.planner = planner_of(drive, self.speed_planner, self.data_root, self.targets_from)
         v = sim.state.v[sim.av_rows, sim.av_cols]
         self.recent = np.repeat(v[:, None], HISTORY + 1, axis=1)
         self.action = np.zeros(sim.n_avs)
@@ -207,6 +212,19 @@ class BasePolicyController(Controller):
         return self.action
 
 
+TARGET_SOURCES = ("constant",)
+"""Named sources of a policy's planner targets besides the run's drive (None) and another drive's name."""
+
+
+def planner_of(drive, speed_planner: bool, data_root: str | None, targets_from: str | None = None):
+    """The planner whose targets a policy sees (:class:`BasePolicyController`'s ``targets_from``)."""
+    if targets_from is None or not speed_planner:
+        return make_planner(drive, speed_planner, data_root)
+    if targets_from == "constant":
+        return ConstantPlanner()
+    return make_planner(load_drive(targets_from, data_root), True, data_root)
+
+
 @register("rl")
 class PolicyController(BasePolicyController):
     """Drives every AV of a simulator with a trained SB3 policy (deterministic: the mean action).
@@ -219,10 +237,10 @@ class PolicyController(BasePolicyController):
 
     def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
                  data_root: str | None = None, gap_closing: GapClosing | None = None, action: str = "accel",
-                 acc_time_gap: float = TIME_GAP_SETTINGS[0]):
+                 acc_time_gap: float = TIME_GAP_SETTINGS[0], targets_from: str | None = None):
         self.policy = policy.eval()
         super().__init__(n_observations(policy.observation_space), speed_planner, action_repeat, data_root,
-                         gap_closing, action, acc_time_gap)
+                         gap_closing, action, acc_time_gap, targets_from)
 
     @classmethod
     def make(cls, model: str | None = None, **kwargs) -> PolicyController:

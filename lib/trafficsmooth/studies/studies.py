@@ -98,6 +98,36 @@ def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     return runs
 
 
+PLANNER_TARGET_SOURCES = ("drive", "constant", "other drive")
+"""What the planner policies see in :func:`planner_use_runs`: their own drive's targets (the paper's), the
+constant 33 m/s of the no-planner policies, or another evaluation drive's targets."""
+
+
+def other_drive_index(index: int) -> int:
+    """The evaluation drive whose targets replace drive ``index``'s: free-flow drive 1's, drive 6's for drive 1."""
+    return 6 if index == 1 else 1
+
+
+def planner_use_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (6,),
+                     av_every: Sequence[int] = (25,), n_vehicles: int = 200, n_steps: int | None = None,
+                     data_root: str | None = None, workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """Do the planner policies use the planner? Each model seed on each drive with its own drive's targets,
+    the constant 33 m/s target, and another drive's targets (:func:`other_drive_index`); column
+    ``targets`` says which (:data:`PLANNER_TARGET_SOURCES`), ``targets_drive`` the drive the targets came from."""
+    jobs = []
+    for i in drives:
+        sources = {"drive": None, "constant": "constant", "other drive": eval_drive(other_drive_index(i))}
+        for name, source in sources.items():
+            for spec in rl_specs(models):
+                options = (("targets_from", source),) if source is not None else ()
+                spec = ControllerSpec(spec.name, spec.model, spec.model_seed, options)
+                tags = (("drive_index", i), ("targets", name),
+                        ("targets_drive", {"drive": i, "constant": -1}.get(name, other_drive_index(i))))
+                jobs += [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, tags=tags)
+                         for k in av_every]
+    return study_runs(jobs, workers, progress, desc="planner targets")
+
+
 def summarize_controllers(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per (drive, penetration, controller): mean and std over model seeds (one run for FS, PI)."""
     g = runs.groupby(["drive_index", "av_every", "controller"], sort=True)

@@ -121,7 +121,7 @@ with plots.paper_style():
     for i, (ax, (title, run, series, ref), row) in enumerate(zip(axes.flat, panels, rows, strict=True)):
         lc_art = plots.time_space(ax, series.t, series.x, series.v, throughput=run.metrics["throughput_by_position"],
                                   throughput_ref=None if ref is None else ref.metrics["throughput_by_position"],
-                                  warmup_label=i == 0)
+                                  warmup_label=i == 1)  # the first panel with AVs
         note = f"system MPG {row['system_mpg']:.1f} mi/gal"
         if ref is not None:
             note += f" ({row['mpg_gain_pct']:+.1f} %{' vs all IDM + LC' if ref is base_lc else ''})"

@@ -20,7 +20,7 @@
 # in Fig. 2. The orange line shows the gap-closing threshold h_max and the green line shows the failsafe
 # threshold h_min.* With h_max = max(g, τ v), the policy's own gap-closing setting (the paper's g = 120 m and
 # τ = 6 s for the default models), and h_min = 6 s · v_diff, v_diff = v (1 + 4/30) + 1 − v_lead (§III-A.2);
-# h_min is negative when the leader is much faster (the axis starts at 0 m).
+# h_min is negative when the leader is much faster (the axis goes below 0 m to show it).
 #
 # Outputs: `fig5_av_gap{suffix}` (PNG, PDF, JSON with the time spent at each threshold).
 #
@@ -98,7 +98,7 @@ print(f"first AV (vehicle {first}) on drive {drive_index}:", {k: round(v, 2) for
 
 # %%
 with plots.paper_style():
-    fig, ax = plt.subplots(figsize=(plots.SINGLE_COLUMN, 2.8))
+    fig, ax = plt.subplots(figsize=(plots.SINGLE_COLUMN, 3.4))
     plots.gap_plot(ax, tr["t"], tr["gap"], h_min, h_max, warmup=warmup)
     ax.set_title(f"Drive {drive_index}, first of {len(scenarios.av_ids(series))} AVs ({100 / av_every:.3g} %), {TAG}"
                  + (f", lane changes ({lane_changes})" if lane_changes else ""))

@@ -259,10 +259,14 @@ def gap_plot(ax, t: np.ndarray, gap: np.ndarray, h_min: np.ndarray, h_max: np.nd
     ax.set_xlim(float(t[0]), float(t[-1]))
     top = np.nanmax(np.concatenate([np.asarray(gap, float), np.asarray(h_max, float)]))
     low = np.nanmin(np.asarray(h_min, float)) if np.isfinite(np.asarray(h_min, float)).any() else 0.0
-    bottom = min(0.0, max(low, -0.5 * top if np.isfinite(top) else low))  # keep h_min readable, not dominant
-    ax.set_ylim(bottom * 1.05, 1.05 * top if np.isfinite(top) and top > 0 else None)
+    span = top if np.isfinite(top) and top > 0 else 1.0
+    # below 0 m by at least 4 % of the range, so that an h_min at or just below 0 is seen, not cut by the axis;
+    # at most half the range, so that a very negative h_min does not squeeze the gap
+    bottom = min(-0.04 * span, max(low * 1.05, -0.5 * span))
+    ax.set_ylim(bottom, 1.05 * top if np.isfinite(top) and top > 0 else None)
     ax.grid(True)
-    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=2, frameon=False, columnspacing=1.0)
+    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False, columnspacing=0.8,
+                     handlelength=1.5, fontsize=FONT_SIZE - 1)
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -84,11 +84,13 @@ outputs.save_table(smoothing, out_dir / f"smoothing_slots{suffix}", REC)
 # %%
 D = 6 if 6 in drives else drives[-1]
 with plots.figure(plots.DOUBLE_COLUMN, 2.3, ncols=3) as (fig, axes):
-    for j, (ax, metric) in enumerate(zip(axes, fidelity.SMOOTHING_METRICS, strict=True)):
+    for ax, metric in zip(axes, fidelity.SMOOTHING_METRICS, strict=True):
         profiles, av_slots = fidelity.smoothing_profiles(smoothing, D, metric)
-        study_plots.smoothing_profile(ax, profiles, av_slots, metric, legend=(j == 0))
+        study_plots.smoothing_profile(ax, profiles, av_slots, metric, legend=False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
     fig.suptitle(f"Drive {D}, {N_VEHICLES} vehicles, {len(SEEDS)} seed(s), mean ± std over seeds")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     outputs.save_figure(fig, out_dir / f"smoothing_drive6{suffix}", REC)
 plt.show()
 
@@ -97,17 +99,24 @@ plt.show()
 
 # %%
 nrows = (len(drives) + 2) // 3
-with plots.figure(plots.DOUBLE_COLUMN, 2.0 * nrows + 0.3, nrows=nrows, ncols=3, squeeze=False,
-                  sharex=True) as (fig, axes):
-    for ax, i in zip(axes.flat, drives, strict=False):
-        profiles, av_slots = fidelity.smoothing_profiles(smoothing, i, "wave_std_m_s")
-        study_plots.smoothing_profile(ax, profiles, av_slots, "wave_std_m_s", legend=(i == drives[0]))
-        ax.set_title(f"Drive {i}", loc="left")
-    for ax in axes.flat[len(drives):]:
-        ax.set_visible(False)
-    fig.tight_layout()
-    outputs.save_figure(fig, out_dir / f"smoothing_all_drives{suffix}", REC)
-plt.show()
+for metric, stem, what in (("wave_std_m_s", "smoothing_all_drives", "one time window for every vehicle"),
+                           ("wave_std_lagged_m_s", "smoothing_all_drives_lagged",
+                            "each vehicle's window shifted by its lag behind the leader")):
+    with plots.figure(plots.DOUBLE_COLUMN, 2.0 * nrows + 0.6, nrows=nrows, ncols=3, squeeze=False,
+                      sharex=True) as (fig, axes):
+        for ax, i in zip(axes.flat, drives, strict=False):
+            profiles, av_slots = fidelity.smoothing_profiles(smoothing, i, metric)
+            study_plots.smoothing_profile(ax, profiles, av_slots, metric, legend=False)
+            ax.set_title(f"Drive {i}", loc="left")
+            ax.tick_params(labelbottom=True)  # every panel keeps its tick numbers
+        for ax in axes.flat[len(drives):]:
+            ax.set_visible(False)
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+        fig.suptitle(f"Wave amplitude along the platoon, {what}", fontsize=plots.FONT_SIZE)
+        fig.tight_layout(rect=(0, 0.05, 1, 1))
+        outputs.save_figure(fig, out_dir / f"{stem}{suffix}", REC)
+    plt.show()
 
 # %% [markdown]
 # ## Fig. 2 as a table: the leader and each AV at 4 % on drive 6

@@ -15,6 +15,8 @@ SMOOTHING_LABELS = {
     "speed_std_m_s": "Speed std (m/s)",
     "accel_rms_m_s2": "Accel. RMS (m/s$^2$)",
     "wave_std_m_s": "Wave std (m/s)",
+    "wave_std_lagged_m_s": "Wave std, lagged window (m/s)",
+    "speed_std_lagged_m_s": "Speed std, lagged window (m/s)",
 }
 """Axis labels of the smoothing metrics of :mod:`trafficsmooth.studies.fidelity`."""
 CONTROLLER_STYLES = {"all IDM": dict(color="0.35", lw=0.9), "4 %": dict(color="tab:blue", lw=0.9),
@@ -41,8 +43,9 @@ def smoothing_profile(ax, profiles: Mapping[str, tuple[np.ndarray, np.ndarray, n
     ax.set_ylabel(SMOOTHING_LABELS.get(metric, metric))
     ax.set_ylim(bottom=0)
     ax.grid(True)
+    if av_slots is not None:
+        ax.plot([], [], "o", ms=2.5, color="0.3", label="AVs")  # a legend entry (here or the figure's)
     if legend:
-        ax.plot([], [], "o", ms=2.5, color="0.3", label="AVs")
         return ax.legend(loc="best", frameon=False)
     return None
 

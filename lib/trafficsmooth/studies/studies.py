@@ -128,6 +128,37 @@ def planner_use_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[i
     return study_runs(jobs, workers, progress, desc="planner targets")
 
 
+AUTHORS_KNOWN_INDICES = (3, 4, 6)
+"""Evaluation drives known to be the authors' (data/splits.json's description); indices 1, 2 and 5 are ours."""
+
+
+def candidate_drives(data_root: str | None = None) -> pd.DataFrame:
+    """The candidate evaluation drives: the west drives with real INRIX that are not training drives, with their
+    waviness (data/catalogue's definition), their role (``eval <i>`` or ``left out``) and whether the authors are
+    known to have used them (:data:`AUTHORS_KNOWN_INDICES`)."""
+    from ..data.drives import load_splits
+
+    cat = catalogue("west", data_root)
+    splits = load_splits()
+    cand = cat[cat["has_inrix"] & ~cat["drive"].isin(splits["train"])].copy()
+    index = {name: i for i, name in enumerate(splits["eval"], start=1)}
+    cand["drive_index"] = cand["drive"].map(index).astype("Int64")
+    cand["role"] = [f"eval {index[d]}" if d in index else "left out" for d in cand["drive"]]
+    cand["known_from_authors"] = cand["drive_index"].isin(AUTHORS_KNOWN_INDICES).fillna(False).astype(bool)
+    cols = ["drive", "role", "drive_index", "known_from_authors", "waviness_m_s_per_s", "mean_speed_m_s",
+            "duration_s"]
+    return cand.sort_values("waviness_m_s_per_s")[cols].reset_index(drop=True)
+
+
+def drive_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[str], av_every: Sequence[int] = (10, 25),
+               n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None, workers: int = 1,
+               progress: bool = True) -> pd.DataFrame:
+    """The RL seeds of ``models`` on drives given by name (Table I's cells without lane changes, any drive)."""
+    jobs = [Job(d, spec, k, n_vehicles, n_steps, data_root=data_root) for d in drives for k in av_every
+            for spec in rl_specs(models)]
+    return study_runs(jobs, workers, progress, desc="drives")
+
+
 def summarize_controllers(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per (drive, penetration, controller): mean and std over model seeds (one run for FS, PI)."""
     g = runs.groupby(["drive_index", "av_every", "controller"], sort=True)

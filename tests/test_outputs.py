@@ -167,11 +167,53 @@ def test_records_name_the_cpu_and_the_kernels_libraries_chose(monkeypatch):
     assert info["kernel_env"]["MKL_CBWR"] == "AVX2"
 
 
+def test_records_name_torchs_mkl_and_onednn_numbas_target_and_the_portable_mode(monkeypatch):
+    """The versions of MKL and oneDNN inside torch, its deterministic flag, numba's target CPU and features (the
+    host's unless NUMBA_CPU_FEATURES was given) and threads, and whether the run is portable."""
+    import numba
+    import torch
+
+    from trafficsmooth.common.outputs import platform_info
+    from trafficsmooth.common.portable import PORTABLE_ENV
+
+    monkeypatch.delenv("TRAFFICSMOOTH_PORTABLE", raising=False)
+    info = platform_info()
+    assert "Math Kernel Library" in info["torch_mkl"] and info["torch_onednn"].startswith("Intel(R) MKL-DNN v")
+    assert info["torch_deterministic"] == torch.are_deterministic_algorithms_enabled()
+    assert info["numba_threads"] == numba.config.NUMBA_NUM_THREADS
+    if numba.config.CPU_FEATURES is None:
+        assert info["numba_cpu_features"].startswith("host: ")
+    assert info["portable"]["on"] is False
+    for name, value in PORTABLE_ENV.items():
+        monkeypatch.setenv(name, value)
+    monkeypatch.setenv("TRAFFICSMOOTH_PORTABLE", "1")
+    info = platform_info()
+    assert info["portable"] == {"on": True, "env_complete": True}
+    assert {k: info["kernel_env"][k] for k in PORTABLE_ENV} == PORTABLE_ENV
+
+
+def test_a_library_that_cannot_say_what_it_chose_is_recorded_as_unknown(monkeypatch):
+    """A record never stops a run: torch's config or capability raising gives "unknown"."""
+    import torch
+
+    from trafficsmooth.common.outputs import platform_info
+
+    def broken():
+        raise RuntimeError("no")
+
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", broken)
+    monkeypatch.setattr(torch.__config__, "show", broken)
+    info = platform_info()
+    assert info["torch_cpu_capability"] == "unknown" and info["torch_mkl"] == "unknown"
+    assert info["torch_blas"] == "unknown"
+
+
 def test_the_cpu_model_is_read_from_cpuinfo(tmp_path):
     from trafficsmooth.common.outputs import cpu_model
 
     (tmp_path / "cpuinfo").write_text("processor\t: 0\nvendor_id\t: GenuineIntel\nmodel name\t: Xeon X\n"
                                       "flags\t\t: fpu sse2 avx2 fma avx512f\n\nprocessor\t: 1\nvendor_id\t: other\n")
     assert cpu_model(tmp_path / "cpuinfo") == {"vendor": "GenuineIntel", "model": "Xeon X", "avx2": True,
-                                               "fma": True, "avx512f": True}
+                                               "fma": True, "avx512f": True,
+                                               "simd_flags": ["avx2", "avx512f", "fma", "sse2"]}
     assert cpu_model(tmp_path / "none")["vendor"] == "unknown"

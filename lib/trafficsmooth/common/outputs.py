@@ -151,16 +151,25 @@ def package_versions() -> dict[str, str]:
 
 KERNEL_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_CBWR",
               "ATEN_CPU_CAPABILITY", "ONEDNN_MAX_CPU_ISA", "NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME",
-              "NUMBA_CPU_FEATURES", "OPENBLAS_CORETYPE", "TRAFFICSMOOTH_FAST")
-"""Environment variables that choose thread counts or the kernels numpy, torch, MKL, OpenBLAS and numba run."""
+              "NUMBA_CPU_FEATURES", "OPENBLAS_CORETYPE", "TRAFFICSMOOTH_FAST", "TRAFFICSMOOTH_PORTABLE")
+"""Environment variables that choose thread counts or the kernels numpy, torch, MKL, OpenBLAS and numba run, and
+the portable mode (:mod:`trafficsmooth.common.portable`) that sets them."""
+
+SIMD_FLAG_PREFIXES = ("sse", "ssse", "avx", "fma", "f16c", "amx")
+"""The /proc/cpuinfo flags (and LLVM target features) that name vector instruction sets, recorded in full."""
 
 
 def platform_info() -> dict[str, Any]:
-    """The machine's part in a result: Python, the CPU (vendor, model, whether it has AVX2, FMA and AVX-512), the
-    SIMD levels numpy dispatches to, the BLAS behind numpy and torch, torch's CPU capability and threads, the CPU
-    numba compiles for, and the environment variables that choose kernels or threads (:data:`KERNEL_ENV`).
-    Vectorised math differs in the last bits between kernels (e.g. AVX2 and AVX-512), which can flip a discrete
-    count such as a throughput line crossing: outputs are bit-identical only where the kernels are the same."""
+    """The machine's part in a result: Python, the CPU (vendor, model, whether it has AVX2, FMA and AVX-512, its
+    vector instruction sets), the SIMD levels numpy dispatches to, the BLAS behind numpy and torch (and torch's
+    MKL and oneDNN versions), torch's CPU capability, threads and deterministic mode, the CPU and features numba
+    compiles for and its threads, whether the run is portable (:func:`trafficsmooth.common.portable.record`),
+    and the environment variables that choose kernels or threads (:data:`KERNEL_ENV`). Vectorised math differs in
+    the last bits between kernels (e.g. AVX2 and AVX-512), which can flip a discrete count such as a throughput
+    line crossing: outputs are bit-identical only where the kernels are the same. Never raises: what cannot be
+    read is ``"unknown"``."""
+    from .portable import record as portable_record
+
     info: dict[str, Any] = {"python": platform.python_version(), "machine": platform.machine()}
     try:
         from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
@@ -170,13 +179,23 @@ def platform_info() -> dict[str, Any]:
         info["numpy_simd"] = "unknown"
     info["cpu"] = cpu_model()
     info.update(_library_kernels())
+    info["portable"] = _never_fails(portable_record)
     info["kernel_env"] = {k: os.environ[k] for k in KERNEL_ENV if k in os.environ}
     return info
 
 
+def _never_fails(read: Any) -> Any:
+    """``read()``, or ``"unknown"`` if it raises (a record must never stop a run)."""
+    try:
+        return read()
+    except Exception:
+        return "unknown"
+
+
 def cpu_model(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> dict[str, Any]:
-    """Vendor and model of the first CPU and whether it has AVX2, FMA and AVX-512F (Linux's /proc/cpuinfo; only
-    the processor name elsewhere)."""
+    """Vendor and model of the first CPU, whether it has AVX2, FMA and AVX-512F, and every vector instruction-set
+    flag it lists (:data:`SIMD_FLAG_PREFIXES`, sorted) (Linux's /proc/cpuinfo; only the processor name
+    elsewhere)."""
     try:
         text = Path(cpuinfo).read_text(errors="replace")
     except OSError:
@@ -187,37 +206,64 @@ def cpu_model(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> dict[str, Any]:
         fields[key.strip()] = value.strip()
     flags = set(fields.get("flags", "").split())
     return {"vendor": fields.get("vendor_id", "unknown"), "model": fields.get("model name", "unknown"),
-            "avx2": "avx2" in flags, "fma": "fma" in flags, "avx512f": "avx512f" in flags}
+            "avx2": "avx2" in flags, "fma": "fma" in flags, "avx512f": "avx512f" in flags,
+            "simd_flags": sorted(f for f in flags if f.startswith(SIMD_FLAG_PREFIXES))}
 
 
 def _library_kernels() -> dict[str, Any]:
-    """numpy's BLAS; torch's BLAS, CPU capability and threads and numba's target CPU where this process loaded
-    them ("not loaded" otherwise)."""
+    """numpy's BLAS; torch's and numba's kernel choices where this process loaded them ("not loaded" otherwise):
+    a library this process never loaded ran none of its kernels."""
     import numpy as np
 
     out: dict[str, Any] = {}
     try:
         blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
         out["numpy_blas"] = f"{blas.get('name')} {blas.get('version')}"
-    except (KeyError, TypeError, ValueError):
+    except Exception:  # a numpy without (or with another layout of) its build record
         out["numpy_blas"] = "unknown"
-    torch = sys.modules.get("torch")  # a library this process never loaded ran none of its kernels
-    if torch is None:
-        out["torch"] = "not loaded"
-    else:
-        config = torch.__config__.show()
-        found = [part.split("=", 1)[1] for part in config.replace(",", " ").split() if part.startswith("BLAS_INFO=")]
-        out.update(torch_blas=found[0] if found else "unknown",
-                   torch_cpu_capability=torch.backends.cpu.get_cpu_capability(),
-                   torch_threads=torch.get_num_threads())
+    torch = sys.modules.get("torch")
+    out.update(_torch_kernels(torch) if torch is not None else {"torch": "not loaded"})
     numba = sys.modules.get("numba")
-    if numba is None:
-        out["numba"] = "not loaded"
-    else:
+    out.update(_numba_target(numba) if numba is not None else {"numba": "not loaded"})
+    return out
+
+
+def _torch_kernels(torch: Any) -> dict[str, Any]:
+    """torch's BLAS, the MKL and oneDNN versions it was built with (from ``torch.__config__.show()``), its CPU
+    capability (the ATen kernels it dispatches to), its intra- and inter-op threads and whether deterministic
+    algorithms are on; "unknown" for what cannot be read."""
+    config = _never_fails(torch.__config__.show)
+    config = config if isinstance(config, str) else ""
+    found = [part.split("=", 1)[1] for part in config.replace(",", " ").split() if part.startswith("BLAS_INFO=")]
+    lines = [line.strip(" -") for line in config.splitlines()]
+    mkl = [line for line in lines if "Math Kernel Library" in line]
+    onednn = [line for line in lines if "MKL-DNN" in line or "oneDNN" in line]
+    return {"torch_blas": found[0] if found else "unknown",
+            "torch_mkl": mkl[0] if mkl else "unknown",
+            "torch_onednn": onednn[0].split(" (Git Hash")[0] if onednn else "unknown",
+            "torch_cpu_capability": _never_fails(torch.backends.cpu.get_cpu_capability),
+            "torch_threads": _never_fails(torch.get_num_threads),
+            "torch_interop_threads": _never_fails(torch.get_num_interop_threads),
+            "torch_deterministic": _never_fails(torch.are_deterministic_algorithms_enabled)}
+
+
+def _numba_target(numba: Any) -> dict[str, Any]:
+    """The CPU numba compiles for (``NUMBA_CPU_NAME`` or the host's), the vector features of its target
+    (``NUMBA_CPU_FEATURES`` as given, else the host's enabled ones: numba passes the host's features even with
+    ``NUMBA_CPU_NAME`` set, unless that is ``generic``) and its thread count."""
+
+    def target() -> dict[str, Any]:
         import llvmlite.binding as llvm
 
-        out["numba_cpu_name"] = numba.config.CPU_NAME or llvm.get_host_cpu_name()
-    return out
+        features = numba.config.CPU_FEATURES
+        if features is None:
+            enabled = [f[1:] for f in llvm.get_host_cpu_features().flatten().split(",") if f.startswith("+")]
+            features = "host: " + ",".join(sorted(f for f in enabled if f.startswith(SIMD_FLAG_PREFIXES)))
+        return {"numba_cpu_name": numba.config.CPU_NAME or llvm.get_host_cpu_name(), "numba_cpu_features": features,
+                "numba_threads": numba.config.NUMBA_NUM_THREADS}
+
+    found = _never_fails(target)
+    return found if isinstance(found, dict) else {"numba_cpu_name": "unknown"}
 
 
 def portable_path(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> str:

@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-train train lock stress
+.PHONY: venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-train train lock stress check-reproduction
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -58,8 +58,11 @@ baseline: $(STAMP)        ## all-IDM evaluation of the six evaluation drives
 bench: $(STAMP)           ## simulator speed: vehicle-steps per second (train and eval workloads)
 	$(PY) scripts/bench_sim.py
 
-bench-train: $(STAMP)     ## PPO speed: environment steps per second, projected time of 2,500 iterations
-	$(PY) scripts/bench_train.py
+bench-train: $(STAMP)     ## PPO speed: environment steps per second, projected time of 2,500 iterations (PORTABLE=1: portable mode)
+	$(PY) scripts/bench_train.py $(PORTABLE_FLAG)
+
+check-reproduction: $(STAMP) ## retrain the golden run's 5 iterations (portable seed 0), compare with tests/golden (N=...: fewer)
+	$(PY) scripts/check_reproduction.py $(if $(N),--iterations $(N))
 
 stress: $(STAMP)          ## 10,000 fuzzed leader profiles; last line: stress <profiles> <collisions> <min gap> <min accel>
 	$(PY) -m trafficsmooth.stress --profiles $(PROFILES)
@@ -76,10 +79,14 @@ lock:                     ## re-resolve requirements.in into environment.lock
 	  /tmp/ts-lock-venv/bin/pip freeze | grep -v -iE '^(torch==|trafficsmooth)' ) > environment.lock.tmp
 	mv environment.lock.tmp environment.lock
 
-train: $(STAMP)           ## one full-scale PPO training (seed SEED, default 0) into models/planner_seed$(SEED)
-	$(PY) -m trafficsmooth.train --out models/planner_seed$(SEED) --seed $(SEED)
+train: $(STAMP)           ## one full-scale PPO training (seed SEED, default 0) into models/planner_seed$(SEED) (PORTABLE=1: portable mode)
+	$(PY) -m trafficsmooth.train --out models/planner_seed$(SEED) --seed $(SEED) $(PORTABLE_FLAG)
 
 SEED ?= 0
+# PORTABLE=1: train and bench-train in portable mode (kernels pinned to AVX2, one thread, deterministic torch: the
+# same bits on every AVX2 x86-64 CPU); the command restarts itself with the settings (trafficsmooth.common.portable).
+PORTABLE ?=
+PORTABLE_FLAG := $(if $(filter 1 true yes on,$(PORTABLE)),--portable)
 
 # Notebook targets (figures, smoke-figures) live in notebooks.mk.
 -include notebooks.mk

@@ -2,15 +2,18 @@
 
 Runs a few paper-sized iterations (100 platoons x 90 steps, minibatch 3,000, 5 epochs) and projects the
 wall time of the paper's 2,500 iterations. Last line: ``bench ppo <env steps/s of the whole loop>
-<projected minutes for 2,500 iterations>``. Pass ``--no-planner`` to time the ablation.
+<projected minutes for 2,500 iterations>``. Pass ``--no-planner`` to time the ablation, ``--portable`` to time portable
+mode (:mod:`trafficsmooth.common.portable`: the script restarts itself with the pinned kernels).
 """
 
 import argparse
+import sys
 import tempfile
 import time
 
 import numpy as np
 
+from trafficsmooth.common import portable
 from trafficsmooth.rl.env import TrafficSmoothingVecEnv
 from trafficsmooth.rl.train import TrainSettings, train
 
@@ -19,7 +22,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--iterations", type=int, default=8)
     ap.add_argument("--no-planner", action="store_true")
+    ap.add_argument("--portable", action="store_true", help="portable mode (pinned kernels, one thread)")
     args = ap.parse_args()
+    portable.reexec_if_requested(sys.argv[1:])
     s = TrainSettings(iterations=args.iterations, speed_planner=not args.no_planner, checkpoint_every=10**6)
 
     env = TrafficSmoothingVecEnv(s.n_envs, s.env_config(), seed=0, per_env_info=False)  # the trainer's mode
@@ -34,7 +39,7 @@ def main():
 
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        train(s, out)
+        train(s, out, portable=args.portable or None)
         wall = time.perf_counter() - t0
         # steady state from the iterations' own clock (progress.csv): the setup (planners, model, data
         # checksums) and the final save are paid once per training, not per iteration
@@ -47,7 +52,8 @@ def main():
           f"{'on' if s.speed_planner else 'off'})")
     print(f"whole PPO loop: {loop:,.0f} environment steps/s, {per_iteration:.3f} s per iteration in steady state "
           f"over {args.iterations} iterations ({wall:.1f} s with {fixed:.1f} s of setup and saving)")
-    print(f"projected 2,500 iterations: {projected_min:.1f} min")
+    mode = "on" if portable.requested() else "off"
+    print(f"projected 2,500 iterations: {projected_min:.1f} min (portable mode {mode})")
     print(f"bench ppo {loop:.0f} {projected_min:.1f}")
 
 

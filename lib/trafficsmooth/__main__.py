@@ -79,7 +79,7 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
         print(f"error: unknown {what} {first!r}; the commands are {', '.join(COMMANDS)} "
               f"(see '{prog} --help')", file=sys.stderr)
         return 2
-    return cli.run(command_main(first), rest, invoked_as=f"{prog} {first}")
+    return cli.run(command_main(first), rest, invoked_as=f"{prog} {first}", own_command_line=argv is None)
 
 
 if __name__ == "__main__":

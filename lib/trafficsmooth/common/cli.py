@@ -77,13 +77,20 @@ def int_arg(minimum: int | None = None, maximum: int | None = None, hint: str = 
 
 
 def run(main: Callable[[list[str] | None], int], argv: Sequence[str] | None = None,
-        invoked_as: str | None = None) -> int:
+        invoked_as: str | None = None, own_command_line: bool | None = None) -> int:
     """Call ``main(argv)`` under the conventions above and return the exit status; ``invoked_as`` (e.g.
-    ``"trafficsmooth train"``) is the command's name in its usage line meanwhile (:func:`prog_name`)."""
+    ``"trafficsmooth train"``) is the command's name in its usage line meanwhile (:func:`prog_name`). When ``argv``
+    is the process's own command line (``own_command_line``; default: ``argv`` is None) and asks for portable
+    mode, the process first restarts itself with the pinned kernels
+    (:func:`trafficsmooth.common.portable.reexec_if_requested`)."""
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     token = _INVOKED_AS.set(invoked_as)
     try:
+        if argv is None if own_command_line is None else own_command_line:
+            from . import portable
+
+            portable.reexec_if_requested(args)
         return main(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

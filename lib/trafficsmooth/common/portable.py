@@ -179,6 +179,15 @@ def session(torch_threads: int = 1) -> Iterator[None]:
         torch.use_deterministic_algorithms(deterministic)
 
 
+def pinned(enabled: bool, torch_threads: int = 1) -> contextlib.AbstractContextManager:
+    """:func:`session` if ``enabled`` (its :func:`check` done at once, before the caller starts any work), else a
+    context that changes nothing."""
+    if not enabled:
+        return contextlib.nullcontext()
+    check(torch_threads)
+    return session(torch_threads)
+
+
 def record() -> dict[str, Any]:
     """The sidecar's ``platform.portable``: whether this run is portable (``on``) and whether the environment holds
     every pinned value (``env_complete``; the values themselves are in ``platform.kernel_env``)."""

@@ -43,11 +43,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
 from ..common import cli
+from ..common import portable as portable_mode
 from ..common.outputs import atomic_path, json_text, provenance, write_json
 from ..data.drives import file_sha256
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
+from .progress_log import last_progress_row, trim_progress
 from .reward import REWARD_SETS, REWARD_TERMS
 from .sidecars import cached_model, data_checksums, model_differences, setting_differences, upgrade_parameters
 
@@ -258,27 +260,6 @@ def restore_checkpoint_state(model: PPO, checkpoint: Path) -> bool:
     return True
 
 
-def _trim_progress(csv_path: Path, iteration: int) -> None:
-    """Drop rows logged after the checkpoint we resume from (they will be redone)."""
-    if not csv_path.is_file():
-        return
-    lines = csv_path.read_text().splitlines()
-    keep = [lines[0]] + [ln for ln in lines[1:] if int(ln.split(",")[0]) <= iteration]
-    with atomic_path(csv_path) as tmp:
-        tmp.write_text("\n".join(keep) + "\n")
-
-
-def _last_progress_row(csv_path: Path) -> dict:
-    """The last row of ``progress.csv`` as numbers ({} without one)."""
-    if not csv_path.is_file():
-        return {}
-    with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return {}
-    return {k: (int(v) if k in ("iteration", "timesteps") else float(v)) for k, v in rows[-1].items()}
-
-
 class _IterationHook(BaseCallback):
     """Calls the logger after each PPO update (SB3 has no after-train callback, so we hook the next rollout)."""
 
@@ -367,7 +348,8 @@ def _resumable_checkpoint(settings: TrainSettings, out_dir: Path, resume: bool, 
 
 
 def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None,
-          resume: bool = True, report: Callable[[dict], None] | None = None, overwrite: bool = False) -> Path:
+          resume: bool = True, report: Callable[[dict], None] | None = None, overwrite: bool = False,
+          portable: bool | None = None) -> Path:
     """Train (or resume) and return the path of the saved ``model.zip``; ``report`` receives each
     iteration's row of ``progress.csv`` (e.g. to pass it on to Ray Tune).
 
@@ -376,9 +358,16 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     ``overwrite``. The run logs into ``progress.partial.csv`` and checkpoints; ``model.zip``, ``model.json``
     and ``progress.csv`` are replaced only when it has finished. A checkpoint carries every random state and
     the platoons mid-episode, so a killed and resumed run gives the same model and log as an uninterrupted one.
+    ``portable`` (default: whether ``TRAFFICSMOOTH_PORTABLE`` asks for it) runs in portable mode
+    (:mod:`trafficsmooth.common.portable`: its pinned kernels checked first, torch deterministic on one thread).
     """
     settings.validate()
-    out_dir = Path(out_dir)
+    with portable_mode.pinned(portable_mode.requested() if portable is None else portable, settings.torch_threads):
+        return _train(settings, Path(out_dir), data_root, resume, report, overwrite)
+
+
+def _train(settings: TrainSettings, out_dir: Path, data_root: str | None, resume: bool,
+           report: Callable[[dict], None] | None, overwrite: bool) -> Path:
     if out_dir.exists() and not out_dir.is_dir():
         raise OutputConflict(f"{out_dir} is a file; --out must be a folder (it gets model.zip, model.json, ...)")
     diffs = model_differences(settings, out_dir, data_root)
@@ -404,7 +393,7 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     if ckpt is not None:
         model = load_ppo(ckpt[0], env=env)
         exact = restore_checkpoint_state(model, ckpt[0])
-        _trim_progress(partial, start_it)
+        trim_progress(partial, start_it)
         print(f"{out_dir}: resuming from iteration {start_it} of {settings.iterations}"
               + ("" if exact else " (an older checkpoint without its random state: not bit-identical to an "
                                   "uninterrupted run)"), file=sys.stderr, flush=True)
@@ -419,7 +408,7 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
             model.learn(total_timesteps=remaining, callback=[logger_cb, hook], reset_num_timesteps=ckpt is None)
         logger_cb.on_iteration_end()  # the last update has no following rollout
     else:  # killed after the last checkpoint, before the model was saved: its row is the final one
-        logger_cb.last_row = _last_progress_row(partial)
+        logger_cb.last_row = last_progress_row(partial)
     logger_cb.bar.close()
     return _publish(model, settings, out_dir, data_root, logger_cb.last_row, start_it if ckpt is not None else None)
 
@@ -459,6 +448,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fresh", action="store_true",
                     help="delete the checkpoints in --out and start over (a finished model stays until the new "
                          "run ends)")
+    ap.add_argument(portable_mode.PORTABLE_FLAG, action="store_true",
+                    help="portable mode: kernels pinned to AVX2, one thread, deterministic torch, so that any AVX2 "
+                         "x86-64 CPU gives the same bits (restarts itself with them; or TRAFFICSMOOTH_PORTABLE=1)")
     ap.add_argument("--overwrite", action="store_true",
                     help="replace a finished model of other settings in --out when this run ends (without it, "
                          "such a folder is refused)")
@@ -486,7 +478,8 @@ def main(argv: list[str] | None = None) -> int:
               + "; pass --overwrite to train it again from the start")
         return 0
     t0 = time.perf_counter()
-    path = train(settings, args.out, args.data_root, resume=not args.fresh, overwrite=args.overwrite)
+    path = train(settings, args.out, args.data_root, resume=not args.fresh, overwrite=args.overwrite,
+                 portable=args.portable or None)
     final = json.loads(path.with_suffix(".json").read_text())["final"]
     print(f"saved {path} after {time.perf_counter() - t0:.0f} s; final reward per step "
           f"{final.get('reward_per_step', float('nan')):.4f}, episode MPG {final.get('episode_mpg', float('nan')):.2f}")

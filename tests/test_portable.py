@@ -1,0 +1,109 @@
+"""Portable mode (issue 25): asked for by --portable or TRAFFICSMOOTH_PORTABLE, the command line restarts itself with
+the pinned kernels, and a run that finds them missing stops with one error line."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+from trafficsmooth.common import portable
+from trafficsmooth.common.portable import PORTABLE_ENV, PortableError
+
+
+@pytest.fixture
+def clean_env(monkeypatch):
+    for name in (*PORTABLE_ENV, portable.PORTABLE_VAR):
+        monkeypatch.delenv(name, raising=False)
+    return monkeypatch
+
+
+def test_portable_mode_is_asked_for_by_the_flag_or_the_environment(clean_env):
+    assert not portable.requested(["--seed", "0"])
+    assert portable.requested(["--seed", "0", "--portable"])
+    assert not portable.requested(["--", "--portable"])  # after "--": an argument, not the flag
+    clean_env.setenv(portable.PORTABLE_VAR, "0")
+    assert not portable.requested()
+    clean_env.setenv(portable.PORTABLE_VAR, "yes")
+    assert portable.requested()
+
+
+def test_missing_names_each_variable_with_its_value_there(clean_env):
+    assert len(portable.missing()) == len(PORTABLE_ENV)
+    for name, value in PORTABLE_ENV.items():
+        clean_env.setenv(name, value)
+    assert portable.missing() == []
+    clean_env.setenv("MKL_CBWR", "AVX2")
+    assert portable.missing() == ["MKL_CBWR=COMPATIBLE ('AVX2')"]
+    assert portable.missing({})[0] == "ATEN_CPU_CAPABILITY=avx2 (unset)"
+
+
+def test_the_command_line_restarts_itself_with_the_pinned_environment(clean_env):
+    calls = []
+    clean_env.setattr(os, "execve", lambda exe, argv, env: calls.append((exe, argv, env)))
+    portable.reexec_if_requested(["--seed", "0"])  # not asked for: nothing
+    assert calls == []
+    portable.reexec_if_requested(["--portable"])
+    (exe, argv, env), = calls
+    assert exe == sys.executable and argv == [sys.executable, *sys.orig_argv[1:]]
+    assert {k: env[k] for k in PORTABLE_ENV} == PORTABLE_ENV and env[portable.PORTABLE_VAR] == "1"
+    for name, value in PORTABLE_ENV.items():  # already set: no restart (so no loop)
+        clean_env.setenv(name, value)
+    portable.reexec_if_requested(["--portable"])
+    assert len(calls) == 1
+
+
+def test_a_cpu_without_avx2_is_refused_before_any_restart(clean_env):
+    from trafficsmooth.common import outputs
+
+    clean_env.setattr(os, "execve", lambda *a: pytest.fail("restarted"))
+    clean_env.setattr(outputs, "cpu_model", lambda: {"model": "Old CPU", "avx2": False, "fma": False})
+    with pytest.raises(PortableError, match="needs a CPU with AVX2 and FMA; Old CPU lacks them"):
+        portable.reexec_if_requested(["--portable"])
+
+
+def test_a_portable_training_without_the_pinned_environment_is_one_error_line(clean_env, capsys, tmp_path):
+    """In-process (no restart: the arguments are not the process's command line): exit 2, one line naming what is
+    missing and how to set it; nothing is trained."""
+    from trafficsmooth.__main__ import main as dispatcher
+    from trafficsmooth.common import cli
+    from trafficsmooth.rl.train import main
+
+    clean_env.setattr(os, "execve", lambda *a: pytest.fail("restarted"))
+    for run in (lambda a: cli.run(main, a), lambda a: dispatcher(["train", *a])):
+        assert run(["--portable", "--iterations", "1", "--out", str(tmp_path / "run")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: portable mode (--portable or TRAFFICSMOOTH_PORTABLE=1) needs, before Python "
+                              "starts: ATEN_CPU_CAPABILITY=avx2 (unset)") and len(err.splitlines()) == 1
+        assert "make train PORTABLE=1" in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_libraries_loaded_before_the_environment_was_set_are_caught(clean_env):
+    """The variables set now, after numba loaded: numba still compiles for the host, and check says so."""
+    import numba
+
+    for name, value in PORTABLE_ENV.items():
+        clean_env.setenv(name, value)
+    if numba.config.CPU_NAME == PORTABLE_ENV["NUMBA_CPU_NAME"]:
+        pytest.skip("this process was started portable")
+    with pytest.raises(PortableError, match="numba compiles for the host CPU, not x86-64-v3"):
+        portable.check()
+    with pytest.raises(PortableError, match="one thread; --torch-threads is 2"):
+        clean_env.setattr(sys, "modules", {k: v for k, v in sys.modules.items() if k not in ("numba", "torch")})
+        portable.check(torch_threads=2)
+
+
+def test_a_session_runs_torch_deterministic_on_one_thread_and_restores_both(clean_env):
+    import torch
+
+    clean_env.setattr(portable, "check", lambda torch_threads=1: None)
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    with portable.pinned(True):
+        assert torch.get_num_threads() == 1 and torch.are_deterministic_algorithms_enabled()
+        assert portable.record()["on"] is True
+    assert (torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()) == (threads, deterministic)
+    assert portable.record() == {"on": False, "env_complete": False}
+    with portable.pinned(False):
+        assert torch.are_deterministic_algorithms_enabled() == deterministic

@@ -80,6 +80,16 @@ def test_a_portable_training_without_the_pinned_environment_is_one_error_line(cl
     assert not (tmp_path / "run").exists()
 
 
+def test_a_portable_evaluation_without_the_pinned_environment_is_one_error_line(clean_env, capsys):
+    from trafficsmooth.common import cli
+    from trafficsmooth.evaluation.evaluate import main
+
+    clean_env.setattr(os, "execve", lambda *a: pytest.fail("restarted"))
+    assert cli.run(main, ["--portable", "--eval-index", "6", "--controller", "fs", "--steps", "10"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: portable mode") and len(err.splitlines()) == 1
+
+
 def test_libraries_loaded_before_the_environment_was_set_are_caught(clean_env):
     """The variables set now, after numba loaded: numba still compiles for the host, and check says so."""
     import numba
@@ -107,3 +117,15 @@ def test_a_session_runs_torch_deterministic_on_one_thread_and_restores_both(clea
     assert portable.record() == {"on": False, "env_complete": False}
     with portable.pinned(False):
         assert torch.are_deterministic_algorithms_enabled() == deterministic
+
+
+def test_the_environment_variable_alone_restarts_a_command_portable(clean_env, tmp_path):
+    """TRAFFICSMOOTH_PORTABLE=1 and nothing else: the command restarts itself with every pinned value and runs."""
+    import subprocess
+
+    clean_env.setenv(portable.PORTABLE_VAR, "1")
+    done = subprocess.run([sys.executable, "-m", "trafficsmooth.evaluate", "--eval-index", "6", "--controller", "fs",
+                           "--json", "--steps", "300", "--vehicles", "30"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert '"system_mpg"' in done.stdout.splitlines()[-1]

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..common import cli
+from ..common import cli, portable
 from ..common.caches import BoundedCache
 from ..common.outputs import atomic_path
 from ..controllers import acc, classic  # noqa: F401 (register "acc", "fs" and "pi")
@@ -392,7 +392,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="on (the default): the humans obey the safe-speed bound, as the authors' do; off: pure IDM, "
                          "as SUMO's humans")
     ap.add_argument("--json", action="store_true", help="print one JSON object per drive as the last line(s)")
+    ap.add_argument(portable.PORTABLE_FLAG, action="store_true",
+                    help="portable mode, as train's: kernels pinned to AVX2, one thread, deterministic torch (restarts "
+                         "itself with them; or TRAFFICSMOOTH_PORTABLE=1)")
     args = ap.parse_args(argv)
+    with portable.pinned(args.portable or portable.requested()):
+        return _evaluate(ap, args)
+
+
+def _evaluate(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """The command line's run, once parsed (:func:`main`)."""
     if args.drive is None and args.eval_index is None:
         ap.error("give --drive NAME_OR_PATH or --eval-index 1..6|all")
     if args.emissions and Path(args.emissions).suffix not in (".parquet", ".csv"):

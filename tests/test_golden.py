@@ -13,6 +13,8 @@ import csv
 import pytest
 
 from trafficsmooth.rl.progress_log import GOLDEN, check_reproduction, golden_differences, read_golden, write_golden
+from trafficsmooth.rl.sidecars import model_differences
+from trafficsmooth.rl.train import TrainSettings
 
 
 @pytest.mark.slow
@@ -24,6 +26,9 @@ def test_a_portable_training_reproduces_the_golden_rows(tmp_path):
     assert check_reproduction(out_dir=tmp_path / "run") == []
     record = (tmp_path / "run" / "model.json").read_text()
     assert '"on": true' in record and '"MKL_CBWR": "COMPATIBLE"' in record
+    # a default run does not take the portable model for its own
+    assert model_differences(TrainSettings(iterations=5, checkpoint_every=1000000), tmp_path / "run") == [
+        "portable mode (on there, off requested)"]
 
 
 def test_the_golden_file_holds_five_rows_of_every_column_but_the_wall_time():

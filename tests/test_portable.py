@@ -129,3 +129,43 @@ def test_the_environment_variable_alone_restarts_a_command_portable(clean_env, t
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-1500:]
     assert '"system_mpg"' in done.stdout.splitlines()[-1]
+
+
+def test_a_model_or_checkpoint_of_the_other_mode_neither_stands_for_nor_continues_this_run(clean_env, tmp_path):
+    """A finished model made in portable mode is not "up to date" for a default run (and the reverse); a checkpoint
+    of the other mode is not resumed. Records without the mode (every model before it) count as default mode."""
+    import json
+    from dataclasses import asdict
+
+    from trafficsmooth.rl.sidecars import mode_differences
+    from trafficsmooth.rl.train import OutputConflict, TrainSettings, _resumable_checkpoint
+
+    assert mode_differences(None, portable=False) == [] and mode_differences("unknown", portable=False) == []
+    assert mode_differences(True, portable=False) == ["portable mode (on there, off requested)"]
+    assert mode_differences(False, portable=True) == ["portable mode (off there, on requested)"]
+    assert mode_differences(None) == []  # this process is not portable: as a default run
+    settings = TrainSettings(iterations=4)
+    ckpt = tmp_path / "checkpoints" / "iter_00002.zip"
+    ckpt.parent.mkdir(parents=True)
+    ckpt.write_bytes(b"")
+    meta = {"iteration": 2, "timesteps": 18000, "wall_s": 1.0, "parameters": asdict(settings)}
+    ckpt.with_suffix(".json").write_text(json.dumps({**meta, "portable": True}))
+    with pytest.raises(OutputConflict, match=r"settings differ: portable mode \(on there, off requested\)"):
+        _resumable_checkpoint(settings, tmp_path, resume=True, overwrite=False)
+    ckpt.with_suffix(".json").write_text(json.dumps(meta))  # written before the mode was recorded: default
+    assert _resumable_checkpoint(settings, tmp_path, resume=True, overwrite=False)[1] == 2
+
+
+def test_the_committed_default_model_is_still_up_to_date_for_a_default_run(clean_env):
+    """Its sidecar predates the mode (no platform.portable): a default run takes it as it is, a portable one not."""
+    from trafficsmooth.common.outputs import REPO_ROOT
+    from trafficsmooth.rl.sidecars import model_differences, read_sidecar
+    from trafficsmooth.rl.train import TrainSettings
+
+    folder = REPO_ROOT / "models" / "planner_seed0"
+    if not read_sidecar(folder / "model.zip"):
+        pytest.skip("the committed default model is missing")
+    settings = TrainSettings(**read_sidecar(folder / "model.zip")["parameters"])
+    assert model_differences(settings, folder) == []
+    clean_env.setenv(portable.PORTABLE_VAR, "1")
+    assert model_differences(settings, folder) == ["portable mode (off there, on requested)"]

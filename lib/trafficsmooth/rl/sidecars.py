@@ -13,6 +13,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..common import portable as portable_mode
 from ..controllers.acc import TIME_GAP_SETTINGS
 from ..data.drives import file_sha256, load_drive, load_splits
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
@@ -64,11 +65,22 @@ def setting_differences(recorded: dict, settings: TrainSettings) -> list[str]:
             for k in sorted(set(recorded) | set(wanted)) if recorded.get(k) != wanted.get(k)]
 
 
+def mode_differences(recorded_on: object, portable: bool | None = None) -> list[str]:
+    """``["portable mode (off there, on requested)"]`` when a model or checkpoint recorded as made in portable mode
+    (``recorded_on`` True) or not (anything else: older records lack it) differs from this run's mode (``portable``,
+    default: :func:`trafficsmooth.common.portable.record`'s ``on``); else []. The two modes' kernels differ in the
+    last bits, so neither stands for, nor continues, the other."""
+    wanted = bool(portable_mode.record()["on"] if portable is None else portable)
+    there = recorded_on is True
+    word = {True: "on", False: "off"}
+    return [] if there == wanted else [f"portable mode ({word[there]} there, {word[wanted]} requested)"]
+
+
 def model_differences(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | None = None
                       ) -> list[str] | None:
     """How the finished model in ``out_dir`` differs from what ``settings`` and the data would train: None when
-    there is no ``model.zip``, [] when it matches (same settings, same data checksums, the model's bytes the
-    ones its sidecar names), else one entry per difference."""
+    there is no ``model.zip``, [] when it matches (same settings, same data checksums, the same portable mode
+    (:func:`mode_differences`), the model's bytes the ones its sidecar names), else one entry per difference."""
     model_path = Path(out_dir) / "model.zip"
     if not model_path.is_file():
         return None
@@ -76,6 +88,8 @@ def model_differences(settings: TrainSettings, out_dir: str | os.PathLike, data_
         return ["model.zip has no sidecar model.json (its settings are unknown)"]
     record = read_sidecar(model_path)
     diffs = setting_differences(record.get("parameters", {}), settings)
+    recorded_mode = record.get("platform", {}).get("portable", {}) if isinstance(record.get("platform"), dict) else {}
+    diffs += mode_differences(recorded_mode.get("on") if isinstance(recorded_mode, dict) else None)
     if record.get("data_sha256") != data_checksums(data_root):
         diffs.append("data_sha256 (the training drives' checksums differ)")
     recorded_sha = record.get("model_sha256")

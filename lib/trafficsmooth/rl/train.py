@@ -51,7 +51,14 @@ from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
 from .progress_log import last_progress_row, trim_progress
 from .reward import REWARD_SETS, REWARD_TERMS
-from .sidecars import cached_model, data_checksums, model_differences, setting_differences, upgrade_parameters
+from .sidecars import (
+    cached_model,
+    data_checksums,
+    mode_differences,
+    model_differences,
+    setting_differences,
+    upgrade_parameters,
+)
 
 
 @dataclass(frozen=True)
@@ -222,7 +229,8 @@ def save_checkpoint(model: BaseAlgorithm, out_dir: Path, iteration: int, wall_s:
         tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
     with atomic_path(target) as tmp:
         model.save(tmp)
-    meta: dict[str, Any] = {"iteration": iteration, "timesteps": model.num_timesteps, "wall_s": wall_s}
+    meta: dict[str, Any] = {"iteration": iteration, "timesteps": model.num_timesteps, "wall_s": wall_s,
+                            "portable": portable_mode.record()["on"]}
     if settings is not None:
         meta["parameters"] = asdict(settings)
     write_json(target.with_suffix(".json"), meta)
@@ -324,18 +332,20 @@ def _resumable_checkpoint(settings: TrainSettings, out_dir: Path, resume: bool, 
         return None
     recorded = None
     if ckpt is not None:
-        recorded = json.loads(ckpt[0].with_suffix(".json").read_text()).get("parameters")
+        meta = json.loads(ckpt[0].with_suffix(".json").read_text())
+        recorded = meta.get("parameters")
         if resume and recorded is None:
             print(f"{out_dir}: warning: {ckpt[0].name} does not record its settings (an older version wrote it); "
                   "resuming it as a checkpoint of these settings", file=sys.stderr, flush=True)
             return ckpt
         # a prefix of this run: the same settings but for the length and the saving
         recorded = {**upgrade_parameters(recorded), **{k: getattr(settings, k) for k in RESUMABLE_ACROSS}}
-        if resume and not setting_differences(recorded, settings):
+        differ = setting_differences(recorded, settings) + mode_differences(meta.get("portable"))
+        if resume and not differ:
             return ckpt
     if resume and not overwrite:
         why = (f"every checkpoint is past iteration {settings.iterations}" if ckpt is None
-               else "its settings differ: " + ", ".join(setting_differences(recorded or {}, settings)))
+               else "its settings differ: " + ", ".join(differ))
         name = ckpt[0].name if ckpt is not None else "checkpoints/"
         raise OutputConflict(f"{out_dir}: the last checkpoint ({name}) is of another training ({why}); "
                              "pass --fresh to delete the checkpoints and start over, or choose another --out")

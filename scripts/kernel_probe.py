@@ -7,7 +7,8 @@ the rewards, in ``--dump`` (npz). Run it once per environment setting (``ATEN_CP
 ``--compare A.npz B.npz``: it names the first step and quantity that differ, which says whether the policy's
 forward pass (torch: the actions differ first) or the simulation (numba, numpy: the observations or rewards differ
 first while the actions of that step agree) changed. ``--deterministic`` calls
-``torch.use_deterministic_algorithms(True)`` first.
+``torch.use_deterministic_algorithms(True)`` first. ``--ops NPZ`` runs the torch operations of that first step
+alone on fixed inputs instead (the smallest reproduction), which ``--compare`` compares too.
 
     PYTHONPATH=lib python scripts/kernel_probe.py --dump /tmp/base.npz
     ATEN_CPU_CAPABILITY=default PYTHONPATH=lib python scripts/kernel_probe.py --dump /tmp/aten.npz
@@ -60,9 +61,31 @@ def run(dump: str | None, deterministic: bool, torch_threads: int = 1) -> dict:
     return rows[0]
 
 
+def elementary_ops(dump: str) -> None:
+    """The torch operations behind the first step, each alone on fixed inputs, into ``dump``: ``torch.randn`` of
+    6,400 numbers (the normal sampler: the orthogonal initial weights and the actions' noise; ATen vectorises it
+    from 16 numbers), ``orthogonal_`` (randn then MKL's QR), a 100 x 14 by 14 x 64 ``addmm`` (the first layer,
+    MKL's sgemm) and ``tanh``."""
+    import torch as th
+
+    th.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    x, w, b = (th.as_tensor(rng.standard_normal(shape).astype(np.float32)) for shape in ((100, 14), (64, 14), (64,)))
+    th.manual_seed(0)
+    randn = th.randn(6400).numpy()
+    q = th.empty(64, 14)
+    th.manual_seed(0)
+    th.nn.init.orthogonal_(q, gain=float(np.sqrt(2)))
+    np.savez(dump, randn=randn, orthogonal=q.numpy(), addmm=th.addmm(b, x, w.T).numpy(),
+             tanh=th.tanh(th.as_tensor(rng.standard_normal(6400).astype(np.float32))).numpy())
+
+
 def compare(a: str, b: str) -> str:
-    """The first step where the two dumps differ, and in what ("identical" if nowhere)."""
+    """The first step where the two dumps differ, and in what ("identical" if nowhere); for two ``--ops`` dumps,
+    how many numbers of each operation differ."""
     da, db = np.load(a), np.load(b)
+    if "actions" not in da.files:
+        return "; ".join(f"{k}: {int(np.sum(da[k] != db[k]))} of {da[k].size} differ" for k in da.files)
     for step in range(len(da["actions"])):
         for key in ("actions", "obs", "rewards"):  # the order of a step: action, then its result
             x, y = da[key][step], db[key][step]
@@ -80,9 +103,13 @@ def main() -> int:
     ap.add_argument("--deterministic", action="store_true", help="torch.use_deterministic_algorithms(True)")
     ap.add_argument("--torch-threads", type=int, default=1, help="torch threads of the run (the training's default: 1)")
     ap.add_argument("--compare", nargs=2, metavar="NPZ", help="compare two dumps instead of running")
+    ap.add_argument("--ops", metavar="NPZ", help="run the elementary torch operations alone into NPZ instead")
     args = ap.parse_args()
     if args.compare:
         print(compare(*args.compare))
+        return 0
+    if args.ops:
+        elementary_ops(args.ops)
         return 0
     row = run(args.dump, args.deterministic, args.torch_threads)
     print(f"probe {row['reward_per_step']!r} {row['episode_mpg']!r} {row['loss']!r}")

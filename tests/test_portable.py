@@ -119,6 +119,7 @@ def test_a_session_runs_torch_deterministic_on_one_thread_and_restores_both(clea
         assert torch.are_deterministic_algorithms_enabled() == deterministic
 
 
+@pytest.mark.slow
 def test_the_environment_variable_alone_restarts_a_command_portable(clean_env, tmp_path):
     """TRAFFICSMOOTH_PORTABLE=1 and nothing else: the command restarts itself with every pinned value and runs."""
     import subprocess

@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
@@ -191,3 +192,31 @@ def test_a_table_of_other_settings_is_not_overwritten(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 2 and "holds a table of other settings" in done.stderr
     assert (tmp_path / "t.csv").read_text() == "x\n1\n"
+
+
+def test_a_follower_ahead_of_its_lanes_leader_is_removed_and_counted():
+    from trafficsmooth.sumo.highway import _remove_escaped
+
+    class FakeSumo:
+        class vehicle:  # as libsumo's module: sumo.vehicle.remove(...)
+            removed: ClassVar[list[str]] = []
+
+            @classmethod
+            def unsubscribe(cls, vid):
+                pass
+
+            @classmethod
+            def remove(cls, vid):
+                cls.removed.append(vid)
+
+    kinds = [LEADER, HUMAN, LEADER, HUMAN, HUMAN]  # lanes 0 and 1, each leader then its followers
+    x = [[100.0, 80.0, 60.0, 70.0, 40.0]]  # id 3 (lane 0 now) is behind leader 0 but ahead of leader 2
+    lanes = [[0, 0, 1, 0, 1]]
+    rec = record(lanes, [[-1, 3, -1, 0, 2]], np.full((1, 5), 5.0), kinds, x=x)
+    alive = np.ones(5, dtype=bool)
+    _remove_escaped(FakeSumo, rec, 0, alive, np.array([0, 2]), [f"v{i}" for i in range(5)])
+    assert rec.escaped == [] and alive.all()
+    rec.lane[0, 3] = 1  # in lane 1 it is ahead of that lane's leader (70 > 60): it has left the platoon
+    _remove_escaped(FakeSumo, rec, 0, alive, np.array([0, 2]), [f"v{i}" for i in range(5)])
+    assert rec.escaped == [3] and FakeSumo.vehicle.removed == ["v3"] and not alive[3]
+    assert np.isnan(rec.x[0, 3]) and rec.lane[0, 3] == -1

@@ -16,8 +16,10 @@ every ``av_every`` of them. Humans are SUMO's IDM with the project's parameters 
 parameters (:data:`DEFAULT_LC2013`, calibrated by :mod:`trafficsmooth.sumo.lc_calibration`); leaders and AVs keep
 their lane (laneChangeMode 0) and are driven with ``setSpeed`` under speedMode 0, the AVs through the same
 controller interface as on the project's simulator (:class:`HighwayView`) and the same wrappers
-(:func:`~trafficsmooth.sim.safety.av_wrapped_accel`, the safe-speed bound, 35 m/s). A human that escapes past
-every leader is removed and counted. The run is recorded by vehicle (:class:`HighwayRecord`); SUMO's collisions
+(:func:`~trafficsmooth.sim.safety.av_wrapped_accel`, the safe-speed bound, 35 m/s). A human that gets ahead of
+its lane's leader (it changed lanes in front of a leader, or passed every leader) has left the platoon: it is
+removed and counted as escaped (a leader replays its drive and would not brake for it). The run is recorded by
+vehicle (:class:`HighwayRecord`); SUMO's collisions
 are collected every step (never teleported).
 """
 
@@ -121,8 +123,8 @@ def leader_positions(v: np.ndarray, x0: float, dt: float = DT) -> np.ndarray:
 class HighwayRecord:
     """The run by vehicle: ``x`` (m, project frame), ``v`` (m/s), ``a`` (m/s^2), ``lane``, ``leader`` (index of
     the vehicle ahead in the same lane, -1 none), ``gap`` (m, NaN without a leader), each (n_steps + 1, n_ids)
-    (NaN / -1 once removed); ``kind`` (n_ids,), ``lane0`` start lane (n_ids,); ``escaped`` ids removed past every
-    leader; ``collisions`` (time s, collider, victim, type) as SUMO reported them; ``wall`` (s)."""
+    (NaN / -1 once removed); ``kind`` (n_ids,); ``escaped`` the ids removed ahead of their lane's leader;
+    ``collisions`` (time s, collider, victim, type) as SUMO reported them; ``wall`` (s)."""
 
     x: np.ndarray
     v: np.ndarray
@@ -329,8 +331,12 @@ def _drive(sumo, job: HighwayJob, controller, idm: IDMParams, lv: np.ndarray, ki
 
 
 def _remove_escaped(sumo, rec: HighwayRecord, k: int, alive: np.ndarray, leaders: np.ndarray, ids: list[str]) -> None:
-    """Remove from SUMO (and from step ``k`` of the record) every follower ahead of every leader."""
-    front = np.nanmax(rec.x[k, leaders])
+    """Remove from SUMO (and from step ``k`` of the record) every follower ahead of its lane's leader: it has left
+    the platoon of that lane (and would otherwise be rear-ended by a leader that replays its drive blind)."""
+    lane = rec.lane[k]
+    front = np.full(len(lane), np.inf)
+    on = lane >= 0
+    front[on] = rec.x[k, leaders][lane[on]]  # leaders are in lane order (start_layout)
     for i in np.flatnonzero(alive & (rec.kind != LEADER) & (rec.x[k] > front)):
         sumo.vehicle.unsubscribe(ids[i])  # a subscription of a removed vehicle fails the next step
         sumo.vehicle.remove(ids[i])

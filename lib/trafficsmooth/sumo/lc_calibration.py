@@ -37,8 +37,8 @@ from .highway import DEFAULT_LC2013, HighwayJob, run_highway
 from .highway_metrics import score_highway, vehicle_hours
 
 CALIBRATED_FILE = DATA_DIR / "sumo_lc2013_calibrated.json"
-SPEED_GAIN_GRID = (1.0, 4.0, 16.0)
-ASSERTIVE_GRID = (0.25, 0.5, 1.0)
+SPEED_GAIN_GRID = (1.0, 2.0, 3.0, 4.0)
+ASSERTIVE_GRID = (0.75, 1.0, 1.5)
 GAP_RATIO_SCALE = 0.1
 """Gap-ratio difference that weighs as much as a factor e in a rate."""
 

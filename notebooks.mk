@@ -80,7 +80,7 @@ FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 output = $(eval OWN_NOTEBOOKS += $(1))$(eval FIGURE_TARGETS += $(2))$(eval GENERATED_STEMS += $(3))
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
-               $(filter-out train lane_change_calibration planner_ablation,$(ALL_NOTEBOOKS))
+               $(filter-out train lane_change_calibration planner_ablation eval_drive_choice,$(ALL_NOTEBOOKS))
 
 # $(call run_nb,notebook,executed copy name,papermill arguments); in a make-level variant it passes the variant's
 # out_dir, and models_dir to the notebooks that have one (all but NO_MODELS_DIR)
@@ -203,6 +203,11 @@ $(FIG)/sumo_validation_traces.png: $(FIG_MODEL) $(NB)/sumo_validation.ipynb $(ca
 		$(wildcard figures/sumo_crosscheck.csv figures/sumo_multilane.csv) | $(STAMP)
 	$(call run_nb,sumo_validation,sumo_validation,-p model_seed $(MODEL_SEED))
 
+# ---- the six evaluation drives among the seven candidates: Table I's no-LC cells on each ------------------------
+$(call output,eval_drive_choice,$(FIG)/eval_drive_candidates.csv,eval_drive_candidates)
+$(FIG)/eval_drive_candidates.csv: $(FIG)/table1_mpg.csv $(PLANNER_MODELS) $(NB)/eval_drive_choice.ipynb $(call nb_lib,eval_drive_choice) | $(STAMP)
+	$(call run_nb,eval_drive_choice,eval_drive_choice,-p seeds "$(SEEDS)")
+
 $(call output,penetration_sweep,$(FIG)/penetration_sweep.png,penetration_sweep)
 $(FIG)/penetration_sweep.png: $(FIG_MODEL) $(NB)/penetration_sweep.ipynb $(call nb_lib,penetration_sweep) | $(STAMP)
 	$(call run_nb,penetration_sweep,penetration_sweep,-p seeds $(MODEL_SEED))
@@ -257,6 +262,8 @@ smoke-figures: $(STAMP)
 	    -p speed_planner False -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models; \
 	done
 	$(PAPERMILL) $(NB)/planner_ablation.ipynb $(SMOKE_OUT)/notebooks/planner_ablation.ipynb -p smoke True \
+	  -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models
+	$(PAPERMILL) $(NB)/eval_drive_choice.ipynb $(SMOKE_OUT)/notebooks/eval_drive_choice.ipynb -p smoke True \
 	  -p out_dir $(abspath $(SMOKE_OUT)) -p models_dir $(abspath $(SMOKE_OUT))/models
 	@echo "smoke outputs in $(SMOKE_OUT)/"
 

@@ -52,7 +52,9 @@ EXPECTED: dict[str, list[str]] = {
     "fidelity": _files("fidelity_grid", TAB) + _files("fidelity_cells", TAB) + _files("fidelity_table1_dots", FIG)
     + _files("fidelity_av_smoothing", FIG),
     "smoothing": _files("smoothing_drive6", FIG) + _files("smoothing_all_drives", FIG)
-    + _files("fig2_smoothing_table", TAB) + _files("smoothing_slots", TAB),
+    + _files("smoothing_all_drives_lagged", FIG) + _files("fig2_smoothing_table", TAB) + _files("smoothing_slots", TAB),
+    "sumo_validation": _files("sumo_validation_traces", FIG) + _files("sumo_validation_gains", FIG)
+    + _files("sumo_validation_time_space", FIG) + _files("sumo_validation_multilane", FIG),
     "classic_controllers": _files("classic_controllers", FIG) + _files("classic_controllers", TAB)
     + _files("classic_controllers_summary", TAB) + _files("classic_controllers_runs", TAB),
     "penetration_sweep": _files("penetration_sweep", FIG) + _files("penetration_sweep_runs", TAB)
@@ -67,7 +69,7 @@ EXPECTED: dict[str, list[str]] = {
 }
 USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing",
                "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation",
-               "lane_change_seeds"}
+               "lane_change_seeds", "planner_ablation", "sumo_validation", "eval_drive_choice"}
 
 # Smoke runs: train first and table1 last only to share their tiny models and runs (every notebook trains
 # the smoke models it needs when they are missing, and the planner ablation makes both Table I runs first when
@@ -79,12 +81,15 @@ ABLATION = [
      [*_files("training_curves_noplanner", FIG), "models/noplanner_seed0/model.zip"]),
     ("table1_mpg", {"speed_planner": False},
      _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB)),
-    ("planner_ablation", {}, _files("planner_ablation", TAB) + _files("planner_ablation_by_seed", TAB)),
+    ("planner_ablation", {}, _files("planner_ablation", TAB) + _files("planner_ablation_by_seed", TAB)
+     + _files("planner_use", TAB)),
+    ("eval_drive_choice", {}, _files("eval_drive_candidates", TAB)),
 ]
-EXPECTED["planner_ablation"] = ABLATION[-1][2]
+EXPECTED["planner_ablation"] = ABLATION[-2][2]
+EXPECTED["eval_drive_choice"] = ABLATION[-1][2]
 _first = [n for n in ("train", "lane_change_calibration") if n in NOTEBOOKS]
 _last = [n for n in ("table1_mpg",) if n in NOTEBOOKS]
-_ablation_only = {"planner_ablation"}
+_ablation_only = {"planner_ablation", "eval_drive_choice"}
 SMOKE_RUNS = [(n, {}, EXPECTED.get(n))
               for n in _first + [n for n in NOTEBOOKS if n not in _first + _last + sorted(_ablation_only)] + _last]
 SMOKE_RUNS += [r for r in ABLATION if r[0] in NOTEBOOKS]
@@ -264,7 +269,7 @@ def _ensure_table1_runs(smoke_root: Path, data_root: str) -> None:
                          ids=[n + ("-" + "-".join(f"{k}={v}" for k, v in e.items()) if e else "")
                               for n, e, _ in SMOKE_RUNS])
 def test_notebook_smoke_run(smoke_root, explicit_data_root, name, extra, expected):
-    if name == "planner_ablation":
+    if name in ("planner_ablation", "eval_drive_choice"):
         _ensure_table1_runs(smoke_root, explicit_data_root)
     before = _snapshot(smoke_root)
     params = _smoke_params(smoke_root, explicit_data_root, **extra)

@@ -16,9 +16,10 @@ every ``av_every`` of them. Humans are SUMO's IDM with the project's parameters 
 parameters (:data:`DEFAULT_LC2013`, calibrated by :mod:`trafficsmooth.sumo.lc_calibration`); leaders and AVs keep
 their lane (laneChangeMode 0) and are driven with ``setSpeed`` under speedMode 0, the AVs through the same
 controller interface as on the project's simulator (:class:`HighwayView`) and the same wrappers
-(:func:`~trafficsmooth.sim.safety.av_wrapped_accel`, the safe-speed bound, 35 m/s). A human that gets ahead of
-its lane's leader (it changed lanes in front of a leader, or passed every leader) has left the platoon: it is
-removed and counted as escaped (a leader replays its drive and would not brake for it). The run is recorded by
+(:func:`~trafficsmooth.sim.safety.av_wrapped_accel`, the safe-speed bound, 35 m/s). The leaders replay their
+drives blind, so no human may move in front of one: a human whose front is past another lane's leader keeps its
+lane until it is behind it again; one that still gets ahead of its own lane's leader has left the platoon, and
+is removed and counted as escaped. The run is recorded by
 vehicle (:class:`HighwayRecord`); SUMO's collisions
 are collected every step (never teleported).
 """
@@ -38,7 +39,7 @@ import numpy as np
 from ..data.drives import DT, Drive, list_drives, load_drive, load_splits
 from ..sim.idm import DEFAULT_IDM, IDMParams, idm_accel, idm_params
 from ..sim.safety import AV_MAX_SPEED, GapClosing, av_wrapped_accel, safe_speed
-from ..sim.simulator import AV, LEADER, VEHICLE_LENGTH, Platoon, Simulator, initial_state
+from ..sim.simulator import AV, HUMAN, LEADER, VEHICLE_LENGTH, Platoon, Simulator, initial_state
 from . import SumoError
 from .network import EDGE, ROAD_MARGIN, require_sumo, sumo_arguments, vehicle_types, write_network
 
@@ -51,6 +52,8 @@ LEADER_RANGE = 500.0
 OPEN_ROAD_GAP = 1000.0
 """Space gap (m) reported to a controller whose AV has no vehicle within :data:`LEADER_RANGE` ahead."""
 LANE_CHANGE_MODE_NONE = 0
+LANE_CHANGE_MODE_DEFAULT = 1621
+"""SUMO's default laneChangeMode (every lane-change reason, respecting safety), the humans' own."""
 SPEED_MODE_RAW = 0
 
 
@@ -275,6 +278,7 @@ def _drive(sumo, job: HighwayJob, controller, idm: IDMParams, lv: np.ndarray, ki
     variables = (c.VAR_LANEPOSITION, c.VAR_SPEED, c.VAR_LANE_INDEX, c.VAR_LEADER)
     for vid in ids:
         sumo.vehicle.subscribe(vid, variables, 0, 1e9, {c.VAR_LEADER: LEADER_RANGE})
+    held = np.zeros(n_ids, dtype=bool)
     rec = HighwayRecord(*(np.full((n, n_ids), np.nan) for _ in range(3)), lane=np.full((n, n_ids), -1),
                         leader=np.full((n, n_ids), -1), gap=np.full((n, n_ids), np.nan), kind=kinds, dt=DT)
     alive = np.ones(n_ids, dtype=bool)
@@ -325,6 +329,7 @@ def _drive(sumo, job: HighwayJob, controller, idm: IDMParams, lv: np.ndarray, ki
         read(k + 1)
         rec.a[k + 1] = (rec.v[k + 1] - rec.v[k]) / DT
         _remove_escaped(sumo, rec, k + 1, alive, leaders, ids)
+        _hold_lanes_ahead_of_leaders(sumo, rec, k + 1, alive, leaders, ids, held)
         _update_view(view, rec, k + 1, avs)
     rec.wall = dict(wall, total=time.perf_counter() - t0)
     return rec
@@ -345,6 +350,27 @@ def _remove_escaped(sumo, rec: HighwayRecord, k: int, alive: np.ndarray, leaders
         for arr in (rec.x, rec.v, rec.a, rec.gap):
             arr[k, i] = np.nan
         rec.lane[k, i] = rec.leader[k, i] = -1
+
+
+def ahead_of_other_leaders(x: np.ndarray, lane: np.ndarray, leader_x: np.ndarray) -> np.ndarray:
+    """(n_ids,) bool: the vehicle's front is past the rear of the leader of some other lane (m, positions ``x``,
+    lanes ``lane``, the leaders' positions ``leader_x`` by lane): a change into that lane would put it ahead of
+    that lane's leader."""
+    past = x[:, None] > leader_x[None, :] - VEHICLE_LENGTH
+    other = lane[:, None] != np.arange(len(leader_x))[None, :]
+    return (past & other).any(axis=1) & (lane >= 0)
+
+
+def _hold_lanes_ahead_of_leaders(sumo, rec: HighwayRecord, k: int, alive: np.ndarray, leaders: np.ndarray,
+                                 ids: list[str], held: np.ndarray) -> None:
+    """A human whose front is past another lane's leader keeps its lane (laneChangeMode 0) until it is behind every
+    other leader again: the leaders replay their drives blind, so no vehicle may move in front of one. Only the
+    vehicles whose state changes are sent to SUMO."""
+    hold = ahead_of_other_leaders(rec.x[k], rec.lane[k], rec.x[k, leaders]) & alive & (rec.kind == HUMAN)
+    for i in np.flatnonzero(hold != held):
+        if alive[i]:
+            sumo.vehicle.setLaneChangeMode(ids[i], LANE_CHANGE_MODE_NONE if hold[i] else LANE_CHANGE_MODE_DEFAULT)
+    held[:] = hold
 
 
 def _update_view(view: HighwayView, rec: HighwayRecord, k: int, avs: np.ndarray) -> None:

@@ -73,7 +73,7 @@ STEPS = NB.effective.n_steps
 print(f"policy {TAG}: {MODEL}; simulating {'the whole drive' if STEPS is None else f'{STEPS} steps'}")
 
 # %%
-from trafficsmooth.sim.safety import GAP_CLOSING_MIN, GAP_CLOSING_TIME, failsafe_threshold, gap_closing_threshold
+from trafficsmooth.sim.safety import GapClosing, failsafe_threshold, gap_closing_threshold
 
 run, series = scenarios.run_scenario(drive_index, "rl", MODEL, n_vehicles, av_every, lane_changes=lane_changes,
                               n_steps=STEPS, seed=seed, data_root=DATA_ROOT)
@@ -81,10 +81,9 @@ first = int(scenarios.av_ids(series)[0])
 tr = scenarios.vehicle_and_leader(run.recorder, first)
 h_min = failsafe_threshold(tr["v"], tr["v_lead"])
 TRAINED = model_settings(MODEL)  # the policy's own h_max = max(g, τ v), as its wrapper applies it
-G_CLOSE = TRAINED.get("gap_closing_min", GAP_CLOSING_MIN)
-TAU_CLOSE = TRAINED.get("gap_closing_time", GAP_CLOSING_TIME)
-h_max = gap_closing_threshold(tr["v"], G_CLOSE, TAU_CLOSE)
-print(f"h_max = max({G_CLOSE:g} m, {TAU_CLOSE:g} s · v), the policy's gap-closing setting")
+GAP_CLOSING = GapClosing.from_params(TRAINED)
+h_max = gap_closing_threshold(tr["v"], GAP_CLOSING)
+print(f"h_max = max({GAP_CLOSING.min_gap:g} m, {GAP_CLOSING.time_gap:g} s · v), the policy's gap-closing setting")
 warmup = tr["x"] < 0
 on = tr["present"] & ~warmup
 share = dict(

@@ -13,7 +13,13 @@ from trafficsmooth.controllers import base
 from trafficsmooth.controllers.base import Controller, IDMController, register
 from trafficsmooth.data.drives import eval_drive, load_drive
 from trafficsmooth.evaluation import evaluate
-from trafficsmooth.sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, GapClosing
+from trafficsmooth.sim.safety import (
+    GAP_CLOSING_ACCEL,
+    GAP_CLOSING_MIN,
+    GAP_CLOSING_PARAMS,
+    GAP_CLOSING_TIME,
+    GapClosing,
+)
 from trafficsmooth.sim.simulator import Platoon
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
@@ -53,7 +59,7 @@ def test_every_registered_name_builds_a_controller_with_a_gap_closing(name, requ
     assert isinstance(controller.gap_closing, GapClosing)
     # the committed policy was trained with the paper's gap closing, as the classic controllers run
     assert controller.gap_closing == GapClosing(GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME)
-    assert evaluate.gap_closing_of(controller) == (GAP_CLOSING_MIN, GAP_CLOSING_TIME)
+    assert evaluate.gap_closing_of(controller) is controller.gap_closing
 
 
 def test_gap_closing_is_frozen_and_the_papers_by_default():
@@ -104,12 +110,15 @@ def test_a_new_controller_plugs_in_by_registering(registry):
     run = evaluate.simulate(drive, Platoon.build(20, av_every=5), toy, n_steps=300)
     assert toy.drive is drive and toy.calls == 300
     # the simulator took the controller's gap closing
-    assert (toy.sim.gap_closing_accel, toy.sim.gap_closing_min, toy.sim.gap_closing_time) == (1.0, 60.0, 3.0)
+    assert toy.sim.gap_closing == GapClosing(1.0, 60.0, 3.0)
     assert run.metrics["collisions"] == 0 and np.isfinite(run.metrics["system_mpg"])
     assert np.isfinite(run.metrics["av_failsafe_share"])  # the toy commanded the AVs (the all-IDM run has NaN)
-    # a run's own h_max still overrides the controller's
-    assert evaluate.gap_closing_of(toy) == (60.0, 3.0)
-    assert evaluate.gap_closing_of(toy, 240.0, 12.0) == (240.0, 12.0)
+    # a run's own gap closing overrides the controller's, in the simulator too
+    assert evaluate.gap_closing_of(toy) == GapClosing(1.0, 60.0, 3.0)
+    own = GapClosing(1.5, 240.0, 12.0)
+    assert evaluate.gap_closing_of(toy, own) is own
+    evaluate.simulate(drive, Platoon.build(20, av_every=5), toy, n_steps=10, gap_closing=own)
+    assert toy.sim.gap_closing is own
 
 
 @needs_model
@@ -123,9 +132,14 @@ def test_the_policys_gap_closing_comes_from_its_sidecar(tmp_path):
     model.with_suffix(".json").write_text(json.dumps(record))
     controller = PolicyController.load(model)
     assert controller.gap_closing == GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
-    assert evaluate.gap_closing_of(controller) == (60.0, 3.0)
     given = GapClosing(accel=1.5, min_gap=240.0, time_gap=12.0)
     assert PolicyController.load(model, gap_closing=given).gap_closing is given
+    # a sidecar written before the gap closing was a setting: the paper's, which those models were trained with
+    for key in GAP_CLOSING_PARAMS:
+        del record["parameters"][key]
+    model.with_suffix(".json").write_text(json.dumps(record))
+    assert PolicyController.load(model).gap_closing == GapClosing() != GapClosing(accel=1.0, min_gap=60.0,
+                                                                                  time_gap=3.0)
 
 
 @needs_model
@@ -152,3 +166,4 @@ def test_the_onnx_controller_runs_the_base_initialisation(onnx_file, monkeypatch
                                                            meta["gap_closing_time"])
     given = GapClosing(accel=1.0)
     assert export.OnnxController(onnx_file, gap_closing=given, speed_planner=False).gap_closing is given
+    assert export.metadata_gap_closing({"n_obs": 22}) == GapClosing()  # metadata that names none: the paper's

@@ -8,6 +8,7 @@ import pandas as pd
 from trafficsmooth.data.drives import load_drive
 from trafficsmooth.evaluation import evaluate
 from trafficsmooth.evaluation.evaluate import baseline_metrics, emissions_path, main
+from trafficsmooth.sim.safety import GapClosing
 
 
 def test_every_drive_gets_its_own_emissions_file_and_is_simulated_once(tmp_path, capsys, monkeypatch):
@@ -36,9 +37,9 @@ def test_every_drive_gets_its_own_emissions_file_and_is_simulated_once(tmp_path,
 def test_the_baseline_cache_ignores_gap_closing_arguments():
     drive = load_drive(evaluate.eval_drive(1))
     evaluate._BASELINES.clear()
-    a = baseline_metrics(drive, 5, n_steps=30, gap_closing_min=120.0, gap_closing_time=6.0)
-    b = baseline_metrics(drive, 5, n_steps=30, gap_closing_min=60.0, gap_closing_time=3.0)
+    a = baseline_metrics(drive, 5, n_steps=30, gap_closing=GapClosing())
+    b = baseline_metrics(drive, 5, n_steps=30, gap_closing=GapClosing(1.0, 60.0, 3.0))
     assert a is b and len(evaluate._BASELINES) == 1
     fresh = evaluate.simulate(drive, evaluate.Platoon.build(5), evaluate.IDMController(), n_steps=30,
-                              gap_closing_min=60.0, gap_closing_time=3.0)
+                              gap_closing=GapClosing(1.0, 60.0, 3.0))
     assert fresh.metrics["system_mpg"] == a.metrics["system_mpg"]

@@ -14,17 +14,17 @@ from trafficsmooth.rl import fast
 from trafficsmooth.rl.env import EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv, per_env_infos
 from trafficsmooth.rl.reward import REWARD_TERMS
 from trafficsmooth.sim.idm import IDM_SETS, IDMParams
-from trafficsmooth.sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, failsafe_threshold, gap_closing_threshold
+from trafficsmooth.sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GapClosing, failsafe_threshold, gap_closing_threshold
 
 pytestmark = pytest.mark.skipif(not fast.available(), reason="numba is not installed")
 
 N_ENVS = 6
 TOL = 1e-9
 CASES = [
-    dict(spawn="equilibrium", gap_closing_accel=1.5, speed_planner=True),
-    dict(spawn="authors", gap_closing_accel=1.0, speed_planner=False, idm="itsc"),
-    dict(spawn="equilibrium", gap_closing_accel=1.0, speed_planner=False, idm="paper18"),
-    dict(spawn="authors", gap_closing_accel=1.5, speed_planner=True),
+    dict(spawn="equilibrium", gap_closing=GapClosing(accel=1.5), speed_planner=True),
+    dict(spawn="authors", gap_closing=GapClosing(accel=1.0), speed_planner=False, idm="itsc"),
+    dict(spawn="equilibrium", gap_closing=GapClosing(accel=1.0), speed_planner=False, idm="paper18"),
+    dict(spawn="authors", gap_closing=GapClosing(accel=1.5), speed_planner=True),
 ]
 
 
@@ -68,7 +68,7 @@ def run_pair(config: EnvConfig, episodes: int = 2, seed: int = 5):
             yield ep, t, ref, new, out_ref, out_new, before
 
 
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(v) for v in c.values()))
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(getattr(v, "accel", v)) for v in c.values()))
 def test_fast_path_matches_the_reference(case):
     config = EnvConfig(**case)
     wrappers = {"failsafe": 0, "gap_closing": 0}
@@ -151,7 +151,7 @@ def test_fast_path_is_bit_for_bit(monkeypatch, idm):
     # delta = 2 makes numpy's pow an exact square: even a kernel that computed the free-road term itself
     # would have to match here; the default set checks the production case.
     monkeypatch.setitem(IDM_SETS, "delta2", IDMParams(delta=2.0))
-    config = EnvConfig(speed_planner=False, idm=idm, gap_closing_accel=1.0)
+    config = EnvConfig(speed_planner=False, idm=idm, gap_closing=GapClosing(accel=1.0))
     for _, _, ref, new, out_ref, out_new, _ in run_pair(config, episodes=1, seed=9):
         for a, b in zip(out_ref[:2], out_new[:2], strict=True):
             np.testing.assert_array_equal(a, b)
@@ -163,14 +163,15 @@ def test_fast_path_is_bit_for_bit(monkeypatch, idm):
 
 def test_fast_path_matches_the_reference_under_another_gap_closing_threshold():
     """h_max = max(60 m, 3 s v): both paths apply it in the wrapper, the reward band and the observation."""
-    config = EnvConfig(speed_planner=False, horizon=20, gap_closing_min=60.0, gap_closing_time=3.0)
+    short = GapClosing(min_gap=60.0, time_gap=3.0)
+    config = EnvConfig(speed_planner=False, horizon=20, gap_closing=short)
     closing = 0
     for ep, t, ref, new, (o1, r1, _, _), (o2, r2, _, _), (v, _, gap) in run_pair(config):
         assert_close(o1, o2, f"episode {ep}, action {t}: observation")
         assert_close(r1, r2, f"episode {ep}, action {t}: reward")
         assert_same_state(ref, new, f"episode {ep}, action {t}")
         np.testing.assert_allclose(o1[:, 4], np.maximum(60.0, 3.0 * ref._av_state()[0]) / 200.0, atol=1e-6)
-        closing += int(np.sum((gap >= gap_closing_threshold(v, 60.0, 3.0)) & (gap < gap_closing_threshold(v))))
+        closing += int(np.sum((gap >= gap_closing_threshold(v, short)) & (gap < gap_closing_threshold(v))))
     assert closing > 0, "no step fell between the two thresholds: the test would not see a wrong one"
 
 
@@ -179,11 +180,11 @@ def test_set_attr_reaches_both_paths_from_the_next_reset():
     constants included), and they still agree."""
     envs = {f: TrafficSmoothingVecEnv(N_ENVS, EnvConfig(speed_planner=False, horizon=20), seed=3, fast=f)
             for f in (False, True)}
+    short = GapClosing(min_gap=60.0, time_gap=3.0)
     for env in envs.values():
-        env.set_attr("gap_closing_min", 60.0)
-        env.set_attr("gap_closing_time", 3.0)
+        env.set_attr("gap_closing", short)
         env.reset()
-    assert envs[True].batch._constants[fast.C_CLOSE_MIN] == 60.0 and envs[False].batch.sim.gap_closing_min == 60.0
+    assert envs[True].batch._constants[fast.C_CLOSE_MIN] == 60.0 and envs[False].batch.sim.gap_closing is short
     rng = np.random.default_rng(0)
     for act in episode_actions(rng, 20):
         outs = {}
@@ -197,11 +198,11 @@ def test_set_attr_reaches_both_paths_from_the_next_reset():
 def test_set_attr_refuses_what_it_cannot_do():
     env = TrafficSmoothingVecEnv(2, EnvConfig(speed_planner=False), seed=0)
     with pytest.raises(ValueError, match="share one config"):
-        env.set_attr("gap_closing_min", 60.0, indices=[0])
+        env.set_attr("gap_closing", GapClosing(min_gap=60.0), indices=[0])
     with pytest.raises(ValueError, match="make a new environment"):
         env.set_attr("n_humans", 5)
-    env.set_attr("gap_closing_min", 60.0, indices=[0, 1])
-    assert env.get_attr("gap_closing_min") == [60.0, 60.0]
+    env.set_attr("gap_closing", GapClosing(min_gap=60.0), indices=[0, 1])
+    assert env.get_attr("gap_closing") == [GapClosing(min_gap=60.0)] * 2
 
 
 def test_an_explicit_fast_request_that_cannot_be_met_says_so():
@@ -247,3 +248,25 @@ def test_a_checkpoint_from_before_the_human_safe_speed_setting_resumes_the_same(
         batch.restore_episode_state(old)
         np.testing.assert_array_equal(batch.step(act)[0], expected)
         assert batch._constants.size == fast.C_HUMAN_SAFE_SPEED + 1 and batch.sim.human_safe_speed
+
+
+def test_a_checkpoint_of_a_simulator_with_loose_gap_closing_settings_resumes_the_same():
+    """An episode state whose simulator holds the three loose settings (``gap_closing_accel``, ``_min``, ``_time``)
+    instead of one GapClosing resumes with them as one, and gives the steps the current code gives."""
+    short = GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
+    config = EnvConfig(speed_planner=False, horizon=6, gap_closing=short)
+    for fast_path in (False, True):
+        batch = PlatoonBatch(N_ENVS, config, seed=2, fast=fast_path)
+        batch.reset()
+        state = batch.episode_state()
+        old = dict(state)
+        loose = vars(old["sim"])
+        del loose["gap_closing"]
+        loose.update(gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0)
+        act = np.full(N_ENVS, 0.5)
+        expected = batch.step(act)
+        batch.restore_episode_state(old)
+        assert batch.sim.gap_closing == short and "gap_closing_min" not in vars(batch.sim)
+        got = batch.step(act)
+        for a, b in zip(got[:2], expected[:2], strict=True):
+            np.testing.assert_array_equal(a, b)

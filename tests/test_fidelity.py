@@ -16,7 +16,7 @@ from trafficsmooth.rl.reward import REWARD_SETS
 from trafficsmooth.rl.sidecars import cached_model, upgrade_parameters
 from trafficsmooth.rl.train import TrainSettings
 from trafficsmooth.sim.idm import idm_params, instability_boundary
-from trafficsmooth.sim.safety import av_wrapped_accel
+from trafficsmooth.sim.safety import GapClosing, av_wrapped_accel
 from trafficsmooth.sim.simulator import AV, HUMAN, Platoon, Simulator, initial_state, spawn_gaps
 from trafficsmooth.studies import fidelity
 from trafficsmooth.studies.grid import load_grid
@@ -54,8 +54,8 @@ def test_itsc_idm_set_is_unstable_below_20_m_s():
 def test_gap_closing_acceleration_is_a_parameter():
     # gap 200 m >= h_max = max(120, 6 x 20) at 20 m/s behind a leader at 20 m/s
     assert av_wrapped_accel(np.array([0.0]), 20.0, 20.0, 200.0)[0] == 1.5
-    assert av_wrapped_accel(np.array([0.0]), 20.0, 20.0, 200.0, gap_closing_accel=1.0)[0] == 1.0
-    sim = Simulator(Platoon.from_spec("1 AV + 0 humans"), constant_leader(20.0, 10), gap_closing_accel=1.0)
+    assert av_wrapped_accel(np.array([0.0]), 20.0, 20.0, 200.0, GapClosing(accel=1.0))[0] == 1.0
+    sim = Simulator(Platoon.from_spec("1 AV + 0 humans"), constant_leader(20.0, 10), gap_closing=GapClosing(accel=1.0))
     sim.state.x[0, 1] = sim.state.x[0, 0] - 300.0
     sim.step(np.array([-1.0]))
     assert sim.state.a[0, 1] == pytest.approx(1.0)

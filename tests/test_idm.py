@@ -117,13 +117,13 @@ def test_kernel_idm_agrees_with_the_reference(name):
 @pytest.mark.parametrize("g, tau", [(120.0, 6.0), (60.0, 3.0), (240.0, 9.0)])
 def test_kernel_gap_rules_agree_with_the_reference(g, tau):
     from trafficsmooth.rl import fast
-    from trafficsmooth.sim.safety import failsafe_threshold, gap_closing_threshold
+    from trafficsmooth.sim.safety import GapClosing, failsafe_threshold, gap_closing_threshold
 
     c = fast.constants_array()
     c[fast.C_CLOSE_MIN], c[fast.C_CLOSE_TIME] = g, tau  # as PlatoonBatch sets them at each reset
     v, v_lead, _ = random_states(12, 45.0)
     h_max = np.array([fast.gap_closing_threshold(x, c) for x in v])
-    np.testing.assert_allclose(h_max, gap_closing_threshold(v, g, tau), **AGREE)
+    np.testing.assert_allclose(h_max, gap_closing_threshold(v, GapClosing(min_gap=g, time_gap=tau)), **AGREE)
     h_min = np.array([fast.failsafe_threshold(v[i], v_lead[i], c) for i in range(len(v))])
     np.testing.assert_allclose(h_min, failsafe_threshold(v, v_lead), **AGREE)
 
@@ -131,12 +131,12 @@ def test_kernel_gap_rules_agree_with_the_reference(g, tau):
 @pytest.mark.parametrize("gap_closing_accel", [1.5, 1.0])
 def test_kernel_av_wrapper_agrees_with_the_reference(gap_closing_accel):
     from trafficsmooth.rl import fast
-    from trafficsmooth.sim.safety import av_wrapped_accel
+    from trafficsmooth.sim.safety import GapClosing, av_wrapped_accel
 
     c = fast.constants_array()
     v, v_lead, gap = random_states(13, 40.0)
     a_cmd = np.random.default_rng(14).uniform(-6.0, 4.0, len(v))
-    ref = av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel)
+    ref = av_wrapped_accel(a_cmd, v, v_lead, gap, GapClosing(accel=gap_closing_accel))
     kernel = np.array([fast.av_wrapped_accel(a_cmd[i], v[i], v_lead[i], gap[i], gap_closing_accel, c)
                        for i in range(len(v))])
     np.testing.assert_allclose(kernel, ref, **AGREE)

@@ -12,6 +12,7 @@ from trafficsmooth.controllers.base import IDMController
 from trafficsmooth.data.drives import eval_drive, load_drive
 from trafficsmooth.evaluation import evaluate, jobs
 from trafficsmooth.sim.idm import DEFAULT_IDM
+from trafficsmooth.sim.safety import GapClosing
 from trafficsmooth.sim.simulator import AV, Platoon
 from trafficsmooth.studies import table1
 
@@ -26,7 +27,7 @@ def test_a_job_gives_what_a_direct_comparison_gives():
     direct = evaluate.compare(drive, 20, 10, evaluate.make_controller("fs"), n_steps=600, lane_changes="paper",
                               seed=3)
     assert result.drive == drive.name and result.n_steps == 600
-    assert result.gap_closing == (120.0, 6.0)  # FS has the paper's h_max
+    assert result.gap_closing == GapClosing()  # FS has the paper's gap closing
     for key in ("system_mpg", "baseline_system_mpg", "mpg_gain_pct", "throughput_change_pct", "cut_ins"):
         assert result.metrics[key] == direct[key]
     other_seed = jobs.run_job(jobs.Job(eval_drive(6), jobs.ControllerSpec("fs"), 10, 20, 600, lane_changes="paper",

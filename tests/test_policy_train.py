@@ -62,6 +62,7 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     from trafficsmooth.rl.env import EnvConfig, EpisodeSettings
     from trafficsmooth.rl.observation import N_POLICY_OBS
     from trafficsmooth.rl.reward import REWARD_SETS
+    from trafficsmooth.sim.safety import GAP_CLOSING_PARAMS, GapClosing
 
     for cls in (TrainSettings, EnvConfig):
         docs = field_docs(cls)
@@ -78,9 +79,13 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
                       episode_end="continuing", idm="itsc", spawn="equilibrium", reward="authors_itsc",
                       gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0, action="acc_set_speed",
                       acc_time_gap=2.2)
-    assert all(getattr(s, k) != getattr(TrainSettings(), k) for k in episode), "a setting is left at its default"
+    assert all(getattr(s, k) != getattr(TrainSettings(), k) for k in episode | set(GAP_CLOSING_PARAMS)), \
+        "a setting is left at its default"
     cfg = s.env_config("/some/data")
     assert {k: getattr(cfg, k) for k in episode} == {k: getattr(s, k) for k in episode}
+    # the gap closing, three flat settings of a run (its sidecar, flags, grid keys), is one value in the environment
+    assert cfg.gap_closing == s.gap_closing == GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
+    assert not set(GAP_CLOSING_PARAMS) & {f.name for f in fields(EnvConfig)}
     assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.data_root == "/some/data"
     assert cfg.n_obs == N_POLICY_OBS < TrainSettings().env_config().n_obs
 

@@ -1,7 +1,12 @@
+import re
+
 import numpy as np
 import pytest
 
 from trafficsmooth.sim.safety import (
+    GAP_CLOSING_PARAMS,
+    PAPER_GAP_CLOSING,
+    GapClosing,
     av_wrapped_accel,
     failsafe_threshold,
     gap_closing_threshold,
@@ -51,3 +56,37 @@ def test_safe_speed_bounds():
     assert safe_speed(22.5, 5.0, 0.0, dt) == pytest.approx(np.sqrt(0.09 + 120.0) - 0.3)
     # one step may not cross gap - 0.5 m: gap 1.0 at 8 m/s -> 2 * 0.5 / 0.1 - 8 = 2
     assert safe_speed(1.0, 8.0, 30.0, dt) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("g, tau", [(0.0, 6.0), (120.0, 0.0), (-1.0, 6.0), (120.0, -2.0), (float("nan"), 6.0)])
+def test_gap_closing_needs_a_positive_g_and_tau(g, tau):
+    with pytest.raises(ValueError, match=re.escape(f"h_max = max(g, τ v) needs g > 0 m and τ > 0 s, got g={g}, "
+                                                   f"τ={tau}")):
+        GapClosing(min_gap=g, time_gap=tau)
+    with pytest.raises(ValueError, match="needs g > 0 m"):
+        GapClosing.from_params({"gap_closing_min": g, "gap_closing_time": tau})
+
+
+def test_gap_closing_settings_by_their_written_names_round_trip():
+    g = GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
+    params = g.to_params()
+    assert params == {"gap_closing_accel": 1.0, "gap_closing_min": 60.0, "gap_closing_time": 3.0}
+    assert tuple(params) == GAP_CLOSING_PARAMS
+    assert GapClosing.from_params(params) == g
+    # other keys of a sidecar's parameters are ignored; integers (a grid file's 60) become floats
+    back = GapClosing.from_params({"seed": 3, "gap_closing_accel": 1, "gap_closing_min": 60, "gap_closing_time": 3})
+    assert back == g and all(type(x) is float for x in (back.accel, back.min_gap, back.time_gap))
+    # a record without them (a model trained before they were settings): the paper's
+    assert GapClosing.from_params({}) == GapClosing() == PAPER_GAP_CLOSING
+    assert GapClosing.from_params({"gap_closing_min": 240.0}) == GapClosing(1.5, 240.0, 6.0)
+    assert PAPER_GAP_CLOSING.to_params() == {"gap_closing_accel": 1.5, "gap_closing_min": 120.0,
+                                             "gap_closing_time": 6.0}
+
+
+def test_the_wrapper_takes_every_setting_from_its_gap_closing():
+    # at 10 m/s and 100 m (below the paper's h_max of 120 m): the command passes; with g = 90 m the forced accel
+    assert av_wrapped_accel(-1.0, 10.0, 10.0, 100.0) == -1.0
+    assert av_wrapped_accel(-1.0, 10.0, 10.0, 100.0, GapClosing(accel=0.7, min_gap=90.0)) == 0.7
+    # τ: at 30 m/s h_max = max(90, 2 x 30) = 90 m
+    assert gap_closing_threshold(30.0, GapClosing(min_gap=90.0, time_gap=2.0)) == 90.0
+    assert gap_closing_threshold(30.0, GapClosing(min_gap=90.0, time_gap=4.0)) == 120.0

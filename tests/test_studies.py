@@ -2,6 +2,7 @@
 runners (serial and in worker processes) and the failsafe share."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -9,10 +10,11 @@ import pytest
 from tests.test_classic import constant_drive
 from trafficsmooth.common import cli
 from trafficsmooth.common.paths import REPO_ROOT
+from trafficsmooth.data.drives import eval_drive
 from trafficsmooth.evaluation import evaluate
 from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share
 from trafficsmooth.rl.observation import GAP_SCALE, observe_av
-from trafficsmooth.sim.safety import av_wrapped_accel, gap_closing_threshold
+from trafficsmooth.sim.safety import GapClosing, av_wrapped_accel, gap_closing_threshold
 from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
 from trafficsmooth.studies import studies
 
@@ -21,16 +23,17 @@ MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
 
 def test_gap_closing_threshold_is_configurable():
     assert gap_closing_threshold(10.0) == 120.0 and gap_closing_threshold(30.0) == 180.0
-    assert gap_closing_threshold(10.0, 60.0, 3.0) == 60.0 and gap_closing_threshold(30.0, 60.0, 3.0) == 90.0
+    short = GapClosing(min_gap=60.0, time_gap=3.0)
+    assert gap_closing_threshold(10.0, short) == 60.0 and gap_closing_threshold(30.0, short) == 90.0
     # at 150 m and 10 m/s the paper's h_max (120 m) forces +1.5; with g = 200 m the command passes (clipped)
     assert av_wrapped_accel(-1.0, 10.0, 10.0, 150.0) == 1.5
-    assert av_wrapped_accel(-1.0, 10.0, 10.0, 150.0, gap_closing_min=200.0) == -1.0
+    assert av_wrapped_accel(-1.0, 10.0, 10.0, 150.0, GapClosing(min_gap=200.0)) == -1.0
     obs = observe_av(np.array([30.0]), np.array([30.0]), np.array([50.0]), np.full((1, 5), 30.0),
-                     np.full((1, 4), 30.0), gap_closing_min=60.0, gap_closing_time=3.0)
+                     np.full((1, 4), 30.0), gap_closing=short)
     assert obs[0, 4] == pytest.approx(90.0 / GAP_SCALE)
     with pytest.raises(ValueError, match="g > 0"):
         Simulator(Platoon.build(3, av_every=2), LeaderSchedule.from_drive(constant_drive(20.0, 5.0)),
-                  gap_closing_min=0.0)
+                  gap_closing=GapClosing(min_gap=0.0))
 
 
 def test_failsafe_share_by_hand():
@@ -83,6 +86,24 @@ def test_gap_threshold_changes_what_the_policy_does():
                                       n_vehicles=30, n_steps=1500, progress=False)
     assert list(runs["gap_closing_min_m"]) == [120.0, 30.0]
     assert runs["mpg_gain_pct"].iloc[0] != runs["mpg_gain_pct"].iloc[1]
+
+
+@pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")
+def test_a_gap_threshold_keeps_the_policys_own_gap_closing_acceleration(tmp_path):
+    model = tmp_path / "model.zip"
+    shutil.copy(MODEL, model)
+    record = json.loads(MODEL.with_suffix(".json").read_text())
+    record["parameters"]["gap_closing_accel"] = 1.0
+    model.with_suffix(".json").write_text(json.dumps(record))
+    runs = studies.gap_threshold_runs({0: str(model)}, thresholds=[(30.0, 1.0)], drives=[6], n_vehicles=30,
+                                      n_steps=1500, progress=False)
+
+    def direct(accel):
+        job = studies.Job(eval_drive(6), studies.ControllerSpec("rl", str(model), 0), 25, 30, 1500,
+                          gap_closing=GapClosing(accel=accel, min_gap=30.0, time_gap=1.0))
+        return studies.study_runs([job], progress=False)["mpg_gain_pct"].iloc[0]
+
+    assert runs["mpg_gain_pct"].iloc[0] == direct(1.0) != direct(1.5)
 
 
 def test_weakest_drives_table():

@@ -35,6 +35,7 @@ from ..data.drives import Drive, eval_drive, load_drive, load_splits
 from ..rl import export, policy  # noqa: F401 (register "onnx" and "rl")
 from ..sim.idm import DEFAULT_IDM, IDM_SETS
 from ..sim.lanes import LaneChanger
+from ..sim.safety import GapClosing
 from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 
@@ -133,31 +134,26 @@ def check_memory(n_vehicles: int, n_steps: int, lane_changes: str | None = None,
             "available: use fewer vehicles (--vehicles) or steps (--steps)")
 
 
-def gap_closing_of(controller: Controller, gap_closing_min: float | None = None,
-                   gap_closing_time: float | None = None) -> tuple[float, float]:
-    """(g m, τ s) of the h_max = max(g, τ v) a run uses: the given values, else the controller's own (a
-    policy's training values), else the paper's 120 m and 6 s."""
-    g = gap_closing_min if gap_closing_min is not None else controller.gap_closing.min_gap
-    tau = gap_closing_time if gap_closing_time is not None else controller.gap_closing.time_gap
-    return float(g), float(tau)
+def gap_closing_of(controller: Controller, gap_closing: GapClosing | None = None) -> GapClosing:
+    """The gap closing a run uses: ``gap_closing`` when given, else the controller's own (a policy's training
+    settings; the paper's for the others)."""
+    return controller.gap_closing if gap_closing is None else gap_closing
 
 
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = DEFAULT_IDM,
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
-             gap_closing_min: float | None = None, gap_closing_time: float | None = None,
-             human_safe_speed: bool = True) -> RunResult:
+             gap_closing: GapClosing | None = None, human_safe_speed: bool = True) -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`): the IDM equilibrium by default;
-    "authors" for an IDM set that has no equilibrium at the drive's first speed. ``gap_closing_min`` and
-    ``gap_closing_time`` set the AV wrapper's h_max = max(g, τ v); None takes the controller's (a policy's
-    training values), else the paper's 120 m and 6 s. A run that would not fit in the available memory is
+    "authors" for an IDM set that has no equilibrium at the drive's first speed. ``gap_closing`` is the AV
+    wrapper's (its forced acceleration and its h_max = max(g, τ v)); None takes the controller's (a policy's
+    training settings, else the paper's 1.5 m/s^2, 120 m and 6 s). A run that would not fit in the available memory is
     refused before anything is allocated (:func:`check_memory`). ``av_failsafe_share`` is NaN when the
     controller never commands the AVs (all-IDM: they have no failsafe). ``human_safe_speed=False`` lets the humans
     follow pure IDM (no safe-speed bound; :class:`~trafficsmooth.sim.simulator.Simulator`), as SUMO's do.
     """
-    gap_closing_min, gap_closing_time = gap_closing_of(controller, gap_closing_min, gap_closing_time)
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     check_memory(platoon.n_followers, leader.n_steps, lane_changes)
     changer = None
@@ -165,9 +161,7 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     if lane_changes is not None:
         capacity = lane_change_capacity(len(platoon.kinds))
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
-                    gap_closing_accel=controller.gap_closing.accel,
-                    gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time,
-                    human_safe_speed=human_safe_speed)
+                    gap_closing=gap_closing_of(controller, gap_closing), human_safe_speed=human_safe_speed)
     if lane_changes is not None:
         changer = LaneChanger.for_simulator(sim, lane_changes, seed)
     controller.reset(sim, drive)
@@ -195,7 +189,7 @@ BASELINE_CACHE_SIZE = 256
 only (no recorder), a few kB, so the cache stays near 1 MB; 256 exceeds the distinct baselines of every study
 here (evaluation drives x platoon sizes x run settings), so none is simulated twice within a study."""
 _BASELINES: BoundedCache[RunResult] = BoundedCache(BASELINE_CACHE_SIZE)
-BASELINE_NEUTRAL_ARGUMENTS = frozenset({"progress", "gap_closing_min", "gap_closing_time"})
+BASELINE_NEUTRAL_ARGUMENTS = frozenset({"progress", "gap_closing"})
 """Arguments of :func:`simulate` that cannot change an all-IDM run (no AV is commanded, so no gap closing):
 left out of the baseline cache's key, so that a study of gap-closing thresholds simulates each baseline once."""
 

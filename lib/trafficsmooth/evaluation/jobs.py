@@ -27,6 +27,7 @@ from ..controllers.base import Controller
 from ..data.drives import load_drive
 from ..rl.sidecars import read_sidecar
 from ..sim.idm import DEFAULT_IDM
+from ..sim.safety import GapClosing
 from ..sim.simulator import Platoon
 from .evaluate import baseline_metrics, compare_runs, gap_closing_of, make_controller, simulate
 from .metrics import Recorder
@@ -59,11 +60,9 @@ class Job:
     n_vehicles: int = 200
     n_steps: int | None = None
     """Steps of 0.1 s to simulate; None: the whole drive."""
-    gap_closing_min: float | None = None
-    """g of the AV wrapper's h_max = max(g, τ v) (m); None: the controller's own (a policy's training value),
-    else the paper's 120 m."""
-    gap_closing_time: float | None = None
-    """τ of h_max (s); None as for ``gap_closing_min`` (the paper's 6 s)."""
+    gap_closing: GapClosing | None = None
+    """The AV wrapper's gap closing (forced acceleration, g and τ of h_max = max(g, τ v)); None: the controller's
+    own (a policy's training settings, else the paper's)."""
     data_root: str | None = None
     tags: tuple = field(default_factory=tuple)
     lane_changes: str | None = None
@@ -85,14 +84,14 @@ class Job:
 @dataclass
 class JobResult:
     """What one job gave: the metrics of the controlled run with the changes against the all-IDM run
-    (:func:`~trafficsmooth.evaluation.evaluate.compare_runs`), the drive's name, the h_max it used (g m, τ s),
-    how many steps were simulated, and what the job's ``record_hook`` returned."""
+    (:func:`~trafficsmooth.evaluation.evaluate.compare_runs`), the drive's name, the gap closing it used, how
+    many steps were simulated, and what the job's ``record_hook`` returned."""
 
     job: Job
     drive: str
     """The drive's name."""
     metrics: dict
-    gap_closing: tuple[float, float]
+    gap_closing: GapClosing
     n_steps: int
     extra: Any = None
 
@@ -117,16 +116,15 @@ def run_job(job: Job) -> JobResult:
     :func:`~trafficsmooth.evaluation.evaluate.baseline_metrics`) and compare them."""
     drive = load_drive(job.drive, job.data_root)
     controller = controller_of(job.controller, job.data_root)
-    g, tau = gap_closing_of(controller, job.gap_closing_min, job.gap_closing_time)
+    gap_closing = gap_closing_of(controller, job.gap_closing)
     kw: dict[str, Any] = dict(lane_changes=job.lane_changes, seed=job.lc_seed, n_steps=job.n_steps, idm=job.idm,
-                              spawn=job.spawn, gap_closing_min=g, gap_closing_time=tau,
-                              human_safe_speed=job.human_safe_speed)
+                              spawn=job.spawn, gap_closing=gap_closing, human_safe_speed=job.human_safe_speed)
     base = baseline_metrics(drive, job.n_vehicles, **kw)
     run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
     metrics = compare_runs(base.metrics, run)
     assert run.recorder is not None  # simulate always records
     extra = job.record_hook(run.recorder) if job.record_hook is not None else None
-    return JobResult(job, drive.name, metrics, (g, tau), run.recorder.n - 1, extra)
+    return JobResult(job, drive.name, metrics, gap_closing, run.recorder.n - 1, extra)
 
 
 def _init_worker() -> None:

@@ -12,8 +12,8 @@ Action: commanded acceleration in [-3, 1.5] m/s^2, then the gap-closing and fail
 
 Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see the fidelity grid):
 ``spawn`` (start gaps, :func:`trafficsmooth.sim.simulator.spawn_gaps`), ``idm`` (the humans' parameter set),
-``reward`` (the weight set), ``episode_end`` (what the horizon means to the learner) and
-``gap_closing_accel`` (the AV wrapper's forced acceleration at h_max).
+``reward`` (the weight set), ``episode_end`` (what the horizon means to the learner) and ``gap_closing`` (the
+AV wrapper's :class:`~trafficsmooth.sim.safety.GapClosing`: its forced acceleration at h_max, its g and τ).
 """
 
 from __future__ import annotations
@@ -34,13 +34,7 @@ from ..controllers.planner import make_planner_stack
 from ..data.drives import load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.idm import DEFAULT_IDM, IDM_SETS, free_road_term
-from ..sim.safety import (
-    AV_MAX_ACCEL,
-    AV_MAX_DECEL,
-    GAP_CLOSING_ACCEL,
-    GAP_CLOSING_MIN,
-    GAP_CLOSING_TIME,
-)
+from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_PARAMS, PAPER_GAP_CLOSING, GapClosing
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
 from .acc_action import ACTION_TYPES, ACCActuator, check_action_type
@@ -61,9 +55,11 @@ EPISODE_CHOICES: dict[str, tuple] = {"episode_end": EPISODE_ENDS, "spawn": SPAWN
 @dataclass(frozen=True)
 class EpisodeSettings:
     """The settings of a training episode that a run chooses: platoon, horizon, observation switches, IDM
-    set, spawn rule and the AV wrapper's gap closing. Declared once, here: :class:`EnvConfig` and
+    set, spawn rule and action. Declared once, here: :class:`EnvConfig` and
     :class:`~trafficsmooth.rl.train.TrainSettings` both derive from it. Each field's docstring is its
-    ``--help`` text."""
+    ``--help`` text. The AV wrapper's gap closing is a setting of both too: one
+    :class:`~trafficsmooth.sim.safety.GapClosing` in :class:`EnvConfig`, its three written-out names
+    (:data:`~trafficsmooth.sim.safety.GAP_CLOSING_PARAMS`) in ``TrainSettings``."""
 
     n_humans: int = 24
     """IDM humans behind the AV in each training platoon."""
@@ -83,13 +79,6 @@ class EpisodeSettings:
     """Start gaps of each training chunk: authors (3 s / 1.1 s headways, the default: see README, "Choices")
     or equilibrium (the IDM equilibrium gap; the setting of a model whose sidecar names none,
     sidecars.LEGACY_DEFAULTS) (sim.SPAWN_RULES)."""
-    gap_closing_accel: float = GAP_CLOSING_ACCEL
-    """Acceleration the AV wrapper forces at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors'
-    code."""
-    gap_closing_min: float = GAP_CLOSING_MIN
-    """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
-    gap_closing_time: float = GAP_CLOSING_TIME
-    """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
     action: str = "accel"
     """What the policy's action is: accel (the paper's acceleration) or acc_set_speed (the set speed of an ACC
     that drives the AV, rl.acc_action.ACTION_TYPES)."""
@@ -99,8 +88,12 @@ class EpisodeSettings:
 
 @dataclass(frozen=True)
 class EnvConfig(EpisodeSettings):
-    """What an episode is: the :class:`EpisodeSettings`, plus the drives, the reward weights and the data
-    folder."""
+    """What an episode is: the :class:`EpisodeSettings`, plus the AV wrapper's gap closing, the drives, the
+    reward weights and the data folder."""
+
+    gap_closing: GapClosing = PAPER_GAP_CLOSING
+    """The AV wrapper's gap closing: forced acceleration (m/s^2) at or beyond h_max = max(g, τ v), g (m), τ (s);
+    the paper's 1.5 m/s^2, 120 m and 6 s."""
 
     drives: tuple[str, ...] = ()
     """Training drives by name; empty = the four of data/splits.json."""
@@ -190,6 +183,9 @@ class PlatoonBatch:
             self._constants = np.r_[self._constants, fast_kernel.constants_array()[self._constants.size:]]
         if self.sim is not None and "human_safe_speed" not in vars(self.sim):
             self.sim.human_safe_speed = True
+        if self.sim is not None and "gap_closing" not in vars(self.sim):  # a simulator of three loose settings
+            loose = {name: vars(self.sim).pop(name) for name in GAP_CLOSING_PARAMS if name in vars(self.sim)}
+            self.sim.gap_closing = GapClosing.from_params(loose)
 
     def reset(self) -> np.ndarray:
         """New chunks for all environments; returns the observations (n_envs, n_obs)."""
@@ -207,11 +203,11 @@ class PlatoonBatch:
         self._order = order  # row r of the simulator is environment order[r]
         self._rows = np.empty(self.n_envs, dtype=np.int64)
         self._rows[order] = np.arange(self.n_envs)
-        self._constants[fast_kernel.C_CLOSE_MIN] = self.config.gap_closing_min  # as the simulator's, below
-        self._constants[fast_kernel.C_CLOSE_TIME] = self.config.gap_closing_time
+        gap_closing = self.config.gap_closing
+        self._constants[fast_kernel.C_CLOSE_MIN] = gap_closing.min_gap  # as the simulator's, below
+        self._constants[fast_kernel.C_CLOSE_TIME] = gap_closing.time_gap
         self.sim = Simulator(self.platoon, leader, idm=self.config.idm, spawn=self.config.spawn,
-                             gap_closing_accel=self.config.gap_closing_accel,
-                             gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
+                             gap_closing=gap_closing)
         self.t_action = 0
         v0 = self.sim.state.v[self._rows, 1]
         self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # AV speeds, oldest first, current last
@@ -244,7 +240,7 @@ class PlatoonBatch:
         v, v_lead, gap, x = self._av_state()
         obs = np.empty((self.n_envs, self.config.n_obs))
         observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
-                   gap_closing_min=self.config.gap_closing_min, gap_closing_time=self.config.gap_closing_time)
+                   gap_closing=self.config.gap_closing)
         if self.config.augmented_value:
             extra = obs[:, N_POLICY_OBS:]
             extra[:, 0] = self.t_action / self.config.horizon
@@ -275,7 +271,7 @@ class PlatoonBatch:
             vf, af = s.v[rows, 1:], s.a[rows, 1:]
             energy = self.fuel.gallons_per_hour(vf, af)
             step_terms = reward_terms(energy, af[:, 0], gap_before, v_before, v_lead_before, w,
-                                      self.config.gap_closing_min, self.config.gap_closing_time)
+                                      self.config.gap_closing)
             for k in terms:
                 terms[k] += step_terms[k] / n_rep
             self.cum_miles += vf.mean(axis=1) * sim.dt / METERS_PER_MILE
@@ -291,7 +287,7 @@ class PlatoonBatch:
         terms = np.zeros((len(REWARD_TERMS), self.n_envs))
         speeds = np.empty((self.n_envs, n_rep))
         weights = np.array([w.c1, w.c2, w.c3, w.c4])
-        gca = float(sim.gap_closing_accel)
+        gca = float(sim.gap_closing.accel)
         for j in range(n_rep):
             free_road = free_road_term(s.v[:, 1:], sim.idm)
             cmd = cmd_rows() if callable(cmd_rows) else cmd_rows

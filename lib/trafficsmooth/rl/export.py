@@ -34,7 +34,7 @@ from ..common.outputs import atomic_path, blocking_file
 from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS
 from ..controllers.base import register
 from ..data.drives import file_sha256
-from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, GapClosing
+from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GapClosing
 from .acc_action import SET_SPEED_SPAN
 from .env import ACTION_REPEAT
 from .observation import GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
@@ -93,8 +93,7 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
             observation_layout=observation_layout(), n_obs=n_obs, n_policy_obs=actor.n_policy_obs,
             action=action_metadata(controller), action_type=controller.action_type,
             acc_time_gap=controller.acc_time_gap,
-            speed_planner=controller.speed_planner, gap_closing_accel=controller.gap_closing.accel,
-            gap_closing_min=controller.gap_closing.min_gap, gap_closing_time=controller.gap_closing.time_gap,
+            speed_planner=controller.speed_planner, **controller.gap_closing.to_params(),
             action_repeat=controller.action_repeat, source_model=Path(model_path).name,
             source_model_sha256=file_sha256(model_path), training_parameters=record.get("parameters", {}),
         )
@@ -136,9 +135,7 @@ def read_metadata(path: str | Path) -> dict:
 
 def metadata_gap_closing(meta: dict) -> GapClosing:
     """The gap closing an exported policy was trained with, from its metadata (the paper's where it says none)."""
-    return GapClosing(accel=float(meta.get("gap_closing_accel", GAP_CLOSING_ACCEL)),
-                      min_gap=float(meta.get("gap_closing_min", GAP_CLOSING_MIN)),
-                      time_gap=float(meta.get("gap_closing_time", GAP_CLOSING_TIME)))
+    return GapClosing.from_params(meta)
 
 
 @register("onnx")

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..controllers.planner import OBSERVATION_OFFSETS
-from ..sim.safety import GAP_CLOSING_MIN, GAP_CLOSING_TIME, failsafe_threshold, gap_closing_threshold
+from ..sim.safety import PAPER_GAP_CLOSING, GapClosing, failsafe_threshold, gap_closing_threshold
 
 HISTORY = 5
 """Past AV speeds observed: the last 0.5 s at 0.1 s."""
@@ -56,17 +56,17 @@ N_VALUE_ONLY_OBS = 8
 
 
 def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,
-               gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME) -> np.ndarray:
+               gap_closing: GapClosing = PAPER_GAP_CLOSING) -> np.ndarray:
     """The policy observation (n_avs, N_POLICY_OBS) from AV speeds, leader speeds, gaps (n_avs,),
     speed history (n_avs, HISTORY) most recent first, and planner targets (n_avs, 4); see module docstring.
     ``out`` (n_avs, N_POLICY_OBS), float64, receives it when given. Entry 4 is the h_max in force
-    (g = ``gap_closing_min``, τ = ``gap_closing_time``; the paper's in training)."""
+    (``gap_closing``'s g and τ; the paper's in training)."""
     obs = np.empty((len(v), N_POLICY_OBS)) if out is None else out
     obs[:, 0] = v / SPEED_SCALE
     obs[:, 1] = v_lead / SPEED_SCALE
     obs[:, 2] = gap / GAP_SCALE
     obs[:, 3] = failsafe_threshold(v, v_lead) / GAP_SCALE
-    obs[:, 4] = gap_closing_threshold(v, gap_closing_min, gap_closing_time) / GAP_SCALE
+    obs[:, 4] = gap_closing_threshold(v, gap_closing) / GAP_SCALE
     obs[:, 5:5 + HISTORY] = history / SPEED_SCALE
     obs[:, 5 + HISTORY:] = targets / SPEED_SCALE
     return np.clip(obs, -1.0, 1.0, out=obs)

@@ -189,8 +189,7 @@ class BasePolicyController(Controller):
         v, v_lead, gap, x = sim.av_view()
         targets = self.planner.targets(np.full(len(x), sim.k * sim.dt), x, PLANNER_OFFSETS)
         obs = np.zeros((len(v), self.n_obs), dtype=np.float32)
-        obs[:, :N_POLICY_OBS] = observe_av(v, v_lead, gap, self.recent[:, -2::-1], targets,
-                                           gap_closing_min=sim.gap_closing_min, gap_closing_time=sim.gap_closing_time)
+        obs[:, :N_POLICY_OBS] = observe_av(v, v_lead, gap, self.recent[:, -2::-1], targets, gap_closing=sim.gap_closing)
         return obs
 
     def act(self, sim: Simulator) -> np.ndarray:
@@ -258,9 +257,7 @@ class PolicyController(BasePolicyController):
             kwargs.setdefault("action_repeat", int(params.get("action_repeat", ACTION_REPEAT)))
             kwargs.setdefault("action", params["action"])
             kwargs.setdefault("acc_time_gap", float(params["acc_time_gap"]))
-            kwargs.setdefault("gap_closing", GapClosing(accel=float(params["gap_closing_accel"]),
-                                                        min_gap=float(params["gap_closing_min"]),
-                                                        time_gap=float(params["gap_closing_time"])))
+            kwargs.setdefault("gap_closing", GapClosing.from_params(params))
         elif "speed_planner" not in kwargs:
             import warnings
 

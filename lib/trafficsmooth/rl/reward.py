@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim.safety import GAP_CLOSING_MIN, GAP_CLOSING_TIME, failsafe_threshold, gap_closing_threshold
+from ..sim.safety import PAPER_GAP_CLOSING, GapClosing, failsafe_threshold, gap_closing_threshold
 from . import fast as fast_kernel
 
 REWARD_TERMS = fast_kernel.TERM_NAMES
@@ -40,14 +40,14 @@ REWARD_SETS: dict[str, RewardWeights] = {
 }
 
 
-def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights, gap_closing_min: float = GAP_CLOSING_MIN,
-                 gap_closing_time: float = GAP_CLOSING_TIME) -> dict[str, np.ndarray]:
+def reward_terms(energy_gph, a_out, gap, v, v_lead, w: RewardWeights, gap_closing: GapClosing = PAPER_GAP_CLOSING
+                 ) -> dict[str, np.ndarray]:
     """The four penalty terms of §III-A.3 (positive numbers, subtracted from the reward), each (n_envs,).
 
     ``energy_gph`` is (n_envs, n) fuel rates in gal/h of the AV and its followers; the band is
-    [h_min, h_max] with h_max = max(``gap_closing_min``, ``gap_closing_time`` v).
+    [h_min, h_max] with h_max = max(g, τ v) of ``gap_closing``.
     """
-    h_min, h_max = failsafe_threshold(v, v_lead), gap_closing_threshold(v, gap_closing_min, gap_closing_time)
+    h_min, h_max = failsafe_threshold(v, v_lead), gap_closing_threshold(v, gap_closing)
     out_of_band = (gap < h_min) | (gap > h_max)
     with np.errstate(divide="ignore", invalid="ignore"):
         time_gap = np.where((gap > 10.0) & (v > 1.0), gap / np.maximum(v, 1.0), 0.0)

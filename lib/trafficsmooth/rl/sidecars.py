@@ -15,13 +15,12 @@ from typing import TYPE_CHECKING
 
 from ..controllers.acc import TIME_GAP_SETTINGS
 from ..data.drives import file_sha256, load_drive, load_splits
-from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME
+from ..sim.safety import PAPER_GAP_CLOSING
 
 if TYPE_CHECKING:
     from .train import TrainSettings
 
-LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", "gap_closing_accel": GAP_CLOSING_ACCEL,
-                   "gap_closing_min": GAP_CLOSING_MIN, "gap_closing_time": GAP_CLOSING_TIME, "action": "accel",
+LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", **PAPER_GAP_CLOSING.to_params(), "action": "accel",
                    "acc_time_gap": TIME_GAP_SETTINGS[0]}
 """Settings a sidecar may lack (one written by a version of the package without them), with the value a model
 whose sidecar lacks them was trained with."""

@@ -45,6 +45,7 @@ from tqdm.auto import tqdm
 from ..common import cli
 from ..common.outputs import atomic_path, json_text, provenance, write_json
 from ..data.drives import file_sha256
+from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_PARAMS, GAP_CLOSING_TIME, GapClosing
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
@@ -55,10 +56,19 @@ from .sidecars import cached_model, data_checksums, model_differences, setting_d
 @dataclass(frozen=True)
 class TrainSettings(EpisodeSettings):
     """Everything that defines a training run: the episode's settings (:class:`~trafficsmooth.rl.env.EpisodeSettings`,
-    shared with the environment's :class:`~trafficsmooth.rl.env.EnvConfig`) and PPO's. Written to the model's
-    sidecar flat: its keys are the settings of grid and sweep files. Each field's docstring is its ``--help``
-    text."""
+    shared with the environment's :class:`~trafficsmooth.rl.env.EnvConfig`), the AV wrapper's gap closing and
+    PPO's. Written to the model's sidecar flat: its keys are the settings of grid and sweep files, so the gap
+    closing is its three written-out settings here (:data:`~trafficsmooth.sim.safety.GAP_CLOSING_PARAMS`), one
+    :class:`~trafficsmooth.sim.safety.GapClosing` as :attr:`gap_closing`. Each field's docstring is its
+    ``--help`` text."""
 
+    gap_closing_accel: float = GAP_CLOSING_ACCEL
+    """Acceleration the AV wrapper forces at or beyond h_max (m/s^2): 1.5 in the paper, 1.0 in the authors'
+    code."""
+    gap_closing_min: float = GAP_CLOSING_MIN
+    """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
+    gap_closing_time: float = GAP_CLOSING_TIME
+    """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
     seed: int = 0
     """Seed of the policy's initial weights, SB3's sampling and the environment's random stream."""
     iterations: int = 2500
@@ -88,11 +98,16 @@ class TrainSettings(EpisodeSettings):
     def steps_per_iteration(self) -> int:
         return self.n_envs * self.n_steps
 
+    @property
+    def gap_closing(self) -> GapClosing:
+        """The gap-closing settings as one value (ValueError where g or τ is not > 0: see :meth:`validate`)."""
+        return GapClosing.from_params(asdict(self))
+
     def env_config(self, data_root: str | None = None) -> EnvConfig:
-        """The environment of this run: its episode settings, the weights of its reward set and the data
-        folder."""
+        """The environment of this run: its episode settings, its gap closing, the weights of its reward set and
+        the data folder."""
         return EnvConfig(**{f.name: getattr(self, f.name) for f in fields(EpisodeSettings)},
-                         reward=REWARD_SETS[self.reward], data_root=data_root)
+                         gap_closing=self.gap_closing, reward=REWARD_SETS[self.reward], data_root=data_root)
 
     def validate(self) -> None:
         """Raise :class:`SettingError` naming the first setting that is out of range, and its flag."""
@@ -463,7 +478,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="replace a finished model of other settings in --out when this run ends (without it, "
                          "such a folder is refused)")
     defaults, docs = TrainSettings(), cli.field_docs(TrainSettings)
-    episode = {f.name for f in fields(EpisodeSettings)}
+    episode = {f.name for f in fields(EpisodeSettings)} | set(GAP_CLOSING_PARAMS)
     groups = {False: ap.add_argument_group("run and PPO settings (TrainSettings)"),
               True: ap.add_argument_group("episode settings (EpisodeSettings, shared with the environment)")}
     for f in sorted(fields(TrainSettings), key=lambda f: f.name in episode):

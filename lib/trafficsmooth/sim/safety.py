@@ -18,7 +18,9 @@ moves backwards, so this alone rules out a collision).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -41,16 +43,46 @@ HARD_MIN_GAP = 0.5
 """Gap no step may cross (m)."""
 
 
+GAP_CLOSING_PARAMS = ("gap_closing_accel", "gap_closing_min", "gap_closing_time")
+"""The names :class:`GapClosing`'s fields (accel, min_gap, time_gap) have wherever they are written out: a model's
+sidecar parameters, training flags (``--gap-closing-min``), grid files, ONNX metadata."""
+
+
 @dataclass(frozen=True)
 class GapClosing:
     """The gap-closing wrapper's settings: ``accel`` (m/s^2) forced at or beyond h_max = max(``min_gap``,
     ``time_gap`` v), ``min_gap`` g (m), ``time_gap`` τ (s); the paper's (1.5 m/s^2, 120 m, 6 s) by default.
     Every controller holds one (:attr:`trafficsmooth.controllers.base.Controller.gap_closing`): a policy's are
-    those it was trained with (its sidecar)."""
+    those it was trained with (its sidecar). g and τ must be > 0 (ValueError otherwise).
+
+    Written out under the names of :data:`GAP_CLOSING_PARAMS` (:meth:`to_params`, :meth:`from_params`)."""
 
     accel: float = GAP_CLOSING_ACCEL
     min_gap: float = GAP_CLOSING_MIN
     time_gap: float = GAP_CLOSING_TIME
+
+    def __post_init__(self) -> None:
+        if not (self.min_gap > 0 and self.time_gap > 0):
+            raise ValueError(f"h_max = max(g, τ v) needs g > 0 m and τ > 0 s, got g={self.min_gap}, "
+                             f"τ={self.time_gap}")
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> GapClosing:
+        """The settings written under :data:`GAP_CLOSING_PARAMS` in ``params`` (a sidecar's parameters, ONNX
+        metadata), as floats; a name ``params`` lacks gets the paper's value (a model trained before it was a
+        setting). Other keys are ignored."""
+        return cls(accel=float(params.get("gap_closing_accel", GAP_CLOSING_ACCEL)),
+                   min_gap=float(params.get("gap_closing_min", GAP_CLOSING_MIN)),
+                   time_gap=float(params.get("gap_closing_time", GAP_CLOSING_TIME)))
+
+    def to_params(self) -> dict[str, float]:
+        """These settings under the names of :data:`GAP_CLOSING_PARAMS`, in that order."""
+        return {"gap_closing_accel": self.accel, "gap_closing_min": self.min_gap, "gap_closing_time": self.time_gap}
+
+
+PAPER_GAP_CLOSING = GapClosing()
+"""The paper's gap closing (1.5 m/s^2 at or beyond h_max = max(120 m, 6 s v)), the default of every function and
+simulator that takes one."""
 
 
 def failsafe_threshold(v, v_lead):
@@ -58,24 +90,23 @@ def failsafe_threshold(v, v_lead):
     return TTC_THRESHOLD * (v * TTC_SPEED_FACTOR + TTC_SPEED_MARGIN - v_lead)
 
 
-def gap_closing_threshold(v, min_gap: float = GAP_CLOSING_MIN, time_gap: float = GAP_CLOSING_TIME):
-    """h_max = max(g, τ v) (m), the gap at or above which the AV is forced to accelerate; the paper's
-    (g, τ) = (120 m, 6 s) by default (other values: the evaluation-time threshold sweep)."""
-    return np.maximum(min_gap, time_gap * v)
+def gap_closing_threshold(v, gap_closing: GapClosing = PAPER_GAP_CLOSING):
+    """h_max = max(g, τ v) (m), the gap at or above which the AV is forced to accelerate, g and τ those of
+    ``gap_closing``: the paper's (120 m, 6 s) by default (other values: the evaluation-time threshold sweep)."""
+    return np.maximum(gap_closing.min_gap, gap_closing.time_gap * v)
 
 
-def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel: float = GAP_CLOSING_ACCEL,
-                     gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME):
+def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing: GapClosing = PAPER_GAP_CLOSING):
     """The AV's acceleration (m/s^2) after the gap-closing and failsafe wrappers, before speed clipping.
 
-    ``gap_closing_accel`` is the acceleration forced at or beyond h_max: 1.5 m/s^2 in the paper, 1.0 in
-    the authors' code (a named variant of the fidelity grid); ``gap_closing_min`` and ``gap_closing_time``
-    are g and τ of h_max = max(g, τ v).
+    ``gap_closing.accel`` is the acceleration forced at or beyond h_max: 1.5 m/s^2 in the paper, 1.0 in the
+    authors' code (a named variant of the fidelity grid); its ``min_gap`` and ``time_gap`` are g and τ of
+    h_max = max(g, τ v).
     """
     h_min = failsafe_threshold(v, v_lead)
-    h_max = gap_closing_threshold(v, gap_closing_min, gap_closing_time)
+    h_max = gap_closing_threshold(v, gap_closing)
     a = np.clip(a_cmd, AV_MAX_DECEL, AV_MAX_ACCEL)
-    a = np.where(gap >= h_max, gap_closing_accel, a)
+    a = np.where(gap >= h_max, gap_closing.accel, a)
     return np.where(gap <= h_min, AV_MAX_DECEL, a)
 
 

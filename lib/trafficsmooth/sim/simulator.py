@@ -28,7 +28,7 @@ import numpy as np
 
 from ..data.drives import DT, Drive
 from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, idm_accel, idm_params
-from .safety import AV_MAX_SPEED, GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_TIME, av_wrapped_accel, safe_speed
+from .safety import AV_MAX_SPEED, PAPER_GAP_CLOSING, GapClosing, av_wrapped_accel, safe_speed
 
 LEADER, HUMAN, AV, EMPTY = 0, 1, 2, -1
 VEHICLE_LENGTH = 5.0
@@ -225,26 +225,20 @@ class Simulator:
         capacity: slots per row; larger than the platoon only when lane changes insert vehicles.
         dt: time step (s).
         spawn: start-gap rule, "equilibrium" or "authors" (:func:`spawn_gaps`).
-        gap_closing_accel: acceleration the AV wrapper forces at or beyond h_max (m/s^2).
-        gap_closing_min, gap_closing_time: g (m) and τ (s) of h_max = max(g, τ v) (the paper's 120 m, 6 s).
+        gap_closing: the AV wrapper's gap closing: the acceleration (m/s^2) it forces at or beyond
+            h_max = max(g, τ v), g (m) and τ (s) (the paper's 1.5 m/s^2, 120 m, 6 s).
         human_safe_speed: whether the humans obey the safe-speed bound (True, the default and the authors'
             humans) or follow pure IDM (False, as SUMO's IDM); commanded AVs obey it either way.
     """
 
     def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = DEFAULT_IDM,
                  capacity: int | None = None, dt: float = DT, spawn: str = "equilibrium",
-                 gap_closing_accel: float = GAP_CLOSING_ACCEL, gap_closing_min: float = GAP_CLOSING_MIN,
-                 gap_closing_time: float = GAP_CLOSING_TIME, human_safe_speed: bool = True):
-        if not (gap_closing_min > 0 and gap_closing_time > 0):
-            raise ValueError(f"h_max = max(g, τ v) needs g > 0 m and τ > 0 s, got g={gap_closing_min}, "
-                             f"τ={gap_closing_time}")
+                 gap_closing: GapClosing = PAPER_GAP_CLOSING, human_safe_speed: bool = True):
         self.platoon = platoon
         self.leader = leader
         self.idm = idm_params(idm)
         self.dt = dt
-        self.gap_closing_accel = gap_closing_accel
-        self.gap_closing_min = gap_closing_min
-        self.gap_closing_time = gap_closing_time
+        self.gap_closing = gap_closing
         self.human_safe_speed = bool(human_safe_speed)
         self.state = initial_state(platoon, leader.x[:, 0], leader.v[:, 0], self.idm, capacity, spawn)
         self.k = 0
@@ -299,8 +293,7 @@ class Simulator:
                 if not np.isfinite(av_accel).all():
                     raise ValueError(f"the AV command is not finite: {av_accel[~np.isfinite(av_accel)][:3]} "
                                      "(expected accelerations in m/s^2)")
-                wrapped = av_wrapped_accel(av_accel, vf[r, c], vl[r, c], gap[r, c],
-                                           self.gap_closing_accel, self.gap_closing_min, self.gap_closing_time)
+                wrapped = av_wrapped_accel(av_accel, vf[r, c], vl[r, c], gap[r, c], self.gap_closing)
                 av_cap = np.minimum(safe[r, c], AV_MAX_SPEED)
                 if av_as_human is not None:
                     wrapped = np.where(av_as_human, acc[r, c], wrapped)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 from typing import cast
 
 import numpy as np
@@ -30,7 +31,7 @@ import pandas as pd
 
 from ..data.drives import catalogue, eval_drive, load_drive
 from ..evaluation.bounds import captured_share, physical_bound
-from ..evaluation.jobs import ControllerSpec, Job, JobResult, rl_specs, run_jobs
+from ..evaluation.jobs import ControllerSpec, Job, JobResult, controller_of, rl_specs, run_jobs
 from .grid import load_grid
 
 PENETRATIONS_PCT = (1, 2, 4, 7, 10, 15, 20, 100)
@@ -61,7 +62,7 @@ def study_row(result: JobResult) -> dict:
     row.update(drive=result.drive, controller=job.controller.name,
                model_seed=job.controller.model_seed, av_every=job.av_every,
                penetration_pct=100.0 * n_avs / job.n_vehicles, n_vehicles=job.n_vehicles, n_steps=result.n_steps,
-               gap_closing_min_m=result.gap_closing[0], gap_closing_time_s=result.gap_closing[1])
+               gap_closing_min_m=result.gap_closing.min_gap, gap_closing_time_s=result.gap_closing.time_gap)
     row.update({k: m.get(k) for k in RUN_METRICS if k != "n_avs"}, n_avs=n_avs)
     return row
 
@@ -148,13 +149,16 @@ def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
                        n_steps: int | None = None, data_root: str | None = None, workers: int = 1,
                        progress: bool = True) -> pd.DataFrame:
     """The policies under each h_max = max(g, τ v) of ``thresholds`` (applied by the wrapper and shown to the
-    policy in its observation), at evaluation time only."""
+    policy in its observation), at evaluation time only; each keeps the forced acceleration it was trained
+    with."""
     for g, tau in thresholds:
         if not (g > 0 and tau > 0):
             raise ValueError(f"thresholds: every (g, τ) must be positive, got ({g}, {tau})")
-    jobs = [Job(eval_drive(i), spec, av_every, n_vehicles, n_steps, float(g), float(tau), data_root,
-                tags=(("drive_index", i),))
-            for i in drives for g, tau in thresholds for spec in rl_specs(models)]
+    specs = rl_specs(models)
+    trained = {spec: controller_of(spec, data_root).gap_closing for spec in specs}
+    jobs = [Job(eval_drive(i), spec, av_every, n_vehicles, n_steps, data_root=data_root,
+                gap_closing=replace(trained[spec], min_gap=float(g), time_gap=float(tau)), tags=(("drive_index", i),))
+            for i in drives for g, tau in thresholds for spec in specs]
     return study_runs(jobs, workers, progress, desc="gap thresholds")
 
 

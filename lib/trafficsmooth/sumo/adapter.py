@@ -31,14 +31,7 @@ import numpy as np
 
 from ..data.drives import DT
 from ..sim.idm import DEFAULT_IDM, IDMParams, idm_accel
-from ..sim.safety import (
-    AV_MAX_SPEED,
-    GAP_CLOSING_ACCEL,
-    GAP_CLOSING_MIN,
-    GAP_CLOSING_TIME,
-    av_wrapped_accel,
-    safe_speed,
-)
+from ..sim.safety import AV_MAX_SPEED, PAPER_GAP_CLOSING, GapClosing, av_wrapped_accel, safe_speed
 from ..sim.simulator import VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import SumoError
 from .network import check_fits, require_sumo, road_layout, sumo_arguments, vehicle_ids, write_network, write_routes
@@ -57,13 +50,11 @@ class SumoSimulator(Simulator):
     """
 
     def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = DEFAULT_IDM,
-                 dt: float = DT, spawn: str = "equilibrium", gap_closing_accel: float = GAP_CLOSING_ACCEL,
-                 gap_closing_min: float = GAP_CLOSING_MIN, gap_closing_time: float = GAP_CLOSING_TIME,
+                 dt: float = DT, spawn: str = "equilibrium", gap_closing: GapClosing = PAPER_GAP_CLOSING,
                  human_safe_speed: bool = True, workdir: str | Path | None = None, road_length: float | None = None):
         if leader.x.shape[0] != 1:
             raise SumoError(f"SUMO runs one platoon at a time, got a leader schedule of {leader.x.shape[0]} rows")
-        super().__init__(platoon, leader, idm=idm, dt=dt, spawn=spawn, gap_closing_accel=gap_closing_accel,
-                         gap_closing_min=gap_closing_min, gap_closing_time=gap_closing_time,
+        super().__init__(platoon, leader, idm=idm, dt=dt, spawn=spawn, gap_closing=gap_closing,
                          human_safe_speed=human_safe_speed)
         require_sumo()
         import libsumo
@@ -136,8 +127,7 @@ class SumoSimulator(Simulator):
             if not np.isfinite(av_accel).all():
                 raise ValueError(f"the AV command is not finite: {av_accel[~np.isfinite(av_accel)][:3]} "
                                  "(expected accelerations in m/s^2)")
-            wrapped = av_wrapped_accel(av_accel, v, v_lead, gap, self.gap_closing_accel, self.gap_closing_min,
-                                       self.gap_closing_time)
+            wrapped = av_wrapped_accel(av_accel, v, v_lead, gap, self.gap_closing)
             av_cap = np.minimum(safe, AV_MAX_SPEED)
             if av_as_human is not None:
                 wrapped = np.where(av_as_human, acc, wrapped)

@@ -109,9 +109,7 @@ def run_job(job: Job) -> EngineRun:
     from .adapter import SumoSimulator
 
     leader = LeaderSchedule.from_drive(job.drive, 0, job.n_steps)
-    g = controller.gap_closing
-    with SumoSimulator(job.platoon, leader, idm=job.idm, spawn=job.spawn, gap_closing_accel=g.accel,
-                       gap_closing_min=g.min_gap, gap_closing_time=g.time_gap,
+    with SumoSimulator(job.platoon, leader, idm=job.idm, spawn=job.spawn, gap_closing=controller.gap_closing,
                        human_safe_speed=job.human_safe_speed) as sim:
         controller.reset(sim, job.drive)
         rec, commanded = drive_loop(sim, controller, leader.n_steps, job.warmup_end)

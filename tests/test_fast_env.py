@@ -195,6 +195,31 @@ def test_set_attr_reaches_both_paths_from_the_next_reset():
         assert_close(outs[False][1], outs[True][1], "reward")
 
 
+def test_set_attr_mid_episode_leaves_the_episode_under_way_alone():
+    """A gap closing changed with set_attr in the middle of an episode: the rest of it keeps the old one in the
+    observation's h_max and the reward on both paths (as in the wrapper and the kernel's constants), which agree."""
+    envs = {f: TrafficSmoothingVecEnv(N_ENVS, EnvConfig(speed_planner=False, horizon=20), seed=3, fast=f)
+            for f in (False, True)}
+    for env in envs.values():
+        env.reset()
+    rng = np.random.default_rng(1)
+    for t, act in enumerate(episode_actions(rng, 20)):
+        if t == 5:
+            for env in envs.values():
+                env.set_attr("gap_closing", GapClosing(min_gap=60.0, time_gap=3.0))
+        outs = {}
+        for f, env in envs.items():
+            env.step_async(act)
+            outs[f] = env.step_wait()
+        assert_close(outs[False][0], outs[True][0], f"action {t}: observation")
+        assert_close(outs[False][1], outs[True][1], f"action {t}: reward")
+        if t < 19:  # the last step's observation is the next episode's first (after the auto-reset)
+            v = envs[False].batch._av_state()[0]
+            np.testing.assert_allclose(outs[False][0][:, 4], np.minimum(gap_closing_threshold(v) / 200.0, 1.0),
+                                       atol=1e-6)
+    assert envs[False].batch.sim.gap_closing == GapClosing(min_gap=60.0, time_gap=3.0)  # from the reset on
+
+
 def test_set_attr_refuses_what_it_cannot_do():
     env = TrafficSmoothingVecEnv(2, EnvConfig(speed_planner=False), seed=0)
     with pytest.raises(ValueError, match="share one config"):

@@ -240,7 +240,7 @@ class PlatoonBatch:
         v, v_lead, gap, x = self._av_state()
         obs = np.empty((self.n_envs, self.config.n_obs))
         observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
-                   gap_closing=self.config.gap_closing)
+                   gap_closing=self.sim.gap_closing)  # the episode's (a set_attr applies from the next reset)
         if self.config.augmented_value:
             extra = obs[:, N_POLICY_OBS:]
             extra[:, 0] = self.t_action / self.config.horizon
@@ -270,8 +270,7 @@ class PlatoonBatch:
             s = sim.state
             vf, af = s.v[rows, 1:], s.a[rows, 1:]
             energy = self.fuel.gallons_per_hour(vf, af)
-            step_terms = reward_terms(energy, af[:, 0], gap_before, v_before, v_lead_before, w,
-                                      self.config.gap_closing)
+            step_terms = reward_terms(energy, af[:, 0], gap_before, v_before, v_lead_before, w, sim.gap_closing)
             for k in terms:
                 terms[k] += step_terms[k] / n_rep
             self.cum_miles += vf.mean(axis=1) * sim.dt / METERS_PER_MILE

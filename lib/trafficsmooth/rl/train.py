@@ -24,28 +24,25 @@ import csv
 import json
 import math
 import os
-import pickle
-import random
-import re
 import shutil
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, cast
+from typing import cast
 
 import numpy as np
 import torch as th
 from stable_baselines3 import PPO
-from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
 from ..common import cli
-from ..common.outputs import atomic_path, json_text, provenance, write_json
+from ..common.outputs import atomic_path, json_text, provenance
 from ..data.drives import file_sha256
 from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_PARAMS, GAP_CLOSING_TIME, GapClosing
+from .checkpoints import latest_checkpoint, restore_checkpoint_state, save_checkpoint
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
@@ -207,70 +204,6 @@ class ProgressLogger(BaseCallback):
         if self.iteration % self.s.checkpoint_every == 0 or self.iteration == self.s.iterations:
             save_checkpoint(self.model, self.out_dir, self.iteration, row["wall_s"], self.s)
         self._reset_sums()
-
-
-CHECKPOINT_STATE = "state.pkl"
-"""Suffix of a checkpoint's random and episode state (``iter_NNNNN.state.pkl``), beside its ``.zip`` and ``.json``."""
-
-
-def _platoons(model: BaseAlgorithm) -> TrafficSmoothingVecEnv:
-    """The :class:`TrafficSmoothingVecEnv` ``model`` trains on (SB3 wraps no vectorised environment of vector
-    observations; it annotates the environment as any ``VecEnv | None``)."""
-    return cast(TrafficSmoothingVecEnv, model.get_env())
-
-
-def save_checkpoint(model: BaseAlgorithm, out_dir: Path, iteration: int, wall_s: float,
-                    settings: TrainSettings | None = None) -> Path:
-    """``checkpoints/iter_NNNNN.zip`` (SB3's model with its optimiser), ``.state.pkl`` (every random state: Python's,
-    numpy's global one, torch's, the environments' generator; the platoons mid-episode and SB3's last
-    observation) and ``.json`` (iteration, timesteps, wall time, the run's settings), written in that order, each
-    atomically: the JSON marks a complete checkpoint."""
-    ckpt_dir = out_dir / "checkpoints"
-    ckpt_dir.mkdir(parents=True, exist_ok=True)
-    target = ckpt_dir / f"iter_{iteration:05d}.zip"
-    state = {"python_random": random.getstate(), "numpy_random": np.random.get_state(),
-             "torch_random": th.get_rng_state(), "env": _platoons(model).episode_state(),
-             "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts}
-    with atomic_path(target.with_suffix("." + CHECKPOINT_STATE)) as tmp:
-        tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-    with atomic_path(target) as tmp:
-        model.save(tmp)
-    meta: dict[str, Any] = {"iteration": iteration, "timesteps": model.num_timesteps, "wall_s": wall_s}
-    if settings is not None:
-        meta["parameters"] = asdict(settings)
-    write_json(target.with_suffix(".json"), meta)
-    return target
-
-
-def latest_checkpoint(out_dir: Path, at_most: int | None = None) -> tuple[Path, int, float] | None:
-    """The last complete checkpoint (its ``.json`` written), of iteration ``at_most`` or earlier when given:
-    ``(zip path, iteration, wall time in s)``."""
-    for last in sorted((out_dir / "checkpoints").glob("iter_*.zip"), reverse=True):
-        meta = last.with_suffix(".json")
-        number = re.search(r"iter_(\d+)", last.name)
-        if number is None:
-            continue  # iter_*.zip but not a checkpoint's name
-        it = int(number[1])
-        if not meta.is_file() or (at_most is not None and it > at_most):
-            continue  # killed while writing it, or past the iterations asked for
-        return last, it, json.loads(meta.read_text())["wall_s"]
-    return None
-
-
-def restore_checkpoint_state(model: PPO, checkpoint: Path) -> bool:
-    """Put back the random and episode state saved with ``checkpoint`` (after ``PPO.load``, which re-seeds
-    everything from the run's seed); False for a checkpoint written before this state was saved."""
-    path = checkpoint.with_suffix("." + CHECKPOINT_STATE)
-    if not path.is_file():
-        return False
-    state = pickle.loads(path.read_bytes())  # our own file, written by save_checkpoint
-    random.setstate(state["python_random"])
-    np.random.set_state(state["numpy_random"])
-    th.set_rng_state(state["torch_random"])
-    _platoons(model).restore_episode_state(state["env"])
-    model._last_obs = state["last_obs"]
-    model._last_episode_starts = state["last_episode_starts"]
-    return True
 
 
 def _trim_progress(csv_path: Path, iteration: int) -> None:

@@ -149,14 +149,13 @@ class HighwayRecord:
 
 class HighwayView:
     """What a project controller reads from a simulator (:meth:`Simulator.av_view`, ``state``, ``av_rows``,
-    ``av_cols``, ``n_avs``, ``k``, ``dt``, ``idm``, the gap-closing settings), filled from SUMO each step for the
+    ``av_cols``, ``n_avs``, ``k``, ``dt``, ``idm``, ``gap_closing``), filled from SUMO each step for the
     AVs of every lane (in id order): the AVs' own speeds sit in ``state.v[0]`` (``av_rows`` 0, ``av_cols``
     0..n_avs-1)."""
 
     def __init__(self, n_avs: int, idm: IDMParams, dt: float, gap_closing: GapClosing):
         self.n_avs, self.idm, self.dt, self.k = n_avs, idm, dt, 0
-        self.gap_closing_accel, self.gap_closing_min = gap_closing.accel, gap_closing.min_gap
-        self.gap_closing_time = gap_closing.time_gap
+        self.gap_closing = gap_closing
         self.av_rows = np.zeros(n_avs, dtype=np.int64)
         self.av_cols = np.arange(n_avs)
         self.state = _AVState(np.zeros((1, n_avs)), np.zeros((1, n_avs)))
@@ -186,8 +185,7 @@ def av_next_speeds(view: HighwayView, accel: np.ndarray | None, as_human: np.nda
         accel = np.asarray(accel, dtype=float)
         if not np.isfinite(accel).all():
             raise ValueError(f"the AV command is not finite: {accel[~np.isfinite(accel)][:3]} (m/s^2 expected)")
-        wrapped = av_wrapped_accel(accel, v, v_lead, gap, view.gap_closing_accel, view.gap_closing_min,
-                                   view.gap_closing_time)
+        wrapped = av_wrapped_accel(accel, v, v_lead, gap, view.gap_closing)
         acc = np.where(as_human, acc, wrapped)
         safe = np.where(as_human, safe, np.minimum(safe, AV_MAX_SPEED))
     return np.maximum(np.minimum(v + acc * view.dt, safe), 0.0)

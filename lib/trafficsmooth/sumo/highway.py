@@ -277,8 +277,9 @@ def _drive(sumo, job: HighwayJob, controller, idm: IDMParams, lv: np.ndarray, ki
     for vid in ids:
         sumo.vehicle.subscribe(vid, variables, 0, 1e9, {c.VAR_LEADER: LEADER_RANGE})
     held = np.zeros(n_ids, dtype=bool)
-    rec = HighwayRecord(*(np.full((n, n_ids), np.nan) for _ in range(3)), lane=np.full((n, n_ids), -1),
-                        leader=np.full((n, n_ids), -1), gap=np.full((n, n_ids), np.nan), kind=kinds, dt=DT)
+    rec = HighwayRecord(x=np.full((n, n_ids), np.nan), v=np.full((n, n_ids), np.nan), a=np.full((n, n_ids), np.nan),
+                        lane=np.full((n, n_ids), -1), leader=np.full((n, n_ids), -1),
+                        gap=np.full((n, n_ids), np.nan), kind=kinds, dt=DT)
     alive = np.ones(n_ids, dtype=bool)
     min_gap = idm.s0
     view = HighwayView(len(avs), idm, DT, getattr(controller, "gap_closing", GapClosing()))

@@ -90,7 +90,8 @@ def drive_jobs(spec: TableSpec, index: int) -> list[Job]:
     controller, model seed and penetration."""
     drive = load_drive(eval_drive(index), spec.data_root)
     idm = models_idm_set(spec.models())
-    common = dict(n_steps=spec.n_steps, idm=idm, human_safe_speed=spec.human_safe_speed, data_root=spec.data_root)
+    common: dict[str, Any] = dict(n_steps=spec.n_steps, idm=idm, human_safe_speed=spec.human_safe_speed,
+                                  data_root=spec.data_root)
     jobs = [Job(e, drive, spec.n_vehicles, label="baseline", **common) for e in ("project", "sumo")]
     for k in spec.av_every:
         for name, model, seed in spec.controllers():

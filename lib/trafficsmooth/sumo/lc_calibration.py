@@ -6,9 +6,10 @@ a follower and the cut-outs per vehicle-hour of the project's all-IDM platoon un
 (:func:`trafficsmooth.evaluation.evaluate.simulate`, ``lane_changes="calibrated"``), and the mean cut-in gap ratio
 of that model (the radar data's, ``inserted_vehicle.gap_ratio.mean``).
 
-Fit (:func:`calibrate`): a grid over ``lcSpeedGain`` (how eagerly a human changes lanes to drive faster: the
-rate) and ``lcAssertive`` (how small a gap it accepts: the gap ratio) with the other LC2013 parameters at SUMO's
-defaults; each point runs the all-human highway on every training drive; the loss is
+Fit (:func:`calibrate`): a grid (:data:`GRID`) over ``lcSpeedGain`` (how eagerly a human changes lanes to drive
+faster), ``lcKeepRight`` (how eagerly it goes back right) and ``lcAssertive`` (how small a gap it accepts: the gap
+ratio), the other LC2013 parameters at SUMO's defaults; each point runs the all-human highway on every
+training drive; the loss is
 (log r_in/r_in*)^2 + (log r_out/r_out*)^2 + ((q - q*)/0.1)^2 with r the rates and q the mean gap ratio. The best
 point and every point's residuals are written to ``data/sumo_lc2013_calibrated.json``.
 """
@@ -19,7 +20,7 @@ import itertools
 import json
 import math
 import multiprocessing
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -37,8 +38,11 @@ from .highway import DEFAULT_LC2013, HighwayJob, run_highway
 from .highway_metrics import score_highway, vehicle_hours
 
 CALIBRATED_FILE = DATA_DIR / "sumo_lc2013_calibrated.json"
-SPEED_GAIN_GRID = (1.0, 2.0, 3.0, 4.0)
-ASSERTIVE_GRID = (0.75, 1.0, 1.5)
+GRID: dict[str, tuple[float, ...]] = {"lcSpeedGain": (10.0, 30.0, 60.0), "lcKeepRight": (1.0, 30.0),
+                                      "lcAssertive": (1.5, 3.0)}
+"""The fit's grid. SUMO's defaults (all 1) give about 1 cut-in per vehicle-hour here against the target's 10.7: the
+lane-change eagerness (lcSpeedGain), the return to the right (lcKeepRight) and the accepted gap (lcAssertive) must
+all go up (a first coarse grid, lcSpeedGain 1-4 x lcAssertive 0.75-1.5, stayed below 4.5 per vehicle-hour)."""
 GAP_RATIO_SCALE = 0.1
 """Gap-ratio difference that weighs as much as a factor e in a rate."""
 
@@ -83,36 +87,34 @@ def loss(measured: dict[str, float], target: dict[str, float]) -> float:
 
 
 def calibrate(n_per_lane: int = 70, n_steps: int = 1500, workers: int = 1, data_root: str | None = None,
-              speed_gain: Sequence[float] = SPEED_GAIN_GRID, assertive: Sequence[float] = ASSERTIVE_GRID,
-              out: str | Path | None = CALIBRATED_FILE) -> dict[str, Any]:
-    """Fit (module docstring); the record (targets, every grid point, the best) written to ``out``."""
+              grid: Mapping[str, Sequence[float]] = GRID, out: str | Path | None = CALIBRATED_FILE) -> dict[str, Any]:
+    """Fit (module docstring) over the product of ``grid`` (LC2013 parameter -> values); the record (targets, every
+    grid point, the best) written to ``out``."""
     target = targets(n_steps=n_steps, data_root=data_root)
     drives = [load_drive(n, data_root) for n in load_splits()["train"]]
-    points = list(itertools.product(speed_gain, assertive))
+    names = list(grid)
+    points = [dict(zip(names, values, strict=True)) for values in itertools.product(*grid.values())]
     base = HighwayJob(drives[0], n_per_lane=n_per_lane, n_steps=n_steps, data_root=data_root)
-    jobs = [replace(base, drive=d, lane_change=tuple({**DEFAULT_LC2013, "lcSpeedGain": g, "lcAssertive": a}.items()))
-            for g, a in points for d in drives]
+    jobs = [replace(base, drive=d, lane_change=tuple({**DEFAULT_LC2013, **p}.items())) for p in points for d in drives]
     with ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
         results = list(pool.map(_run, jobs))
-    grid = []
-    for n, (g, a) in enumerate(points):
+    rows = []
+    for n, point in enumerate(points):
         rs = results[n * len(drives): (n + 1) * len(drives)]
         hours = sum(r["hours"] for r in rs)
         ins, outs = sum(r["cut_ins"] for r in rs), sum(r["cut_outs"] for r in rs)
         measured = {"cut_ins_per_veh_h": ins / hours, "cut_outs_per_veh_h": outs / hours,
                     "gap_ratio_mean": sum(r["gap_ratio_sum"] for r in rs) / ins if ins else float("nan")}
-        grid.append({"lcSpeedGain": g, "lcAssertive": a, **measured, "cut_ins": ins, "cut_outs": outs,
+        rows.append({**point, **measured, "cut_ins": ins, "cut_outs": outs,
                      "escaped": sum(r["escaped"] for r in rs), "collisions": sum(r["collisions"] for r in rs),
                      "loss": loss(measured, target)})
-    best = min(grid, key=lambda p: p["loss"])
-    record = {"targets": target, "grid": grid, "best": best,
-              "lane_change": {**DEFAULT_LC2013, "lcSpeedGain": best["lcSpeedGain"],
-                              "lcAssertive": best["lcAssertive"]},
+    best = min(rows, key=lambda p: p["loss"])
+    record = {"targets": target, "grid": rows, "best": best,
+              "lane_change": {**DEFAULT_LC2013, **{k: best[k] for k in names}},
               "residual": {k: best[k] - target[k] for k in ("cut_ins_per_veh_h", "cut_outs_per_veh_h",
                                                              "gap_ratio_mean")},
               "provenance": provenance({"n_per_lane": n_per_lane, "n_steps": n_steps, "drives": "train",
-                                        "speed_gain": list(speed_gain), "assertive": list(assertive)},
-                                       data_root=data_root)}
+                                        "grid": {k: list(v) for k, v in grid.items()}}, data_root=data_root)}
     if out is not None:
         write_json(out, record)
     return record

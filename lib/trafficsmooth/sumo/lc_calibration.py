@@ -7,8 +7,8 @@ a follower and the cut-outs per vehicle-hour of the project's all-IDM platoon un
 of that model (the radar data's, ``inserted_vehicle.gap_ratio.mean``).
 
 Fit (:func:`calibrate`): a grid (:data:`GRID`) over ``lcSpeedGain`` (how eagerly a human changes lanes to drive
-faster), ``lcKeepRight`` (how eagerly it goes back right) and ``lcAssertive`` (how small a gap it accepts: the gap
-ratio), the other LC2013 parameters at SUMO's defaults; each point runs the all-human highway on every
+faster) and ``lcAssertive`` (how small a gap it accepts: the gap ratio), the other LC2013 parameters at SUMO's
+defaults; each point runs the all-human highway on every
 training drive; the loss is
 (log r_in/r_in*)^2 + (log r_out/r_out*)^2 + ((q - q*)/0.1)^2 with r the rates and q the mean gap ratio. The best
 point and every point's residuals are written to ``data/sumo_lc2013_calibrated.json``.
@@ -38,11 +38,11 @@ from .highway import DEFAULT_LC2013, HighwayJob, run_highway
 from .highway_metrics import score_highway, vehicle_hours
 
 CALIBRATED_FILE = DATA_DIR / "sumo_lc2013_calibrated.json"
-GRID: dict[str, tuple[float, ...]] = {"lcSpeedGain": (10.0, 30.0, 60.0), "lcKeepRight": (1.0, 30.0),
-                                      "lcAssertive": (1.5, 3.0)}
-"""The fit's grid. SUMO's defaults (all 1) give about 1 cut-in per vehicle-hour here against the target's 10.7: the
-lane-change eagerness (lcSpeedGain), the return to the right (lcKeepRight) and the accepted gap (lcAssertive) must
-all go up (a first coarse grid, lcSpeedGain 1-4 x lcAssertive 0.75-1.5, stayed below 4.5 per vehicle-hour)."""
+GRID: dict[str, tuple[float, ...]] = {"lcSpeedGain": (10.0, 15.0, 20.0, 25.0, 30.0), "lcAssertive": (2.0, 3.0)}
+"""The fit's grid. SUMO's defaults (all 1) give about 1 cut-in per vehicle-hour here against the target's 10.7.
+Earlier grids on the same drives: lcSpeedGain 1-4 x lcAssertive 0.75-1.5 stayed below 4.5 per vehicle-hour;
+lcSpeedGain (10, 30, 60) x lcKeepRight (1, 30) x lcAssertive (1.5, 3) gave 2.7-27 per vehicle-hour, the same for
+both lcKeepRight (so it is left at 1), and bracketed the target between (10, 3) at 6.1 and (30, 3) at 17.2."""
 GAP_RATIO_SCALE = 0.1
 """Gap-ratio difference that weighs as much as a factor e in a rate."""
 

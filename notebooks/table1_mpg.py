@@ -61,6 +61,7 @@ lane_changes = [None, "paper"]  # the paper's columns: without and with lane cha
 robustness_lane_changes = "calibrated"  # extra lane-change set for the robustness rows; None: skip
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
+human_accel = "none"  # bounds of every follower's acceleration: "none" (default), "authors" ([-4, 1.5]), "LO,HI"
 
 # %%
 from trafficsmooth.notebook import spec
@@ -76,6 +77,7 @@ NB = start("table1_mpg", globals(), {
     "robustness_lane_changes": spec.lane_changes(),
     "n_vehicles": spec.integer(2, 2000),
     "n_steps": spec.integer(10, optional=True),
+    "human_accel": spec.human_accel(),
 }, models="seeds", cut=("seeds", "n_vehicles", "n_steps"), many_runs=True, paper_settings=True)
 
 # %%
@@ -105,7 +107,7 @@ print(f"{len(SEEDS)} model(s): {list(TAGS)}; lane-change sets {LANES}; {N_VEHICL
 
 # %%
 runs = table1.table1(MODEL_PATHS, drives, av_every, LANES, n_vehicles=N_VEHICLES, n_steps=STEPS, seed=seed,
-                     data_root=DATA_ROOT)
+                     data_root=DATA_ROOT, human_accel=human_accel)
 REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS, lane_changes=LANES),
                 paper_table1=table1.PAPER_TABLE1)

@@ -35,7 +35,7 @@ from ..data.drives import Drive, eval_drive, load_drive, load_splits
 from ..rl import export, policy  # noqa: F401 (register "onnx" and "rl")
 from ..sim.idm import DEFAULT_IDM, IDM_SETS
 from ..sim.lanes import LaneChanger
-from ..sim.safety import GapClosing
+from ..sim.safety import GapClosing, human_accel_bounds
 from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 
@@ -143,7 +143,8 @@ def gap_closing_of(controller: Controller, gap_closing: GapClosing | None = None
 def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = DEFAULT_IDM,
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
-             gap_closing: GapClosing | None = None, human_safe_speed: bool = True) -> RunResult:
+             gap_closing: GapClosing | None = None, human_safe_speed: bool = True,
+             human_accel: str = "none") -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`): the IDM equilibrium by default;
@@ -153,6 +154,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     refused before anything is allocated (:func:`check_memory`). ``av_failsafe_share`` is NaN when the
     controller never commands the AVs (all-IDM: they have no failsafe). ``human_safe_speed=False`` lets the humans
     follow pure IDM (no safe-speed bound; :class:`~trafficsmooth.sim.simulator.Simulator`), as SUMO's do.
+    ``human_accel`` bounds every follower's acceleration after the safe-speed bound ("none", the default;
+    "authors" [-4, 1.5] m/s^2; "LOWER,UPPER"): :func:`~trafficsmooth.sim.safety.human_accel_bounds`.
     """
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     check_memory(platoon.n_followers, leader.n_steps, lane_changes)
@@ -161,7 +164,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     if lane_changes is not None:
         capacity = lane_change_capacity(len(platoon.kinds))
     sim = Simulator(platoon, leader, idm=idm, capacity=capacity, spawn=spawn,
-                    gap_closing=gap_closing_of(controller, gap_closing), human_safe_speed=human_safe_speed)
+                    gap_closing=gap_closing_of(controller, gap_closing), human_safe_speed=human_safe_speed,
+                    human_accel=human_accel)
     if lane_changes is not None:
         changer = LaneChanger.for_simulator(sim, lane_changes, seed)
     controller.reset(sim, drive)
@@ -323,6 +327,15 @@ def _eval_index(text: str) -> int | str:
         raise argparse.ArgumentTypeError(f"expected an evaluation drive 1..{n} or 'all', got {text!r}") from None
 
 
+def _human_accel(text: str) -> str:
+    """argparse type of ``--human-accel``: a name or 'LOWER,UPPER' that :func:`human_accel_bounds` accepts."""
+    try:
+        human_accel_bounds(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
+
+
 def _set_speed(text: str) -> str | float:
     """argparse type of ``--set-speed``: 'limit', 'planner' or a speed (m/s) the ACC accepts."""
     if text in ("limit", "planner"):
@@ -393,6 +406,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--human-safe-speed", default="on", choices=["on", "off"],
                     help="on (the default): the humans obey the safe-speed bound, as the authors' do; off: pure IDM, "
                          "as SUMO's humans")
+    ap.add_argument("--human-accel", default="none", type=_human_accel,
+                    help="bounds of every follower's acceleration after the safe-speed bound: none (the default), "
+                         "authors ([-4, 1.5] m/s^2, the authors' simulator) or LOWER,UPPER in m/s^2")
     ap.add_argument("--json", action="store_true", help="print one JSON object per drive as the last line(s)")
     ap.add_argument(portable.PORTABLE_FLAG, action="store_true",
                     help="portable mode, as train's: kernels pinned to AVX2, one thread, deterministic torch (restarts "
@@ -423,7 +439,7 @@ def _evaluate(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         for note in drive.repairs:
             print(f"warning: {drive.path}: {note}", file=sys.stderr)
         kwargs = dict(idm=args.idm, lane_changes=lane, seed=args.seed, n_steps=args.steps, progress=not args.json,
-                      spawn=args.spawn, human_safe_speed=args.human_safe_speed == "on")
+                      spawn=args.spawn, human_safe_speed=args.human_safe_speed == "on", human_accel=args.human_accel)
         run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
         metrics = run.metrics
         if args.controller != "idm":  # compare() without simulating the run a second time for its emissions

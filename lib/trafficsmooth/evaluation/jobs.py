@@ -75,6 +75,8 @@ class Job:
     """Start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`)."""
     human_safe_speed: bool = True
     """The humans' safe-speed clip (the authors' humans have it); False: pure IDM humans, as SUMO's."""
+    human_accel: str = "none"
+    """Bounds of every follower's acceleration (:func:`~trafficsmooth.sim.safety.human_accel_bounds`)."""
     record_hook: Callable[[Recorder], Any] | None = None
     """Called with the controlled run's :class:`~trafficsmooth.evaluation.metrics.Recorder`; what it returns is the
     result's ``extra`` (None: no hook, the record is dropped). In worker processes it must be picklable (a
@@ -118,7 +120,8 @@ def run_job(job: Job) -> JobResult:
     controller = controller_of(job.controller, job.data_root)
     gap_closing = gap_closing_of(controller, job.gap_closing)
     kw: dict[str, Any] = dict(lane_changes=job.lane_changes, seed=job.lc_seed, n_steps=job.n_steps, idm=job.idm,
-                              spawn=job.spawn, gap_closing=gap_closing, human_safe_speed=job.human_safe_speed)
+                              spawn=job.spawn, gap_closing=gap_closing, human_safe_speed=job.human_safe_speed,
+                              human_accel=job.human_accel)
     base = baseline_metrics(drive, job.n_vehicles, job.av_every, **kw)
     run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
     metrics = compare_runs(base.metrics, run)

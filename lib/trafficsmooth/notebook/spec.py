@@ -98,3 +98,20 @@ def lane_changes(optional: bool = True) -> Check:
 def lane_change_list() -> Check:
     """A non-empty list of lane-change sets (None, "paper", "calibrated", a JSON file)."""
     return lambda name, value, checked: params.check_lane_change_list(name, value)
+
+
+def human_accel() -> Check:
+    """Bounds of every follower's acceleration: "none", "authors" or "LOWER,UPPER" (m/s^2)
+    (:func:`~trafficsmooth.sim.safety.human_accel_bounds`)."""
+    def check(name: str, value: Any, checked: Mapping[str, Any]) -> str:
+        from ..sim.safety import human_accel_bounds
+
+        try:
+            if not isinstance(value, str):
+                raise ValueError("not a string")
+            human_accel_bounds(value)
+        except ValueError:
+            raise ParameterError(f"parameter {name!r} = {value!r} is not allowed: expected 'none', 'authors' or "
+                                 "'LOWER,UPPER' in m/s^2 with LOWER < 0 < UPPER") from None
+        return value
+    return check

@@ -122,3 +122,29 @@ def safe_speed(gap, v, v_lead, dt: float):
     stopping = np.sqrt(bdt * bdt + v_lead * v_lead + 2.0 * SAFE_DECEL * room) - bdt
     crossing = 2.0 * (gap - HARD_MIN_GAP) / dt - v
     return np.minimum(stopping, crossing)
+
+
+HUMAN_ACCEL_BOUNDS: dict[str, tuple[float, float] | None] = {"none": None, "authors": (-4.0, 1.5)}
+"""Named bounds of every follower's acceleration (m/s^2), applied last (after the safe-speed bound): none (the
+paper says nothing of one; our default) and the authors' simulator's [-4, 1.5] (``max_decel`` 4.0 at the ITSC-era
+commits; 1.5 the AVs' own upper bound)."""
+
+
+def human_accel_bounds(setting: str | tuple[float, float] | None) -> tuple[float, float] | None:
+    """(lower, upper) acceleration bound (m/s^2) of a setting: a name of :data:`HUMAN_ACCEL_BOUNDS`, a pair
+    ``(lower, upper)`` with lower < 0 < upper, or None (no bound). ValueError naming what was expected."""
+    if setting is None:
+        return None
+    if isinstance(setting, str):
+        if setting in HUMAN_ACCEL_BOUNDS:
+            return HUMAN_ACCEL_BOUNDS[setting]
+        try:
+            lo, hi = (float(t) for t in setting.split(","))
+        except ValueError:
+            raise ValueError(f"human acceleration bounds {setting!r}: expected one of {sorted(HUMAN_ACCEL_BOUNDS)} "
+                             "or 'LOWER,UPPER' in m/s^2 (e.g. -4,1.5)") from None
+    else:
+        lo, hi = (float(t) for t in setting)
+    if not (lo < 0.0 < hi):
+        raise ValueError(f"human acceleration bounds ({lo}, {hi}) m/s^2: expected lower < 0 < upper")
+    return lo, hi

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..data.drives import DT, Drive
 from .idm import DEFAULT_IDM, IDMParams, equilibrium_gap, idm_accel, idm_params
-from .safety import AV_MAX_SPEED, PAPER_GAP_CLOSING, GapClosing, av_wrapped_accel, safe_speed
+from .safety import AV_MAX_SPEED, PAPER_GAP_CLOSING, GapClosing, av_wrapped_accel, human_accel_bounds, safe_speed
 
 LEADER, HUMAN, AV, EMPTY = 0, 1, 2, -1
 VEHICLE_LENGTH = 5.0
@@ -239,12 +239,18 @@ class Simulator:
             h_max = max(g, τ v), g (m) and τ (s) (the paper's 1.5 m/s^2, 120 m, 6 s).
         human_safe_speed: whether the humans obey the safe-speed bound (True, the default and the authors'
             humans) or follow pure IDM (False, as SUMO's IDM); commanded AVs obey it either way.
+        human_accel: bounds of every follower's acceleration (m/s^2), applied last, after the safe-speed bound
+            (:func:`~trafficsmooth.sim.safety.human_accel_bounds`: "none", the default; "authors", [-4, 1.5] as in the
+            authors' simulator; or a pair): with a bound a follower may brake too little and collide, which the
+            record then shows (gap <= 0).
     """
 
     def __init__(self, platoon: Platoon, leader: LeaderSchedule, idm: IDMParams | str = DEFAULT_IDM,
                  capacity: int | None = None, dt: float = DT, spawn: str = "equilibrium",
-                 gap_closing: GapClosing = PAPER_GAP_CLOSING, human_safe_speed: bool = True):
+                 gap_closing: GapClosing = PAPER_GAP_CLOSING, human_safe_speed: bool = True,
+                 human_accel: str | tuple[float, float] | None = "none"):
         self.platoon = platoon
+        self.human_accel = human_accel_bounds(human_accel)
         self.leader = leader
         self.idm = idm_params(idm)
         self.dt = dt
@@ -313,6 +319,8 @@ class Simulator:
                 acc[r, c] = wrapped
         v_new = vf + acc * dt
         np.minimum(v_new, v_cap, out=v_new)
+        if self.human_accel is not None:  # after the safe-speed bound, as the authors' simulator clips
+            np.clip(v_new, vf + self.human_accel[0] * dt, vf + self.human_accel[1] * dt, out=v_new)
         np.maximum(v_new, 0.0, out=v_new)
         s.a[:, 1:] = (v_new - vf) / dt
         xf += (vf + v_new) * (0.5 * dt)

@@ -82,12 +82,12 @@ TABLE1_METRICS = ("system_mpg", "baseline_system_mpg", "mpg_gain_pct", "mpg_gain
 def table1_jobs(models: Mapping[int, str | os.PathLike], drives: Sequence[int], av_every: Sequence[int],
                 lane_changes: Sequence[str | None], n_vehicles: int = 200, n_steps: int | None = None,
                 lc_seed: int = 0, idm: str = DEFAULT_IDM, spawn: str = "equilibrium", data_root: str | None = None,
-                record_hook=None) -> list[Job]:
+                record_hook=None, human_accel: str = "none") -> list[Job]:
     """One :class:`~trafficsmooth.evaluation.jobs.Job` per (model seed, drive index, AV spacing, lane-change set),
     in that order; the drive index is the job's tag ``drive_index``."""
     return [Job(eval_drive(i), ControllerSpec("rl", str(p), int(s)), k, n_vehicles, n_steps, data_root=data_root,
                 tags=(("drive_index", i),), lane_changes=lc, lc_seed=lc_seed, idm=idm, spawn=spawn,
-                record_hook=record_hook)
+                record_hook=record_hook, human_accel=human_accel)
             for s, p in models.items() for i in drives for k in av_every for lc in lane_changes]
 
 
@@ -124,7 +124,7 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
            av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper", "calibrated"),
            n_vehicles: int = 200, n_steps: int | None = None, seed: int = 0, data_root: str | None = None,
            progress: bool = True, idm: str | None = None, spawn: str = "equilibrium",
-           workers: int = 1) -> pd.DataFrame:
+           workers: int = 1, human_accel: str = "none") -> pd.DataFrame:
     """Every run behind Table I: one row per (model seed, drive index, AV spacing, lane-change set).
 
     ``mpg_gain_pct`` is by the paper's MPG definition; ``mpg_gain_pct_x_ge_0`` by the x >= 0 variant (see
@@ -139,7 +139,8 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
     """
     unavailable = unavailable_lane_changes(lane_changes)
     idm = models_idm_set(models) if idm is None else idm
-    jobs = table1_jobs(models, drives, av_every, lane_changes, n_vehicles, n_steps, seed, idm, spawn, data_root)
+    jobs = table1_jobs(models, drives, av_every, lane_changes, n_vehicles, n_steps, seed, idm, spawn, data_root,
+                       human_accel=human_accel)
     results = iter(run_jobs([j for j in jobs if j.lane_changes not in unavailable], workers, progress,
                             desc="Table I runs"))
     rows = []

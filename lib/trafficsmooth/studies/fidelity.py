@@ -114,6 +114,13 @@ def slot_smoothing(rec: Recorder, window: tuple[float, float], lags: np.ndarray 
 # Evaluation of a configuration
 
 
+def evaluation_spawn(idm: str, drives: Sequence[int] = TABLE1_INDICES, data_root: str | None = None) -> str:
+    """The start-gap rule of an evaluation with humans of IDM set ``idm``: the IDM equilibrium, or the authors' rule
+    when the set has no equilibrium at some drive's first speed."""
+    first_speeds = [load_drive(eval_drive(i), data_root).v[0] for i in drives]
+    return "equilibrium" if all(v < idm_params(idm).v0 for v in first_speeds) else "authors"
+
+
 def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = TABLE1_INDICES,
                     av_every: Sequence[int] = TABLE1_AV_EVERY,
                     lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,
@@ -130,9 +137,7 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     column ``spawn``).
     """
     idm = models_idm_set(models) if idm is None else idm
-    if spawn is None:
-        first_speeds = [load_drive(eval_drive(i), data_root).v[0] for i in drives]
-        spawn = "equilibrium" if all(v < idm_params(idm).v0 for v in first_speeds) else "authors"
+    spawn = evaluation_spawn(idm, drives, data_root) if spawn is None else spawn
     bar = tqdm(total=len(models) * len(av_every) * len(lane_changes) * len(drives), desc="fidelity runs", unit="run",
                disable=not progress)
     rows, smooth = [], []
@@ -317,6 +322,10 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
         folder = out_dir / (cfg.name if spawn is None else f"{cfg.name}__eval_spawn_{spawn}")
         key = {"models_sha256": _model_sha(models), "n_vehicles": n_vehicles, "n_steps": n_steps,
                "lc_seed": lc_seed, "overrides": cfg.overrides, **({"eval_spawn": spawn} if spawn else {})}
+        if (spawn or evaluation_spawn(models_idm_set(models), data_root=data_root)) == "authors":
+            # a cached run from before the baselines started where the controlled platoon starts (the authors'
+            # rule gives AV slots other gaps) is stale: this entry makes it rerun
+            key["baseline_start"] = "controlled platoon"
         result = folder / "result.json"
         if result.is_file() and json.loads(result.read_text()).get("key") == json.loads(json.dumps(key)):
             runs = pd.read_csv(folder / "runs.csv", keep_default_na=False, na_values=[""])

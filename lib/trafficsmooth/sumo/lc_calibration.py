@@ -8,8 +8,8 @@ of that model (the radar data's, ``inserted_vehicle.gap_ratio.mean``).
 
 Fit (:func:`calibrate`): a grid (:data:`GRID`) over ``lcSpeedGain`` (how eagerly a human changes lanes to drive
 faster) and ``lcAssertive`` (how small a gap it accepts: the gap ratio), the other LC2013 parameters at SUMO's
-defaults; each point runs the all-human highway on every
-training drive; the loss is
+defaults; each point runs the all-human highway over every
+whole training drive; the loss is
 (log r_in/r_in*)^2 + (log r_out/r_out*)^2 + ((q - q*)/0.1)^2 with r the rates and q the mean gap ratio. The best
 point and every point's residuals are written to ``data/sumo_lc2013_calibrated.json``.
 """
@@ -38,16 +38,19 @@ from .highway import DEFAULT_LC2013, HighwayJob, run_highway
 from .highway_metrics import score_highway, vehicle_hours
 
 CALIBRATED_FILE = DATA_DIR / "sumo_lc2013_calibrated.json"
-GRID: dict[str, tuple[float, ...]] = {"lcSpeedGain": (10.0, 15.0, 20.0, 25.0, 30.0), "lcAssertive": (2.0, 3.0)}
-"""The fit's grid. SUMO's defaults (all 1) give about 1 cut-in per vehicle-hour here against the target's 10.7.
-Earlier grids on the same drives: lcSpeedGain 1-4 x lcAssertive 0.75-1.5 stayed below 4.5 per vehicle-hour;
-lcSpeedGain (10, 30, 60) x lcKeepRight (1, 30) x lcAssertive (1.5, 3) gave 2.7-27 per vehicle-hour, the same for
-both lcKeepRight (so it is left at 1), and bracketed the target between (10, 3) at 6.1 and (30, 3) at 17.2."""
+GRID: dict[str, tuple[float, ...]] = {"lcSpeedGain": (2.0, 4.0, 7.0), "lcAssertive": (1.5, 3.0)}
+"""The fit's grid, over whole training drives. SUMO's defaults (all 1) give about 1 cut-in per vehicle-hour in the
+first 150 s against the target's 10.7. Earlier fits on those first 150 s (1,500 steps) of the same drives:
+lcSpeedGain 1-4 x lcAssertive 0.75-1.5 stayed below 4.5 per vehicle-hour; lcSpeedGain (10, 30, 60) x lcKeepRight
+(1, 30) x lcAssertive (1.5, 3) gave 2.7-27, the same for both lcKeepRight (left at 1); lcSpeedGain 10-30 x
+lcAssertive 2-3 fitted (15, 3) at 10.3 cut-ins per vehicle-hour (target 10.7), but on whole evaluation drives
+those humans changed lanes 25-52 times per vehicle-hour against the project's 11.7: the rate grows once the waves
+come, so the fit now runs over whole drives."""
 GAP_RATIO_SCALE = 0.1
 """Gap-ratio difference that weighs as much as a factor e in a rate."""
 
 
-def targets(n_vehicles: int = 200, n_steps: int | None = 1500, seed: int = 0,
+def targets(n_vehicles: int = 200, n_steps: int | None = None, seed: int = 0,
             data_root: str | None = None) -> dict[str, float]:
     """The project's calibrated model on the training drives: cut-ins and cut-outs per vehicle-hour of
     followers, and the model's mean gap ratio."""
@@ -86,7 +89,7 @@ def loss(measured: dict[str, float], target: dict[str, float]) -> float:
     return float(sum(terms))
 
 
-def calibrate(n_per_lane: int = 70, n_steps: int = 1500, workers: int = 1, data_root: str | None = None,
+def calibrate(n_per_lane: int = 70, n_steps: int | None = None, workers: int = 1, data_root: str | None = None,
               grid: Mapping[str, Sequence[float]] = GRID, out: str | Path | None = CALIBRATED_FILE) -> dict[str, Any]:
     """Fit (module docstring) over the product of ``grid`` (LC2013 parameter -> values); the record (targets, every
     grid point, the best) written to ``out``."""

@@ -108,6 +108,12 @@ for metric, stem, what in (("wave_std_m_s", "smoothing_all_drives", "one time wi
             profiles, av_slots = fidelity.smoothing_profiles(smoothing, i, metric)
             study_plots.smoothing_profile(ax, profiles, av_slots, metric, legend=False)
             ax.set_title(f"Drive {i}", loc="left")
+            here = smoothing[smoothing.drive_index == i]
+            if here[metric].isna().all():  # a lagged window longer than the drive: say why the panel is empty
+                window = float(here.window_end_s.iloc[0] - here.window_start_s.iloc[0])
+                ax.text(0.5, 0.5, f"undefined on this drive: its window\n({window:.0f} s) is shorter than the last\n"
+                        f"vehicle's lag behind the leader ({here.lag_s.max():.0f} s)", transform=ax.transAxes,
+                        ha="center", va="center", fontsize=plots.FONT_SIZE - 1)
             ax.tick_params(labelbottom=True)  # every panel keeps its tick numbers
         for ax in axes.flat[len(drives):]:
             ax.set_visible(False)

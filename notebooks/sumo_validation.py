@@ -130,6 +130,8 @@ with plots.figure(plots.DOUBLE_COLUMN, 2.8, ncols=2, sharey=True, squeeze=False)
     for ax, pct in zip(axes[0], (4.0, 10.0), strict=True):
         sumo_plots.gain_bars(ax, CROSSCHECK, pct)
         ax.set_title(f"{pct:.0f} % AVs, one lane, no lane changes", loc="left")
+    axes[0, 1].tick_params(labelleft=False)  # the shared axis is labelled once, on the left
+    axes[0, 1].set_ylabel("")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
     fig.tight_layout(rect=(0, 0.16, 1, 1))
@@ -178,6 +180,8 @@ with plots.figure(plots.DOUBLE_COLUMN, 2.8, ncols=2, sharey=True, squeeze=False)
             ax.plot(range(len(drives)), sel.reindex(drives).to_numpy(), "kD", ms=3.5,
                     label="RL, Table I with calibrated lane changes (project)")
         ax.set_title(f"{pct:.0f} % AVs per lane, SUMO's lane changes", loc="left")
+    axes[0, 1].tick_params(labelleft=False)
+    axes[0, 1].set_ylabel("")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
     fig.tight_layout(rect=(0, 0.12, 1, 1))

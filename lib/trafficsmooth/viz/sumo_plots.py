@@ -66,7 +66,7 @@ def gain_bars(ax, table: pd.DataFrame, penetration: float, controllers: Sequence
             ax.errorbar(xs, mean, yerr=err, fmt="none", ecolor="0.1", elinewidth=0.6, capsize=1.5)
     ax.axhline(0.0, color="0.2", lw=0.6)
     ax.set_xticks(np.arange(len(drives)), [str(d) for d in drives])
-    ax.set_xlabel("Evaluation drive (1 = free flow … 6 = heaviest stop-and-go)")
+    ax.set_xlabel("Evaluation drive (1: free flow … 6: most waves)")
     ax.set_ylabel("MPG gain over all-IDM (%)")
 
 

@@ -61,7 +61,7 @@ lane_changes = [None, "paper"]  # the paper's columns: without and with lane cha
 robustness_lane_changes = "calibrated"  # extra lane-change set for the robustness rows; None: skip
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
-human_accel = "none"  # bounds of every follower's acceleration: "none" (default), "authors" ([-4, 1.5]), "LO,HI"
+human_accel = None  # bounds of every follower's acceleration: None (default, none), "authors" ([-4, 1.5]), "LO,HI"
 
 # %%
 from trafficsmooth.notebook import spec

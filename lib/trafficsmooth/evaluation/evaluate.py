@@ -144,7 +144,7 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
              gap_closing: GapClosing | None = None, human_safe_speed: bool = True,
-             human_accel: str = "none") -> RunResult:
+             human_accel: str | None = None) -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`): the IDM equilibrium by default;

@@ -75,7 +75,7 @@ class Job:
     """Start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`)."""
     human_safe_speed: bool = True
     """The humans' safe-speed clip (the authors' humans have it); False: pure IDM humans, as SUMO's."""
-    human_accel: str = "none"
+    human_accel: str | None = None
     """Bounds of every follower's acceleration (:func:`~trafficsmooth.sim.safety.human_accel_bounds`)."""
     record_hook: Callable[[Recorder], Any] | None = None
     """Called with the controlled run's :class:`~trafficsmooth.evaluation.metrics.Recorder`; what it returns is the

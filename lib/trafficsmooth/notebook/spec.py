@@ -101,17 +101,19 @@ def lane_change_list() -> Check:
 
 
 def human_accel() -> Check:
-    """Bounds of every follower's acceleration: "none", "authors" or "LOWER,UPPER" (m/s^2)
+    """Bounds of every follower's acceleration: None (no bound), "authors" or "LOWER,UPPER" (m/s^2)
     (:func:`~trafficsmooth.sim.safety.human_accel_bounds`)."""
-    def check(name: str, value: Any, checked: Mapping[str, Any]) -> str:
+    def check(name: str, value: Any, checked: Mapping[str, Any]) -> str | None:
         from ..sim.safety import human_accel_bounds
 
+        if value is None:
+            return None
         try:
             if not isinstance(value, str):
                 raise ValueError("not a string")
             human_accel_bounds(value)
         except ValueError:
-            raise ParameterError(f"parameter {name!r} = {value!r} is not allowed: expected 'none', 'authors' or "
+            raise ParameterError(f"parameter {name!r} = {value!r} is not allowed: expected None, 'authors' or "
                                  "'LOWER,UPPER' in m/s^2 with LOWER < 0 < UPPER") from None
         return value
     return check

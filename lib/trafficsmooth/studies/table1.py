@@ -82,7 +82,7 @@ TABLE1_METRICS = ("system_mpg", "baseline_system_mpg", "mpg_gain_pct", "mpg_gain
 def table1_jobs(models: Mapping[int, str | os.PathLike], drives: Sequence[int], av_every: Sequence[int],
                 lane_changes: Sequence[str | None], n_vehicles: int = 200, n_steps: int | None = None,
                 lc_seed: int = 0, idm: str = DEFAULT_IDM, spawn: str = "equilibrium", data_root: str | None = None,
-                record_hook=None, human_accel: str = "none") -> list[Job]:
+                record_hook=None, human_accel: str | None = None) -> list[Job]:
     """One :class:`~trafficsmooth.evaluation.jobs.Job` per (model seed, drive index, AV spacing, lane-change set),
     in that order; the drive index is the job's tag ``drive_index``."""
     return [Job(eval_drive(i), ControllerSpec("rl", str(p), int(s)), k, n_vehicles, n_steps, data_root=data_root,
@@ -124,7 +124,7 @@ def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 
            av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper", "calibrated"),
            n_vehicles: int = 200, n_steps: int | None = None, seed: int = 0, data_root: str | None = None,
            progress: bool = True, idm: str | None = None, spawn: str = "equilibrium",
-           workers: int = 1, human_accel: str = "none") -> pd.DataFrame:
+           workers: int = 1, human_accel: str | None = None) -> pd.DataFrame:
     """Every run behind Table I: one row per (model seed, drive index, AV spacing, lane-change set).
 
     ``mpg_gain_pct`` is by the paper's MPG definition; ``mpg_gain_pct_x_ge_0`` by the x >= 0 variant (see

@@ -197,7 +197,7 @@ $(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipyn
 # ---- SUMO as a referee: one lane and a 3-lane highway -------------------------------------------------------
 # The tables it draws (figures/sumo_crosscheck*, figures/sumo_multilane*) take more than an hour on 2 cores: they are
 # made by `make sumo-tables` (Makefile), committed, and kept by clean-figures; the notebook reads them.
-$(call output,sumo_validation,$(FIG)/sumo_validation_traces.png,sumo_validation)
+$(call output,sumo_validation,$(FIG)/sumo_validation_traces.png,sumo_validation_traces sumo_validation_gains sumo_validation_time_space sumo_validation_multilane)
 KEPT_STEMS += sumo_crosscheck sumo_multilane
 $(FIG)/sumo_validation_traces.png: $(FIG_MODEL) $(NB)/sumo_validation.ipynb $(call nb_lib,sumo_validation) \
 		$(wildcard figures/sumo_crosscheck.csv figures/sumo_multilane.csv) | $(STAMP)

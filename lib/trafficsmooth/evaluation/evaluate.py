@@ -174,18 +174,22 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     commanded = False
     for _ in tqdm(range(leader.n_steps), disable=not progress, desc=f"{controller.name} {drive.name[:19]}",
                   unit="step", mininterval=1.0):
-        cmd = controller.act(sim)
-        as_human = None
-        if cmd is not None:
-            commanded = True
-            as_human = sim.state.x[sim.av_rows, sim.av_cols] < warmup_end
-        sim.step(cmd, as_human)
+        commanded |= control_step(sim, controller, warmup_end)
         if changer is not None:
             cuts += np.asarray(changer.apply(sim))
         rec.record(sim)
     metrics = score(rec, warmup_end=warmup_end, av_controlled=commanded)
     metrics.update(cut_ins=int(cuts[0]), cut_outs=int(cuts[1]))
     return RunResult(drive.name, metrics, rec, (int(cuts[0]), int(cuts[1])))
+
+
+def control_step(sim: Simulator, controller: Controller, warmup_end: float) -> bool:
+    """One step of ``sim`` under ``controller``: an AV behind ``warmup_end`` (m) drives as a human; whether the
+    controller commanded the AVs."""
+    cmd = controller.act(sim)
+    as_human = None if cmd is None else sim.state.x[sim.av_rows, sim.av_cols] < warmup_end
+    sim.step(cmd, as_human)
+    return cmd is not None
 
 
 BASELINE_CACHE_SIZE = 256

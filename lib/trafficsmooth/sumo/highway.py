@@ -28,11 +28,9 @@ from __future__ import annotations
 
 import tempfile
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -41,7 +39,7 @@ from ..sim.idm import DEFAULT_IDM, IDMParams, idm_accel, idm_params
 from ..sim.safety import AV_MAX_SPEED, GapClosing, av_wrapped_accel, safe_speed
 from ..sim.simulator import AV, HUMAN, LEADER, VEHICLE_LENGTH, Platoon, Simulator, initial_state
 from . import SumoError
-from .network import EDGE, ROAD_MARGIN, require_sumo, sumo_arguments, vehicle_types, write_network
+from .network import ROAD_MARGIN, require_sumo, sumo_arguments, write_network, write_routes
 
 LEADER_MODES = ("shifted", "drives")
 DEFAULT_LC2013: dict[str, float] = {"lcStrategic": 1.0, "lcCooperative": 1.0, "lcSpeedGain": 1.0,
@@ -191,25 +189,6 @@ def av_next_speeds(view: HighwayView, accel: np.ndarray | None, as_human: np.nda
     return np.maximum(np.minimum(v + acc * view.dt, safe), 0.0)
 
 
-def write_highway_routes(folder: Path, kinds: np.ndarray, lanes: np.ndarray, pos: np.ndarray, speed: np.ndarray,
-                         idm: IDMParams, dt: float, lane_change: Mapping[str, float]) -> Path:
-    """The route file: the vehicle types (humans with LC2013 ``lane_change``), one route, one vehicle per id at its
-    lane, lane position and speed, all departing at t = 0 unchecked."""
-    types = vehicle_types(idm, dt)
-    lc = " ".join(f"{k}={quoteattr(repr(float(v)))}" for k, v in lane_change.items())
-    types = types.replace('<vType id="human" ', f'<vType id="human" laneChangeModel="LC2013" {lc} ', 1)
-    type_of = {LEADER: "leader", AV: "av"}
-    lines = ["<routes>", types, f'    <route id="r" edges="{EDGE}"/>']
-    for i, (kind, lane, p, s) in enumerate(zip(kinds, lanes, pos, speed, strict=True)):
-        lines.append(f'    <vehicle id="v{i}" type="{type_of.get(int(kind), "human")}" route="r" depart="0" '
-                     f'departLane="{int(lane)}" departPos={quoteattr(repr(float(p)))} '
-                     f'departSpeed={quoteattr(repr(float(s)))} insertionChecks="none"/>')
-    lines.append("</routes>\n")
-    path = Path(folder) / "highway.rou.xml"
-    path.write_text("\n".join(lines))
-    return path
-
-
 def start_layout(job: HighwayJob, idm: IDMParams, leader_v0: np.ndarray, x0: float):
     """(kinds, lanes, x, v) of every vehicle id: each lane's leader then its followers, lane by lane."""
     platoon = Platoon.build(job.n_per_lane, av_every=job.av_every)
@@ -241,7 +220,8 @@ def run_highway(job: HighwayJob, controller: Any) -> HighwayRecord:
     tmp = tempfile.TemporaryDirectory(prefix="trafficsmooth-highway-")
     try:
         net = write_network(Path(tmp.name), length, lanes=job.lanes)
-        routes = write_highway_routes(Path(tmp.name), kinds, lanes0, xs + offset, vs, idm, DT, dict(job.lane_change))
+        routes = write_routes(Path(tmp.name), kinds, xs + offset, vs, idm, DT, lanes=lanes0,
+                              lane_change=dict(job.lane_change), name="highway.rou.xml")
         args = sumo_arguments(net, routes, DT)
         args[args.index("--seed") + 1] = str(int(job.seed))
         args += ["--lanechange.duration", "0"]

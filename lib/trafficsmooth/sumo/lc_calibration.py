@@ -19,9 +19,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import multiprocessing
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -36,6 +34,7 @@ from ..sim.lanes import load_lane_change_params
 from ..sim.simulator import EMPTY, LEADER, Platoon
 from .highway import DEFAULT_LC2013, HighwayJob, run_highway
 from .highway_metrics import score_highway, vehicle_hours
+from .runner import in_processes
 
 CALIBRATED_FILE = DATA_DIR / "sumo_lc2013_calibrated.json"
 GRID: dict[str, tuple[float, ...]] = {"lcSpeedGain": (2.0, 4.0, 7.0), "lcAssertive": (1.5, 3.0)}
@@ -99,8 +98,7 @@ def calibrate(n_per_lane: int = 70, n_steps: int | None = None, workers: int = 1
     points = [dict(zip(names, values, strict=True)) for values in itertools.product(*grid.values())]
     base = HighwayJob(drives[0], n_per_lane=n_per_lane, n_steps=n_steps, data_root=data_root)
     jobs = [replace(base, drive=d, lane_change=tuple({**DEFAULT_LC2013, **p}.items())) for p in points for d in drives]
-    with ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(_run, jobs))
+    results = list(in_processes(_run, jobs, workers))
     rows = []
     for n, point in enumerate(points):
         rs = results[n * len(drives): (n + 1) * len(drives)]

@@ -12,15 +12,12 @@ vehicle-hour, collisions (all, with an AV as the follower, with a human as the f
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from tqdm.auto import tqdm
 
 from ..common.paths import MODELS_DIR
 from ..data.drives import eval_drive, load_drive
@@ -29,7 +26,8 @@ from ..evaluation.jobs import models_idm_set
 from .highway import HighwayJob, HighwayRecord, run_highway
 from .highway_metrics import score_highway
 from .lc_calibration import calibrated_lane_change
-from .table import rows_by_drive
+from .runner import in_processes
+from .table import tabulate_by_drive
 
 MULTILANE_COLUMNS = ("index", "drive", "controller", "seed", "penetration_pct", "av_every", "leaders", "shift_s",
                      "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct", "cut_ins_per_av_h",
@@ -88,8 +86,7 @@ def drive_jobs(spec: MultilaneSpec, index: int) -> list[HighwayJob]:
 
 def run_scored(job: HighwayJob) -> dict[str, Any]:
     """Run and score one job in this process (a worker's: one SUMO simulation per process)."""
-    extra = {"data_root": job.data_root} if job.controller != "idm" else {}
-    rec = run_highway(job, make_controller(job.controller, job.model, **extra))
+    rec = _record_worker(job)
     return score_highway(rec, job.warmup_end) | {"wall_s": rec.wall["total"]}
 
 
@@ -121,21 +118,9 @@ def multilane_rows(index: int, jobs: list[HighwayJob], results: list[dict[str, A
 def multilane_table(spec: MultilaneSpec, stem: str | os.PathLike, workers: int = 1,
                     progress: bool = True) -> pd.DataFrame:
     """Every row of ``spec`` (columns :data:`MULTILANE_COLUMNS`), drive by drive with resume."""
-    per_drive = len(drive_jobs(spec, spec.drives[0]))
-    bar = tqdm(total=len(spec.drives) * per_drive, desc="SUMO multi-lane runs", disable=not progress)
-    context = multiprocessing.get_context("spawn")
-
-    def run_drive(index: int) -> list[dict]:
-        jobs = drive_jobs(spec, index)
-        results = []
-        with ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=context) as pool:
-            for r in pool.map(run_scored, jobs):
-                results.append(r)
-                bar.update()
-        return multilane_rows(index, jobs, results)
-
-    rows = rows_by_drive(spec.record(), spec.drives, stem, run_drive)
-    bar.close()
+    rows = tabulate_by_drive(spec.record(), spec.drives, stem, lambda i: drive_jobs(spec, i),
+                             lambda jobs: in_processes(run_scored, jobs, workers), multilane_rows,
+                             "SUMO multi-lane runs", progress)
     return pd.DataFrame(rows, columns=list(MULTILANE_COLUMNS))
 
 
@@ -157,5 +142,4 @@ def _record_worker(job: HighwayJob) -> HighwayRecord:
 
 def run_record(job: HighwayJob) -> HighwayRecord:
     """The record of one multi-lane run, made in a worker process (libsumo holds one simulation per process)."""
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return pool.submit(_record_worker, job).result()
+    return next(in_processes(_record_worker, [job]))

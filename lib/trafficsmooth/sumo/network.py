@@ -22,7 +22,7 @@ import contextlib
 import io
 import os
 import subprocess
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -134,17 +134,24 @@ def vehicle_ids(n: int) -> list[str]:
 
 
 def write_routes(folder: Path, kinds: Sequence[int], positions: np.ndarray, speeds: np.ndarray, idm: IDMParams,
-                 dt: float) -> Path:
-    """The route file: the vehicle types, one route over the road and one vehicle per slot (leader first) at lane
-    position ``positions`` (m, fronts) and speed ``speeds`` (m/s), all departing at t = 0 unchecked."""
+                 dt: float, lanes: Sequence[int] | None = None, lane_change: Mapping[str, float] | None = None,
+                 name: str = "platoon.rou.xml") -> Path:
+    """The route file ``name``: the vehicle types, one route over the road and one vehicle per slot (leader first)
+    at lane position ``positions`` (m, fronts) and speed ``speeds`` (m/s), in lane ``lanes`` (default 0), all
+    departing at t = 0 unchecked. ``lane_change``: LC2013 parameters of the humans (the multi-lane highway)."""
     ids = vehicle_ids(len(kinds))
-    lines = ["<routes>", vehicle_types(idm, dt), f'    <route id="r" edges="{EDGE}"/>']
-    for vid, kind, pos, speed in zip(ids, kinds, positions, speeds, strict=True):
+    types = vehicle_types(idm, dt)
+    if lane_change is not None:
+        lc = " ".join(f"{k}={quoteattr(repr(float(v)))}" for k, v in lane_change.items())
+        types = types.replace('<vType id="human" ', f'<vType id="human" laneChangeModel="LC2013" {lc} ', 1)
+    lanes = [0] * len(kinds) if lanes is None else lanes
+    lines = ["<routes>", types, f'    <route id="r" edges="{EDGE}"/>']
+    for vid, kind, lane, pos, speed in zip(ids, kinds, lanes, positions, speeds, strict=True):
         lines.append(f'    <vehicle id="{vid}" type="{TYPE_OF_KIND.get(int(kind), "human")}" route="r" depart="0" '
-                     f'departLane="0" departPos={quoteattr(repr(float(pos)))} '
+                     f'departLane="{int(lane)}" departPos={quoteattr(repr(float(pos)))} '
                      f'departSpeed={quoteattr(repr(float(speed)))} insertionChecks="none"/>')
     lines.append("</routes>\n")
-    path = Path(folder) / "platoon.rou.xml"
+    path = Path(folder) / name
     path.write_text("\n".join(lines))
     return path
 

@@ -14,14 +14,15 @@ from __future__ import annotations
 
 import multiprocessing
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
 from ..data.drives import Drive
-from ..evaluation.evaluate import make_controller, simulate
+from ..evaluation.evaluate import control_step, make_controller, simulate
 from ..evaluation.metrics import WARMUP_END, Recorder
 from ..sim.idm import DEFAULT_IDM
 from ..sim.simulator import LeaderSchedule, Platoon
@@ -29,6 +30,8 @@ from . import SumoError
 from .network import require_sumo
 
 ENGINES = ("project", "sumo")
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 @dataclass(frozen=True)
@@ -85,12 +88,7 @@ def drive_loop(sim, controller, n_steps: int, warmup_end: float) -> tuple[Record
     rec = Recorder(sim, n_steps)
     commanded = False
     for _ in range(n_steps):
-        cmd = controller.act(sim)
-        as_human = None
-        if cmd is not None:
-            commanded = True
-            as_human = sim.state.x[sim.av_rows, sim.av_cols] < warmup_end
-        sim.step(cmd, as_human)
+        commanded |= control_step(sim, controller, warmup_end)
         rec.record(sim)
     return rec, commanded
 
@@ -127,17 +125,22 @@ def _worker(job: Job) -> EngineRun:
                         f"{type(e).__name__}: {e}") from None
 
 
+def in_processes(fn: Callable[[T], R], items: Sequence[T], n_workers: int = 1) -> Iterator[R]:
+    """``fn`` of every item in ``n_workers`` spawn processes (libsumo holds one simulation per process, so each
+    SUMO run needs its own); the results in the items' order."""
+    if not items:
+        return
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=max(1, min(int(n_workers), len(items))), mp_context=context) as pool:
+        yield from pool.map(fn, items)
+
+
 def run_sumo_jobs(jobs: Sequence[Job], n_workers: int = 1) -> Iterator[EngineRun]:
     """Run every job in ``n_workers`` spawn processes (one simulation at a time in each); yield the results in the
     jobs' order."""
-    if not jobs:
-        return
-    require_sumo()
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=max(1, min(int(n_workers), len(jobs))), mp_context=context) as pool:
-        futures = [pool.submit(_worker, job) for job in jobs]
-        for f in futures:
-            yield f.result()
+    if jobs:
+        require_sumo()
+    yield from in_processes(_worker, jobs, n_workers)
 
 
 def max_abs(a: np.ndarray) -> float:

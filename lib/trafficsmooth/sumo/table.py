@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -165,22 +165,34 @@ def rows_by_drive(record: dict, drives: Sequence[int], stem: str | os.PathLike,
     return [r for i in drives for r in done[i]]
 
 
+def tabulate_by_drive(record: dict, drives: Sequence[int], stem: str | os.PathLike,
+                      jobs_of: Callable[[int], list], run: Callable[[list], Iterable],
+                      rows_of: Callable[[int, list, list], list[dict]], desc: str, progress: bool = True) -> list[dict]:
+    """The rows of every drive (:func:`rows_by_drive`, with resume): ``rows_of(index, jobs, results)`` of the
+    results of ``run(jobs_of(index))``, with one progress bar over every job."""
+    bar = tqdm(total=len(drives) * len(jobs_of(drives[0])), desc=desc, disable=not progress)
+
+    def run_drive(index: int) -> list[dict]:
+        jobs = jobs_of(index)
+        results = []
+        for r in run(jobs):
+            results.append(r)
+            bar.update()
+        return rows_of(index, jobs, results)
+
+    try:
+        return rows_by_drive(record, drives, stem, run_drive)
+    finally:
+        bar.close()
+
+
 def crosscheck_table(spec: TableSpec, stem: str | os.PathLike, workers: int = 1,
                      progress: bool = True) -> pd.DataFrame:
     """Every row of :class:`TableSpec` (columns :data:`TABLE_COLUMNS`), drive by drive, resuming from
     ``<stem>.partial.jsonl`` (module docstring); the caller saves the table and removes the partial file."""
-    bar = tqdm(total=len(spec.drives) * len(drive_jobs(spec, spec.drives[0])), desc="SUMO cross-check runs",
-               disable=not progress)
-
-    def run_drive(index: int) -> list[dict]:
-        runs = []
-        for run in run_sumo_jobs(drive_jobs(spec, index), workers):
-            runs.append(run)
-            bar.update()
-        return crosscheck_rows(spec, index, runs)
-
-    rows = rows_by_drive(spec.record(), spec.drives, stem, run_drive)
-    bar.close()
+    rows = tabulate_by_drive(spec.record(), spec.drives, stem, lambda i: drive_jobs(spec, i),
+                             lambda jobs: run_sumo_jobs(jobs, workers),
+                             lambda i, _, runs: crosscheck_rows(spec, i, runs), "SUMO cross-check runs", progress)
     return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
 
 

@@ -127,12 +127,7 @@ plt.show()
 
 # %%
 with plots.figure(plots.DOUBLE_COLUMN, 2.8, ncols=2, sharey=True, squeeze=False) as (fig, axes):
-    for ax, pct in zip(axes[0], (4.0, 10.0), strict=True):
-        sumo_plots.gain_bars(ax, CROSSCHECK, pct)
-        ax.set_title(f"{pct:.0f} % AVs, one lane, no lane changes", loc="left")
-    axes[0, 1].tick_params(labelleft=False)  # the shared axis is labelled once, on the left
-    axes[0, 1].set_ylabel("")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles, labels = sumo_plots.penetration_panels(axes[0], CROSSCHECK, "{:.0f} % AVs, one lane, no lane changes")
     fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
     fig.tight_layout(rect=(0, 0.16, 1, 1))
     outputs.save_figure(fig, out_dir / "sumo_validation_gains",
@@ -171,18 +166,13 @@ if table1_file.is_file():
     t1 = pd.read_csv(table1_file)
     table1 = t1[t1["lane_changes"] == "calibrated"]
 with plots.figure(plots.DOUBLE_COLUMN, 2.8, ncols=2, sharey=True, squeeze=False) as (fig, axes):
-    for ax, pct in zip(axes[0], (4.0, 10.0), strict=True):
-        sumo_plots.gain_bars(ax, MULTILANE, pct, controllers=("rl", "fs"),
-                             engines=(("mpg_gain_pct", "SUMO 3 lanes"),))
-        if table1 is not None:
-            sel = table1[table1["av_every"] == round(100 / pct)].groupby("drive_index")["mpg_gain_pct"].mean()
-            drives = sorted(MULTILANE["index"].unique())
-            ax.plot(range(len(drives)), sel.reindex(drives).to_numpy(), "kD", ms=3.5,
-                    label="RL, Table I with calibrated lane changes (project)")
-        ax.set_title(f"{pct:.0f} % AVs per lane, SUMO's lane changes", loc="left")
-    axes[0, 1].tick_params(labelleft=False)
-    axes[0, 1].set_ylabel("")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    markers = None if table1 is None else {
+        pct: table1[table1["av_every"] == round(100 / pct)].groupby("drive_index")["mpg_gain_pct"].mean()
+        for pct in (4.0, 10.0)}
+    handles, labels = sumo_plots.penetration_panels(
+        axes[0], MULTILANE, "{:.0f} % AVs per lane, SUMO's lane changes", markers=markers,
+        marker_label="RL, Table I with calibrated lane changes (project)", controllers=("rl", "fs"),
+        engines=(("mpg_gain_pct", "SUMO 3 lanes"),))
     fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     outputs.save_figure(fig, out_dir / "sumo_validation_multilane",

@@ -88,3 +88,20 @@ def lane_time_space(axes, rec: HighwayRecord, vmax: float = 35.0, av_marker_ever
         ax.scatter(tt[ok], xa[ok] * 1e-3, s=0.6, color="black", lw=0, zorder=5, rasterized=True)
         ax.set_title(f"lane {lane}", fontsize=FONT_SIZE)
     return lc
+
+
+def penetration_panels(axes, table: pd.DataFrame, title: str, penetrations: Sequence[float] = (4.0, 10.0),
+                       markers: Mapping[float, pd.Series] | None = None, marker_label: str = "", **bar_kwargs):
+    """:func:`gain_bars` of ``table`` at each penetration (%) on ``axes`` (one per penetration, sharing the gain
+    axis, labelled once on the left), titled ``title.format(pct)``; ``markers``: per penetration, a value per
+    drive index drawn as black diamonds (``marker_label``). Returns the first panel's legend (handles, labels)."""
+    for ax, pct in zip(axes, penetrations, strict=True):
+        gain_bars(ax, table, pct, **bar_kwargs)
+        if markers is not None and pct in markers:
+            drives = sorted(table["index"].unique())
+            ax.plot(range(len(drives)), markers[pct].reindex(drives).to_numpy(), "kD", ms=3.5, label=marker_label)
+        ax.set_title(title.format(pct), loc="left")
+    for ax in axes[1:]:
+        ax.tick_params(labelleft=False)
+        ax.set_ylabel("")
+    return axes[0].get_legend_handles_labels()

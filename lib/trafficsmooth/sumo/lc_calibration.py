@@ -122,7 +122,7 @@ def calibrate(n_per_lane: int = 70, n_steps: int | None = None, workers: int = 1
 
 
 def calibrated_lane_change(path: str | Path = CALIBRATED_FILE) -> tuple[tuple[str, float], ...]:
-    """The fitted LC2013 parameters (SUMO's defaults, with a note, when the fit has not been run)."""
+    """The fitted LC2013 parameters; SUMO's defaults (:data:`DEFAULT_LC2013`) when the fit has not been run."""
     p = Path(path)
     if not p.is_file():
         return tuple(DEFAULT_LC2013.items())

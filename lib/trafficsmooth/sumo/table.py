@@ -129,10 +129,6 @@ def crosscheck_rows(spec: TableSpec, index: int, runs: Sequence[EngineRun]) -> l
     return rows
 
 
-def _partial(stem: Path) -> Path:
-    return stem.with_name(stem.name + ".partial.jsonl")
-
-
 def _done_drives(path: Path, record: dict) -> dict[int, list[dict]]:
     """The rows of the drives a former run of the same spec finished (none when the file is another spec's)."""
     if not path.is_file():
@@ -151,7 +147,7 @@ def rows_by_drive(record: dict, drives: Sequence[int], stem: str | os.PathLike,
                   run_drive: Callable[[int], list[dict]]) -> list[dict]:
     """``run_drive(index)`` for every drive not already in ``<stem>.partial.jsonl`` of the same spec ``record``,
     each drive's rows appended there as it finishes (an interrupted run resumes); every drive's rows in order."""
-    partial = _partial(Path(stem))
+    partial = partial_path(stem)
     done = _done_drives(partial, record)
     if not done:
         partial.parent.mkdir(parents=True, exist_ok=True)
@@ -214,8 +210,9 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def partial_path(stem: str | os.PathLike) -> Path:
-    """Where :func:`crosscheck_table` keeps the finished drives of an unfinished run."""
-    return _partial(Path(stem))
+    """Where :func:`rows_by_drive` keeps the finished drives of an unfinished run: ``<stem>.partial.jsonl``."""
+    stem = Path(stem)
+    return stem.with_name(stem.name + ".partial.jsonl")
 
 
 

@@ -226,9 +226,9 @@ $(FIG)/generalisation_noplanner.png: $(NOPLANNER_MODELS) $(NB)/generalisation.ip
 	$(call run_nb,generalisation,generalisation_noplanner,-p seeds "$(wordlist 1,2,$(ABLATION_SEEDS))" -p speed_planner False -p suffix _noplanner)
 
 # ---- lane-change randomness (the named variant lc_seeds): Table I's "w/ LC" cells over several lane-change seeds
-$(call output,lane_change_seeds,$(FIG)/lane_change_seeds.png,lane_change_seeds)
+$(call output,lane_change_seeds,$(FIG)/lane_change_seeds.png,lane_change_seeds table1_lc_percentiles)
 $(FIG)/lane_change_seeds.png: $(PLANNER_MODELS) $(NB)/lane_change_seeds.ipynb $(call nb_lib,lane_change_seeds) | $(STAMP)
-	$(call run_nb,lane_change_seeds,lane_change_seeds,-p seeds "$(SWEEP_SEEDS)")
+	$(call run_nb,lane_change_seeds,lane_change_seeds,-p seeds "$(SEEDS)")
 
 # ---- synthetic INRIX against the real INRIX of the 11 drives that have it (the table behind SyntheticParams) ----
 $(call output,,$(FIG)/synthetic_inrix_rmse.csv,synthetic_inrix_rmse)

@@ -25,7 +25,8 @@
 #
 # Outputs (in `out_dir`): `lane_change_seeds_runs` (every run), `lane_change_seeds` (per drive × penetration:
 # the mean over model and lane-change seeds, the std across lane-change seeds and across model seeds, the
-# default protocol's value, the paper's; CSV + MD + JSON) and the figure `lane_change_seeds` (per cell, each
+# default protocol's value, the paper's; CSV + MD + JSON), `table1_lc_percentiles` (per cell, where the paper's
+# value falls among the runs) and the figure `lane_change_seeds` (per cell, each
 # lane-change seed's mean over model seeds as a dot, the paper as a red cross).
 #
 # Run it from the repository root with `make figures`, or alone with
@@ -38,13 +39,14 @@ out_dir = "../figures"  # figures and tables; relative paths start at notebooks/
 models_dir = "../models"  # <models_dir>/planner_seed<N>/model.zip; smoke + this default: <out_dir>/smoke_models
 data_root = None  # I-24 data folder; None: $I24_DATA, else ../shared/data/i24
 seed = 0  # the default protocol's lane-change seed (Table I's), reported beside the variant
-lc_seeds = [0, 1, 2, 3, 4]  # lane-change seeds of the variant (smoke: first 2)
-seeds = [0, 1]  # model seeds (planner policies); smoke: first 2
+lc_seeds = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]  # lane-change seeds of the variant (smoke: first 2)
+seeds = [0, 1, 2, 3]  # model seeds (planner policies); smoke: first 2
 drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
 av_every = [10, 25]  # AV spacings: 10 for 10 %, 25 for 4 %
 lane_changes = "paper"  # lane-change coefficient set: "paper", "calibrated" or a JSON file
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
+workers = 2  # worker processes for the runs (smoke: 1)
 
 # %%
 from trafficsmooth.notebook import spec
@@ -58,7 +60,8 @@ NB = start("lane_change_seeds", globals(), {
     "lane_changes": spec.lane_changes(optional=False),
     "n_vehicles": spec.integer(2, 2000),
     "n_steps": spec.integer(10, optional=True),
-}, models="seeds", cut=("seeds", "n_vehicles", "n_steps"), many_runs=True)
+    "workers": spec.integer(1, 64),
+}, models="seeds", cut=("seeds", "n_vehicles", "n_steps", "workers"), many_runs=True)
 
 # %%
 import matplotlib.pyplot as plt
@@ -81,7 +84,8 @@ print(f"models {list(TAGS)}; lane-change seeds {LC_SEEDS} (default protocol: {se
 
 # %%
 runs = pd.concat([table1.table1(MODEL_PATHS, drives, av_every, [lane_changes], n_vehicles=N_VEHICLES,
-                                n_steps=STEPS, seed=s, data_root=DATA_ROOT) for s in LC_SEEDS], ignore_index=True)
+                                n_steps=STEPS, seed=s, data_root=DATA_ROOT, workers=NB.effective.workers)
+                  for s in LC_SEEDS], ignore_index=True)
 REC = NB.record([eval_drive(i) for i in drives], models=TAGS,
                 effective=dict(seeds=SEEDS, lc_seeds=LC_SEEDS, n_vehicles=N_VEHICLES, n_steps=STEPS))
 outputs.save_table(runs, out_dir / "lane_change_seeds_runs", REC)
@@ -91,6 +95,20 @@ display(summary.round(2))
 wider = summary[summary["std_across_lc_seeds"] > summary["std_across_model_seeds"]]
 print(f"{len(wider)} of {len(summary)} cells vary more across lane-change seeds than across model seeds; largest "
       f"shift of a cell's mean from the default protocol: {summary['mean_minus_default_pp'].abs().max():.2f} pp")
+
+# %% [markdown]
+# Where the paper's value falls among the runs of each cell (every lane-change seed x model seed): its
+# percentile (the share of runs below it, a tie counted half; 0: below every run, 100: above every run), with
+# the runs' 5th, 50th and 95th percentiles (`table1_lc_percentiles`, issue 24 item 6).
+
+# %%
+percentiles = table1.lane_change_percentiles(runs)
+outputs.save_table(percentiles, out_dir / "table1_lc_percentiles", REC)
+display(percentiles.round(2))
+inside = percentiles["paper_percentile"].between(5, 95)
+print(f"the paper's value lies between the 5th and 95th percentile of the runs in {int(inside.sum())} of "
+      f"{len(percentiles)} cells; below every run in {int((percentiles['paper_percentile'] == 0).sum())}, above "
+      f"every run in {int((percentiles['paper_percentile'] == 100).sum())}")
 
 # %%
 labels, values, paper = table1.lane_change_seed_dots(runs)

@@ -65,7 +65,7 @@ EXPECTED: dict[str, list[str]] = {
     + _files("generalisation_weakest", TAB),
     "speed_planner": _files("speed_planner_drives", FIG) + _files("synthetic_vs_real_inrix", FIG),
     "lane_change_seeds": _files("lane_change_seeds", FIG) + _files("lane_change_seeds", TAB)
-    + _files("lane_change_seeds_runs", TAB),
+    + _files("lane_change_seeds_runs", TAB) + _files("table1_lc_percentiles", TAB),
 }
 USES_MODELS = {"train", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg", "smoothing",
                "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation",
@@ -509,6 +509,23 @@ def test_lane_change_seed_spread_by_hand():
     assert (out.n_lc_seeds, out.n_model_seeds, out.paper_mpg_gain_pct) == (3, 2, 15.4)
     labels, values, paper = table1.lane_change_seed_dots(pd.DataFrame(rows))
     assert labels == ["6 · 4% w/ LC"] and list(values[labels[0]]) == [10.5, 12.5, 14.5] and paper[labels[0]] == 15.4
+
+
+def test_lane_change_percentiles_by_hand():
+    from trafficsmooth.studies import table1
+
+    # one cell of 6 runs: gains 10, 11, 12, 13, 14, 15; the paper's 12 ties one run and is above two
+    rows = [dict(drive_index=6, av_every=25, lane_changes="paper", model_seed=m, lc_seed=c,
+                 mpg_gain_pct=10 + m + 2 * c, paper_mpg_gain_pct=12.0) for m in (0, 1) for c in (0, 1, 2)]
+    out = table1.lane_change_percentiles(pd.DataFrame(rows))
+    assert list(out.columns) == list(table1.LC_PERCENTILE_COLUMNS) and len(out) == 1
+    r = out.iloc[0]
+    assert (r["index"], r.penetration_pct, r.n_runs, r.n_lc_seeds, r.n_model_seeds) == (6, 4.0, 6, 3, 2)
+    assert r.paper_percentile == pytest.approx(100 * 2.5 / 6)  # 2 below, 1 tie counted half
+    assert r.mean_pct == pytest.approx(12.5) and r.p50_pct == pytest.approx(12.5)
+    assert r.p05_pct == pytest.approx(10.25) and r.p95_pct == pytest.approx(14.75)  # linear: 10 + 0.25, 15 - 0.25
+    rows = [dict(row, paper_mpg_gain_pct=20.0) for row in rows]
+    assert table1.lane_change_percentiles(pd.DataFrame(rows)).iloc[0].paper_percentile == 100.0
 
 
 def test_planner_ablation_inputs_are_checked(tmp_path):

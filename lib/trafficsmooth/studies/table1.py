@@ -261,6 +261,31 @@ def lane_change_seed_spread(runs: pd.DataFrame, default_lc_seed: int = 0) -> pd.
     return pd.DataFrame(rows)
 
 
+LC_PERCENTILE_COLUMNS = ("index", "penetration_pct", "lane_changes", "n_runs", "n_lc_seeds", "n_model_seeds",
+                         "mean_pct", "p05_pct", "p50_pct", "p95_pct", "paper_pct", "paper_percentile")
+"""Columns of :func:`lane_change_percentiles` (``figures/table1_lc_percentiles.csv``)."""
+
+
+def lane_change_percentiles(runs: pd.DataFrame) -> pd.DataFrame:
+    """Where the paper's value falls in each "w/ LC" cell's distribution of runs (every lane-change seed x model
+    seed, column ``lc_seed`` and ``model_seed``): :data:`LC_PERCENTILE_COLUMNS`, one row per (drive,
+    penetration, lane-change set). ``paper_percentile`` is the share (%) of runs whose gain is below the paper's,
+    counting a tie as half (the mid-rank percentile: 0 below every run, 100 above every run); ``p05_pct``,
+    ``p50_pct`` and ``p95_pct`` are the runs' 5th, 50th and 95th percentiles (linear interpolation)."""
+    rows = []
+    for (i, k, lc), cell in runs.groupby(["drive_index", "av_every", "lane_changes"], sort=True):
+        gains = cell["mpg_gain_pct"].to_numpy(dtype=float)
+        paper = float(cell["paper_mpg_gain_pct"].iloc[0])
+        below, ties = float(np.sum(gains < paper)), float(np.sum(gains == paper))
+        p05, p50, p95 = np.percentile(gains, [5, 50, 95])
+        rows.append({"index": int(i), "penetration_pct": round(100.0 / int(k), 1), "lane_changes": lc,
+                     "n_runs": int(gains.size), "n_lc_seeds": int(cell["lc_seed"].nunique()),
+                     "n_model_seeds": int(cell["model_seed"].nunique()), "mean_pct": float(gains.mean()),
+                     "p05_pct": float(p05), "p50_pct": float(p50), "p95_pct": float(p95), "paper_pct": paper,
+                     "paper_percentile": 100.0 * (below + 0.5 * ties) / gains.size})
+    return pd.DataFrame(rows, columns=list(LC_PERCENTILE_COLUMNS))
+
+
 def lane_change_seed_dots(runs: pd.DataFrame) -> tuple[list[str], dict, dict]:
     """Cells as labels ("6 · 4% w/ LC"), per cell the mean gain of each lane-change seed over model seeds,
     and the paper's value: the inputs of :func:`trafficsmooth.viz.study_plots.table1_dots`."""

@@ -28,7 +28,10 @@
 # Evaluations are cached per configuration in `out_dir/fidelity/<configuration>/` (keyed by the models'
 # checksums), so a rerun only evaluates what changed. The start gaps of the *evaluation* platoon are a
 # convention the paper does not state: by default the IDM equilibrium; the configurations in
-# `eval_spawn_authors` are also evaluated with the authors' spawn rule, as separate rows.
+# `eval_spawn_authors` are also evaluated with the authors' spawn rule, as separate rows; those in `eval_idm`
+# (configuration: IDM set) with humans of another IDM set (the default models with the paper18 set, issue 24 item
+# 4), as separate rows too. A configuration trained with bounds on every follower's acceleration (`human_accel`,
+# the authors' whole ITSC setup) is evaluated with the same bounds.
 #
 # Outputs: `fidelity_grid` (one row per configuration), `fidelity_cells` (every cell of every configuration,
 # both MPG definitions), `fidelity_table1_dots` (Table I as a dot plot per configuration) and
@@ -46,6 +49,7 @@ seed = 0  # random seed of the lane changes (the same for the RL platoon and its
 grid = "../grids/fidelity.toml"  # the grid file
 configurations = None  # evaluate only these configuration names (a list); None: every one with models
 eval_spawn_authors = ["spawn_authors"]  # also evaluate these with the authors' start gaps in evaluation
+eval_idm = {"spawn_authors": "paper18"}  # also evaluate these configurations with humans of this IDM set
 n_vehicles = 200  # followers behind the trajectory leader (smoke: 40)
 n_steps = None  # simulate only the first N steps of each drive; None: whole drives (smoke: 500)
 
@@ -79,10 +83,20 @@ def _names(name, value, checked):
     return list(value)
 
 
+def _eval_idm(name, value, checked):
+    from trafficsmooth.sim.idm import IDM_SETS
+
+    if not isinstance(value, dict) or not all(isinstance(k, str) and v in IDM_SETS for k, v in value.items()):
+        raise spec.ParameterError(f"{name}: expected {{configuration: IDM set}} with sets of {sorted(IDM_SETS)}, "
+                                  f"got {value!r}")
+    return dict(value)
+
+
 NB = start("fidelity", globals(), {
     "grid": _grid,
     "configurations": _configurations,
     "eval_spawn_authors": _names,
+    "eval_idm": _eval_idm,
     "n_vehicles": spec.integer(2, 2000),
     "n_steps": spec.integer(10, optional=True),
 }, cut=("n_vehicles", "n_steps"), many_runs=True)
@@ -107,7 +121,7 @@ if smoke and CONFIGS is None:
     CONFIGS = [c.name for c in GRID.configs if c.finished_models(DATA_ROOT)][:1]
 runs, smoothing, summary = fidelity.evaluate_grid(GRID, out_dir / "fidelity", DATA_ROOT, n_vehicles=N_VEHICLES,
                                                   n_steps=STEPS, configs=CONFIGS, lc_seed=seed,
-                                                  eval_spawn_authors=eval_spawn_authors)
+                                                  eval_spawn_authors=eval_spawn_authors, eval_idm=eval_idm)
 if summary.empty:
     raise RuntimeError(f"no configuration of {grid} has a finished model; train with "
                        f"python -m trafficsmooth.grid train {grid}")
@@ -145,6 +159,13 @@ plt.show()
 # Speed standard deviation of the trajectory leader and of each AV over the window where all AVs are
 # controlled, mean over seeds, one line per configuration; the all-IDM platoon's vehicles at the same slots
 # in grey.
+#
+# Each configuration is measured over its own window: it starts when every AV of that configuration's runs is
+# at x >= 0 (and so controlled) and ends with the shortest run, and platoons that start differently (start gaps,
+# IDM set) reach x >= 0 at different times. So the trajectory leader's own std, the first point, differs between
+# lines (about 6.5 against 7.4 m/s on drive 6): the lines measure different parts of the drive. Compare the steps
+# along one line, not the levels of two lines; the lagged measure of `smoothing.ipynb` compares every vehicle
+# over one part of the drive.
 
 # %%
 with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
@@ -161,6 +182,8 @@ with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
             ax.set_xticks(np.arange(len(table)), ["leader"] + [str(i) for i in range(1, len(table))])
     ax.set_xlabel("Trajectory leader, then AV number in platoon order (drive 6, 4 %)")
     ax.set_ylabel("Speed std (m/s)")
+    ax.set_title("each configuration over its own window (from when all its AVs are controlled): "
+                 "levels differ between lines, the leader's too", fontsize=7)
     ax.set_ylim(bottom=0)
     ax.grid(True)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)

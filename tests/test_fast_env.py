@@ -25,6 +25,11 @@ CASES = [
     dict(spawn="authors", gap_closing=GapClosing(accel=1.0), speed_planner=False, idm="itsc"),
     dict(spawn="equilibrium", gap_closing=GapClosing(accel=1.0), speed_planner=False, idm="paper18"),
     dict(spawn="authors", gap_closing=GapClosing(accel=1.5), speed_planner=True),
+    # the authors' whole ITSC setup: followers bounded to [-4, 1.5] m/s^2, the failsafe braking at -4
+    dict(spawn="authors", gap_closing=GapClosing(accel=1.0, failsafe_decel=-4.0), speed_planner=True, idm="itsc",
+         human_accel="authors"),
+    # bounds tight enough to bind on humans and on the AV alike
+    dict(spawn="equilibrium", gap_closing=GapClosing(accel=1.5), speed_planner=False, human_accel="-1,0.5"),
 ]
 
 
@@ -86,6 +91,32 @@ def test_fast_path_matches_the_reference(case):
         wrappers["gap_closing"] += int(np.sum(gap >= gap_closing_threshold(v)))
     assert d1 and "episode_mpg" in i1
     assert wrappers["failsafe"] > 0 and wrappers["gap_closing"] > 0, wrappers
+
+
+@pytest.mark.parametrize("fast_path", [False, True])
+def test_follower_bounds_and_failsafe_braking_hold_in_both_paths(fast_path):
+    """Every follower's acceleration stays in human_accel's bounds, and the failsafe brakes at failsafe_decel; the
+    same episode without bounds goes beyond them (so the check can fail)."""
+    def accels(config):
+        batch = PlatoonBatch(N_ENVS, config, seed=3, fast=fast_path)
+        batch.reset()
+        out, av = [], []
+        for act in episode_actions(np.random.default_rng(3), config.horizon):
+            v, v_lead, gap = batch._av_state()[:3]
+            batch.step(act)
+            out.append(batch.sim.state.a[:, 1:].copy())
+            av.append((batch.sim.state.a[batch._rows, 1].copy(), gap <= failsafe_threshold(v, v_lead)))
+        return np.array(out), av
+
+    bounded, _ = accels(EnvConfig(speed_planner=False, human_accel="-1,0.5"))
+    assert bounded.min() >= -1.0 - 1e-9 and bounded.max() <= 0.5 + 1e-9
+    free, _ = accels(EnvConfig(speed_planner=False))
+    assert free.min() < -1.0 and free.max() > 0.5
+    _, av = accels(EnvConfig(speed_planner=False, gap_closing=GapClosing(failsafe_decel=-4.0)))
+    fired = [(a[hit], a[~hit]) for a, hit in av if hit.any()]
+    assert fired, "the failsafe never fired"
+    # a failsafe step brakes at -4 unless the safe-speed bound (or the stop at 0 m/s) asks for more or allows less
+    assert any(np.isclose(a, -4.0).any() for a, _ in fired)
 
 
 def test_vecenv_fast_matches_reference_through_auto_reset():
@@ -272,7 +303,24 @@ def test_a_checkpoint_from_before_the_human_safe_speed_setting_resumes_the_same(
         expected = batch.step(act)[0]
         batch.restore_episode_state(old)
         np.testing.assert_array_equal(batch.step(act)[0], expected)
-        assert batch._constants.size == fast.C_HUMAN_SAFE_SPEED + 1 and batch.sim.human_safe_speed
+        assert batch._constants.size == fast.constants_array().size and batch.sim.human_safe_speed
+
+
+def test_a_checkpoint_from_before_the_follower_bounds_resumes_the_same():
+    """An episode state saved with 15 kernel constants and a simulator without ``human_accel`` (no bounds and the
+    failsafe at -3 then) resumes as the current code would have continued it."""
+    config = EnvConfig(speed_planner=False, horizon=6)
+    for fast_path in (False, True):
+        batch = PlatoonBatch(N_ENVS, config, seed=2, fast=fast_path)
+        batch.reset()
+        state = batch.episode_state()
+        old = dict(state, _constants=state["_constants"][: fast.C_FAILSAFE_DECEL])
+        del vars(old["sim"])["human_accel"]
+        act = np.full(N_ENVS, 0.5)
+        expected = batch.step(act)[0]
+        batch.restore_episode_state(old)
+        np.testing.assert_array_equal(batch.step(act)[0], expected)
+        assert batch._constants.size == fast.constants_array().size and batch.sim.human_accel is None
 
 
 def test_a_checkpoint_of_a_simulator_with_loose_gap_closing_settings_resumes_the_same():

@@ -96,3 +96,30 @@ def test_a_controller_spec_carries_the_controllers_options():
                           for spec in (slow, jobs.ControllerSpec("acc", options=(("set_speed", 30.0),)))],
                          progress=False)
     assert runs[0].metrics["system_mpg"] != runs[1].metrics["system_mpg"]
+
+
+def test_the_followers_bounds_of_a_set_of_models_come_from_their_sidecars(tmp_path):
+    import json
+
+    from trafficsmooth.evaluation.jobs import models_human_accel
+
+    paths = {}
+    for seed, params in enumerate([{"human_accel": "authors"}, {"human_accel": "authors"}, {}]):
+        folder = tmp_path / f"seed{seed}"
+        folder.mkdir()
+        (folder / "model.json").write_text(json.dumps({"parameters": params}))
+        paths[seed] = folder / "model.zip"
+    assert models_human_accel({0: paths[0], 1: paths[1]}) == "authors"
+    assert models_human_accel({2: paths[2]}) == "none"  # a sidecar from before the setting: no bounds
+    assert models_human_accel({}) == "none"
+    with pytest.raises(ValueError, match=r"different human_accel bounds \['authors', 'none'\]; pass human_accel="):
+        models_human_accel(paths)
+
+
+def test_grid_eval_idm_items_are_parsed_and_checked():
+    from trafficsmooth.studies.grid import _eval_idm
+
+    assert _eval_idm(["spawn_authors=paper18", "control=itsc"]) == {"spawn_authors": "paper18", "control": "itsc"}
+    for bad in ("spawn_authors", "=paper18", "spawn_authors=nope"):
+        with pytest.raises(ValueError, match=f"--eval-idm '{bad}': expected CONFIG=IDM_SET"):
+            _eval_idm([bad])

@@ -78,13 +78,13 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     s = TrainSettings(n_humans=7, horizon=11, action_repeat=3, speed_planner=False, augmented_value=False,
                       episode_end="continuing", idm="itsc", spawn="equilibrium", reward="authors_itsc",
                       gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0, action="acc_set_speed",
-                      acc_time_gap=2.2)
+                      acc_time_gap=2.2, failsafe_decel=-4.0, human_accel="authors")
     assert all(getattr(s, k) != getattr(TrainSettings(), k) for k in episode | set(GAP_CLOSING_PARAMS)), \
         "a setting is left at its default"
     cfg = s.env_config("/some/data")
     assert {k: getattr(cfg, k) for k in episode} == {k: getattr(s, k) for k in episode}
-    # the gap closing, three flat settings of a run (its sidecar, flags, grid keys), is one value in the environment
-    assert cfg.gap_closing == s.gap_closing == GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
+    # the AV wrappers' four flat settings of a run (its sidecar, flags, grid keys) are one value in the environment
+    assert cfg.gap_closing == s.gap_closing == GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0, failsafe_decel=-4.0)
     assert not set(GAP_CLOSING_PARAMS) & {f.name for f in fields(EnvConfig)}
     assert cfg.reward == REWARD_SETS["authors_itsc"] and cfg.data_root == "/some/data"
     assert cfg.n_obs == N_POLICY_OBS < TrainSettings().env_config().n_obs

@@ -70,7 +70,8 @@ def test_gap_closing_needs_a_positive_g_and_tau(g, tau):
 def test_gap_closing_settings_by_their_written_names_round_trip():
     g = GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
     params = g.to_params()
-    assert params == {"gap_closing_accel": 1.0, "gap_closing_min": 60.0, "gap_closing_time": 3.0}
+    assert params == {"gap_closing_accel": 1.0, "gap_closing_min": 60.0, "gap_closing_time": 3.0,
+                      "failsafe_decel": -3.0}
     assert tuple(params) == GAP_CLOSING_PARAMS
     assert GapClosing.from_params(params) == g
     # other keys of a sidecar's parameters are ignored; integers (a grid file's 60) become floats
@@ -80,7 +81,23 @@ def test_gap_closing_settings_by_their_written_names_round_trip():
     assert GapClosing.from_params({}) == GapClosing() == PAPER_GAP_CLOSING
     assert GapClosing.from_params({"gap_closing_min": 240.0}) == GapClosing(1.5, 240.0, 6.0)
     assert PAPER_GAP_CLOSING.to_params() == {"gap_closing_accel": 1.5, "gap_closing_min": 120.0,
-                                             "gap_closing_time": 6.0}
+                                             "gap_closing_time": 6.0, "failsafe_decel": -3.0}
+    authors = GapClosing.from_params({"gap_closing_accel": 1, "failsafe_decel": -4})
+    assert authors == GapClosing(1.0, 120.0, 6.0, -4.0) and type(authors.failsafe_decel) is float
+
+
+@pytest.mark.parametrize("decel", [0.0, 1.0, float("nan"), float("-inf")])
+def test_the_failsafe_must_brake(decel):
+    with pytest.raises(ValueError, match="failsafe_decel must be a finite number < 0 m/s"):
+        GapClosing(failsafe_decel=decel)
+
+
+def test_the_failsafe_brakes_at_its_setting():
+    # 10 m/s towards a stopped leader 20 m ahead: h_min = 6 (10 x 34/30 + 1) = 74 m, so the failsafe fires
+    assert av_wrapped_accel(1.0, 10.0, 0.0, 20.0) == -3.0
+    assert av_wrapped_accel(1.0, 10.0, 0.0, 20.0, GapClosing(failsafe_decel=-4.0)) == -4.0
+    # outside h_min the command passes whatever the setting
+    assert av_wrapped_accel(-1.0, 10.0, 10.0, 100.0, GapClosing(failsafe_decel=-4.0)) == -1.0
 
 
 def test_the_wrapper_takes_every_setting_from_its_gap_closing():

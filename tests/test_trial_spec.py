@@ -28,6 +28,8 @@ spawn_authors+idm_itsc/seed0         0  models/fidelity/spawn_authors+idm_itsc/s
 spawn_authors+reward_authors/seed0   0  models/fidelity/spawn_authors+reward_authors/seed0
 spawn_authors+continuing/seed0       0  models/fidelity/spawn_authors+continuing/seed0
 spawn_authors+gap_closing_1/seed0    0  models/fidelity/spawn_authors+gap_closing_1/seed0
+authors_itsc_full/seed0              0  models/fidelity/authors_itsc_full/seed0
+spawn_authors+idm_paper18/seed0      0  models/fidelity/spawn_authors+idm_paper18/seed0
 control/seed1                        1  models/fidelity/control/seed1
 control/seed2                        2  models/fidelity/control/seed2
 control/seed3                        3  models/fidelity/control/seed3
@@ -42,6 +44,8 @@ spawn_authors+continuing/seed1       1  models/fidelity/spawn_authors+continuing
 spawn_authors+gap_closing_1/seed1    1  models/fidelity/spawn_authors+gap_closing_1/seed1
 spawn_authors+gap_closing_1/seed2    2  models/fidelity/spawn_authors+gap_closing_1/seed2
 spawn_authors+gap_closing_1/seed3    3  models/fidelity/spawn_authors+gap_closing_1/seed3
+authors_itsc_full/seed1              1  models/fidelity/authors_itsc_full/seed1
+spawn_authors+idm_paper18/seed1      1  models/fidelity/spawn_authors+idm_paper18/seed1
 """,
     "grids/gap_threshold.toml": """
 g60_tau3/seed0                       0  models/gap_threshold/g60_tau3/seed0
@@ -77,6 +81,11 @@ EXPECTED_CONFIGS = {
         "spawn_authors+continuing": ({"spawn": "authors", "episode_end": "continuing"},
                                      {"episode_end": "continuing"}),
         "spawn_authors+gap_closing_1": ({"spawn": "authors", "gap_closing_accel": 1.0}, {"gap_closing_accel": 1.0}),
+        "authors_itsc_full": ({"spawn": "authors", "idm": "itsc", "reward": "authors_itsc", "episode_end": "continuing",
+                               "gap_closing_accel": 1.0, "failsafe_decel": -4.0, "human_accel": "authors"},
+                              {"idm": "itsc", "reward": "authors_itsc", "episode_end": "continuing",
+                               "gap_closing_accel": 1.0, "failsafe_decel": -4.0, "human_accel": "authors"}),
+        "spawn_authors+idm_paper18": ({"spawn": "authors", "idm": "paper18"}, {"idm": "paper18"}),
     },
     "grids/gap_threshold.toml": {
         "g60_tau3": ({"gap_closing_min": 60.0, "gap_closing_time": 3.0},) * 2,

@@ -179,6 +179,17 @@ def models_idm_set(models: Mapping[Any, str | os.PathLike]) -> str:
     return sets.pop() if sets else DEFAULT_IDM
 
 
+def models_human_accel(models: Mapping[Any, str | os.PathLike]) -> str:
+    """The followers' acceleration bounds the policies ``models`` were trained with (their sidecars' ``human_accel``,
+    :func:`~trafficsmooth.sim.safety.human_accel_bounds`): the one setting they share; "none" for no models (or
+    sidecars that name none). ValueError when they differ (pass ``human_accel`` explicitly then)."""
+    found = {read_sidecar(p).get("parameters", {}).get("human_accel", "none") for p in models.values()}
+    if len(found) > 1:
+        raise ValueError(f"the models were trained with different human_accel bounds {sorted(found)}; "
+                         "pass human_accel=")
+    return found.pop() if found else "none"
+
+
 def rl_specs(models: Mapping[int, str | os.PathLike]) -> list[ControllerSpec]:
     """One "rl" spec per model seed of ``{seed: model.zip}``."""
     return [ControllerSpec("rl", str(p), int(s)) for s, p in models.items()]

@@ -34,7 +34,14 @@ from ..controllers.planner import make_planner_stack
 from ..data.drives import load_drive, load_splits
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.idm import DEFAULT_IDM, IDM_SETS, free_road_term
-from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GAP_CLOSING_PARAMS, PAPER_GAP_CLOSING, GapClosing
+from ..sim.safety import (
+    AV_MAX_ACCEL,
+    AV_MAX_DECEL,
+    GAP_CLOSING_PARAMS,
+    PAPER_GAP_CLOSING,
+    GapClosing,
+    human_accel_bounds,
+)
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
 from .acc_action import ACTION_TYPES, ACCActuator, check_action_type
@@ -84,6 +91,9 @@ class EpisodeSettings:
     that drives the AV, rl.acc_action.ACTION_TYPES)."""
     acc_time_gap: float = TIME_GAP_SETTINGS[0]
     """The ACC's gap setting (s) under action=acc_set_speed: one of controllers.acc.TIME_GAP_SETTINGS."""
+    human_accel: str = "none"
+    """Bounds of every follower's acceleration, applied after the safe-speed bound: none (the paper's, the default),
+    authors ([-4, 1.5] m/s^2, the authors' simulator) or LOWER,UPPER in m/s^2 (sim.safety.human_accel_bounds)."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +119,7 @@ class EnvConfig(EpisodeSettings):
             raise ValueError(f"spawn must be one of {SPAWN_RULES}, got {self.spawn!r}")
         check_action_type(self.action)
         check_time_gap(self.acc_time_gap, "acc_time_gap")
+        human_accel_bounds(self.human_accel)
 
     @property
     def n_obs(self) -> int:
@@ -178,11 +189,14 @@ class PlatoonBatch:
         if unknown:
             raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
         self.__dict__.update(copy.deepcopy(state))
-        # a checkpoint written before the kernel's human_safe_speed constant (14 constants, the clip always on)
-        if self._constants.size < fast_kernel.C_HUMAN_SAFE_SPEED + 1:
+        # a checkpoint written before the kernel's later constants (14: the clip always on; 15: the failsafe at -3 and
+        # no follower bounds) gets their defaults, which are what that version simulated
+        if self._constants.size < fast_kernel.constants_array().size:
             self._constants = np.r_[self._constants, fast_kernel.constants_array()[self._constants.size:]]
         if self.sim is not None and "human_safe_speed" not in vars(self.sim):
             self.sim.human_safe_speed = True
+        if self.sim is not None and "human_accel" not in vars(self.sim):  # before the followers' bounds existed
+            self.sim.human_accel = None
         if self.sim is not None and "gap_closing" not in vars(self.sim):  # a simulator of three loose settings
             loose = {name: vars(self.sim).pop(name) for name in GAP_CLOSING_PARAMS if name in vars(self.sim)}
             self.sim.gap_closing = GapClosing.from_params(loose)
@@ -206,8 +220,11 @@ class PlatoonBatch:
         gap_closing = self.config.gap_closing
         self._constants[fast_kernel.C_CLOSE_MIN] = gap_closing.min_gap  # as the simulator's, below
         self._constants[fast_kernel.C_CLOSE_TIME] = gap_closing.time_gap
+        self._constants[fast_kernel.C_FAILSAFE_DECEL] = gap_closing.failsafe_decel
         self.sim = Simulator(self.platoon, leader, idm=self.config.idm, spawn=self.config.spawn,
-                             gap_closing=gap_closing)
+                             gap_closing=gap_closing, human_accel=self.config.human_accel)
+        bounds = self.sim.human_accel or (-np.inf, np.inf)
+        self._constants[fast_kernel.C_FOLLOWER_MIN_ACCEL], self._constants[fast_kernel.C_FOLLOWER_MAX_ACCEL] = bounds
         self.t_action = 0
         v0 = self.sim.state.v[self._rows, 1]
         self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # AV speeds, oldest first, current last

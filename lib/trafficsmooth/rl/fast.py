@@ -60,8 +60,11 @@ TERM_NAMES = ("energy", "accel", "gap_band", "time_gap")
 # Physical constants reach the kernel as an array argument, not as globals: numba's cache would keep a
 # global's compiled value after it changed in safety.py, sim.py or fuel.py. Indices into that array:
 (C_LENGTH, C_MAX_DECEL, C_MAX_ACCEL, C_MAX_SPEED, C_TTC, C_TTC_FACTOR, C_TTC_MARGIN, C_CLOSE_MIN, C_CLOSE_TIME,
- C_SAFE_DECEL, C_MIN_SAFE_GAP, C_HARD_MIN_GAP, C_MILE, C_HOUR, C_HUMAN_SAFE_SPEED) = range(15)
-# C_HUMAN_SAFE_SPEED is the simulator's human_safe_speed setting, 1.0 (on, the default) or 0.0 (off: pure IDM humans)
+ C_SAFE_DECEL, C_MIN_SAFE_GAP, C_HARD_MIN_GAP, C_MILE, C_HOUR, C_HUMAN_SAFE_SPEED, C_FAILSAFE_DECEL,
+ C_FOLLOWER_MIN_ACCEL, C_FOLLOWER_MAX_ACCEL) = range(18)
+# C_HUMAN_SAFE_SPEED is the simulator's human_safe_speed setting, 1.0 (on, the default) or 0.0 (off: pure IDM humans);
+# C_FAILSAFE_DECEL the AV failsafe's braking (GapClosing.failsafe_decel); C_FOLLOWER_MIN_ACCEL and _MAX_ACCEL the
+# simulator's human_accel bounds of every follower (-inf and +inf: none, the default)
 
 
 def available() -> bool:
@@ -80,11 +83,13 @@ def _njit(func):
 
 
 def constants_array() -> np.ndarray:
-    """The constants of safety.py, sim.py and fuel.py that the kernel uses, shape (15,), indexed by ``C_*``; the
-    last, ``C_HUMAN_SAFE_SPEED``, is 1.0 (the humans obey the safe-speed bound, the simulator's default)."""
+    """The constants of safety.py, sim.py and fuel.py that the kernel uses, shape (18,), indexed by ``C_*``, with the
+    simulator's defaults in its settings' entries: ``C_HUMAN_SAFE_SPEED`` 1.0 (the humans obey the safe-speed
+    bound), ``C_FAILSAFE_DECEL`` the paper's -3 m/s^2, ``C_FOLLOWER_MIN_ACCEL`` / ``_MAX_ACCEL`` -inf / +inf (no
+    bound)."""
     return np.array([VEHICLE_LENGTH, AV_MAX_DECEL, AV_MAX_ACCEL, AV_MAX_SPEED, TTC_THRESHOLD, TTC_SPEED_FACTOR,
                      TTC_SPEED_MARGIN, GAP_CLOSING_MIN, GAP_CLOSING_TIME, SAFE_DECEL, MIN_SAFE_GAP, HARD_MIN_GAP,
-                     METERS_PER_MILE, SECONDS_PER_HOUR, 1.0])
+                     METERS_PER_MILE, SECONDS_PER_HOUR, 1.0, AV_MAX_DECEL, -np.inf, np.inf])
 
 
 def is_av_array(kinds) -> np.ndarray:
@@ -179,7 +184,7 @@ def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing_accel, c):
     if gap >= gap_closing_threshold(v, c):
         a = gap_closing_accel
     if gap <= failsafe_threshold(v, v_lead, c):
-        a = c[C_MAX_DECEL]
+        a = c[C_FAILSAFE_DECEL]
     return a
 
 
@@ -208,7 +213,8 @@ def substep(x, v, a, is_av, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
     at step ``k``. ``cmd`` (n_rows,) the AVs' commanded accelerations (m/s^2). ``free_road`` (n_rows,
     n_slots - 1) the IDM term ``(v / v0) ** delta`` of every follower (:func:`trafficsmooth.sim.idm.free_road_term`).
     ``idm`` from :func:`idm_array`, ``fuel`` from :func:`fuel_array`, ``weights`` (c1, c2, c3, c4), ``c``
-    from :func:`constants_array` (its ``C_HUMAN_SAFE_SPEED`` entry the simulator's ``human_safe_speed``).
+    from :func:`constants_array` (its ``C_HUMAN_SAFE_SPEED`` entry the simulator's ``human_safe_speed``, its
+    ``C_FAILSAFE_DECEL`` the gap closing's ``failsafe_decel``, its ``C_FOLLOWER_*_ACCEL`` the ``human_accel`` bounds).
 
     Outputs, indexed by environment (``env_of_row`` (n_rows,) maps simulator rows to environments):
     ``terms`` (4, n_envs) reward terms (each step adds its term / ``n_rep``), ``cum_miles`` and
@@ -240,6 +246,8 @@ def substep(x, v, a, is_av, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
                     v_cap = np.inf
             v_new = vj + acc * dt
             v_new = min(v_new, v_cap)
+            # the followers' acceleration bounds (np.clip's max-then-min; with -inf / +inf the value is unchanged)
+            v_new = min(max(v_new, vj + c[C_FOLLOWER_MIN_ACCEL] * dt), vj + c[C_FOLLOWER_MAX_ACCEL] * dt)
             v_new = max(v_new, 0.0)
             a_new = (v_new - vj) / dt
             a[r, j] = a_new

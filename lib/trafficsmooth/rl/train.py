@@ -42,7 +42,15 @@ from ..common import cli
 from ..common import portable as portable_mode
 from ..common.outputs import atomic_path, json_text, provenance
 from ..data.drives import file_sha256
-from ..sim.safety import GAP_CLOSING_ACCEL, GAP_CLOSING_MIN, GAP_CLOSING_PARAMS, GAP_CLOSING_TIME, GapClosing
+from ..sim.safety import (
+    AV_MAX_DECEL,
+    GAP_CLOSING_ACCEL,
+    GAP_CLOSING_MIN,
+    GAP_CLOSING_PARAMS,
+    GAP_CLOSING_TIME,
+    GapClosing,
+    human_accel_bounds,
+)
 from .checkpoints import latest_checkpoint, restore_checkpoint_state, save_checkpoint
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .observation import N_POLICY_OBS
@@ -75,6 +83,8 @@ class TrainSettings(EpisodeSettings):
     """g of the AV wrapper's h_max = max(g, τ v) (m); the paper's 120 m."""
     gap_closing_time: float = GAP_CLOSING_TIME
     """τ of the AV wrapper's h_max = max(g, τ v) (s); the paper's 6 s."""
+    failsafe_decel: float = AV_MAX_DECEL
+    """Braking of the AV's TTC failsafe at or below h_min (m/s^2, < 0): -3 in the paper, -4 in the authors' code."""
     seed: int = 0
     """Seed of the policy's initial weights, SB3's sampling and the environment's random stream."""
     iterations: int = 2500
@@ -138,6 +148,12 @@ class TrainSettings(EpisodeSettings):
         for f, unit in (("gap_closing_accel", "m/s^2"), ("gap_closing_min", "m"), ("gap_closing_time", "s")):
             if not (math.isfinite(getattr(self, f)) and getattr(self, f) > 0):
                 raise SettingError(f, f"must be a finite number > 0 {unit}, got {getattr(self, f)}")
+        if not (math.isfinite(self.failsafe_decel) and self.failsafe_decel < 0):
+            raise SettingError("failsafe_decel", f"must be a finite number < 0 m/s^2, got {self.failsafe_decel}")
+        try:
+            human_accel_bounds(self.human_accel)
+        except ValueError as e:
+            raise SettingError("human_accel", f"is not valid: {e}") from None
 
 
 class SettingError(ValueError):

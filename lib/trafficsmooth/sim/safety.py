@@ -43,28 +43,34 @@ HARD_MIN_GAP = 0.5
 """Gap no step may cross (m)."""
 
 
-GAP_CLOSING_PARAMS = ("gap_closing_accel", "gap_closing_min", "gap_closing_time")
-"""The names :class:`GapClosing`'s fields (accel, min_gap, time_gap) have wherever they are written out: a model's
-sidecar parameters, training flags (``--gap-closing-min``), grid files, ONNX metadata."""
+GAP_CLOSING_PARAMS = ("gap_closing_accel", "gap_closing_min", "gap_closing_time", "failsafe_decel")
+"""The names :class:`GapClosing`'s fields (accel, min_gap, time_gap, failsafe_decel) have wherever they are written
+out: a model's sidecar parameters, training flags (``--gap-closing-min``), grid files, ONNX metadata."""
 
 
 @dataclass(frozen=True)
 class GapClosing:
-    """The gap-closing wrapper's settings: ``accel`` (m/s^2) forced at or beyond h_max = max(``min_gap``,
-    ``time_gap`` v), ``min_gap`` g (m), ``time_gap`` τ (s); the paper's (1.5 m/s^2, 120 m, 6 s) by default.
-    Every controller holds one (:attr:`trafficsmooth.controllers.base.Controller.gap_closing`): a policy's are
-    those it was trained with (its sidecar). g and τ must be > 0 (ValueError otherwise).
+    """The AV wrappers' settings: the gap closing's ``accel`` (m/s^2) forced at or beyond h_max = max(``min_gap``,
+    ``time_gap`` v), ``min_gap`` g (m), ``time_gap`` τ (s), the paper's (1.5 m/s^2, 120 m, 6 s) by default; and the
+    TTC failsafe's braking ``failsafe_decel`` (m/s^2) at or below h_min, the paper's -3 (the authors' vehicles
+    brake at -4: a named variant). Every controller holds one
+    (:attr:`trafficsmooth.controllers.base.Controller.gap_closing`): a policy's are those it was trained with (its
+    sidecar). g and τ must be > 0, the failsafe's braking finite and < 0 (ValueError otherwise).
 
     Written out under the names of :data:`GAP_CLOSING_PARAMS` (:meth:`to_params`, :meth:`from_params`)."""
 
     accel: float = GAP_CLOSING_ACCEL
     min_gap: float = GAP_CLOSING_MIN
     time_gap: float = GAP_CLOSING_TIME
+    failsafe_decel: float = AV_MAX_DECEL
 
     def __post_init__(self) -> None:
         if not (self.min_gap > 0 and self.time_gap > 0):
             raise ValueError(f"h_max = max(g, τ v) needs g > 0 m and τ > 0 s, got g={self.min_gap}, "
                              f"τ={self.time_gap}")
+        if not (np.isfinite(self.failsafe_decel) and self.failsafe_decel < 0):
+            raise ValueError(f"the failsafe's braking failsafe_decel must be a finite number < 0 m/s^2, got "
+                             f"{self.failsafe_decel}")
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> GapClosing:
@@ -73,11 +79,13 @@ class GapClosing:
         setting). Other keys are ignored."""
         return cls(accel=float(params.get("gap_closing_accel", GAP_CLOSING_ACCEL)),
                    min_gap=float(params.get("gap_closing_min", GAP_CLOSING_MIN)),
-                   time_gap=float(params.get("gap_closing_time", GAP_CLOSING_TIME)))
+                   time_gap=float(params.get("gap_closing_time", GAP_CLOSING_TIME)),
+                   failsafe_decel=float(params.get("failsafe_decel", AV_MAX_DECEL)))
 
     def to_params(self) -> dict[str, float]:
         """These settings under the names of :data:`GAP_CLOSING_PARAMS`, in that order."""
-        return {"gap_closing_accel": self.accel, "gap_closing_min": self.min_gap, "gap_closing_time": self.time_gap}
+        return {"gap_closing_accel": self.accel, "gap_closing_min": self.min_gap, "gap_closing_time": self.time_gap,
+                "failsafe_decel": self.failsafe_decel}
 
 
 PAPER_GAP_CLOSING = GapClosing()
@@ -86,7 +94,7 @@ simulator that takes one."""
 
 
 def failsafe_threshold(v, v_lead):
-    """h_min = 6 v_diff (m), the gap at or below which the AV brakes at -3 m/s^2 (may be negative)."""
+    """h_min = 6 v_diff (m), the gap at or below which the AV brakes (at -3 m/s^2 in the paper; may be negative)."""
     return TTC_THRESHOLD * (v * TTC_SPEED_FACTOR + TTC_SPEED_MARGIN - v_lead)
 
 
@@ -101,13 +109,13 @@ def av_wrapped_accel(a_cmd, v, v_lead, gap, gap_closing: GapClosing = PAPER_GAP_
 
     ``gap_closing.accel`` is the acceleration forced at or beyond h_max: 1.5 m/s^2 in the paper, 1.0 in the
     authors' code (a named variant of the fidelity grid); its ``min_gap`` and ``time_gap`` are g and τ of
-    h_max = max(g, τ v).
+    h_max = max(g, τ v); its ``failsafe_decel`` the braking at or below h_min (-3 m/s^2 in the paper).
     """
     h_min = failsafe_threshold(v, v_lead)
     h_max = gap_closing_threshold(v, gap_closing)
     a = np.clip(a_cmd, AV_MAX_DECEL, AV_MAX_ACCEL)
     a = np.where(gap >= h_max, gap_closing.accel, a)
-    return np.where(gap <= h_min, AV_MAX_DECEL, a)
+    return np.where(gap <= h_min, gap_closing.failsafe_decel, a)
 
 
 def safe_speed(gap, v, v_lead, dt: float):

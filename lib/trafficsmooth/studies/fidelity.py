@@ -30,7 +30,7 @@ from ..common.outputs import atomic_path, write_json
 from ..controllers.base import IDMController
 from ..data.drives import eval_drive, file_sha256, load_drive
 from ..evaluation.evaluate import simulate
-from ..evaluation.jobs import keep_record, models_idm_set, run_jobs
+from ..evaluation.jobs import keep_record, models_human_accel, models_idm_set, run_jobs
 from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
 from ..evaluation.smoothing import LAGGED_COLUMNS, common_span, lagged_smoothing, run_lags
 from ..sim.idm import idm_params
@@ -126,7 +126,7 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
                     lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,
                     n_steps: int | None = None, lc_seed: int = 0, idm: str | None = None,
                     data_root: str | None = None, progress: bool = True,
-                    spawn: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+                    spawn: str | None = None, human_accel: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Table I runs and per-slot smoothing of the models ``{seed: model.zip}`` of one configuration.
 
     Returns ``(runs, smoothing)``: ``runs`` has the columns of :data:`trafficsmooth.studies.table1.RUN_COLUMNS`
@@ -134,9 +134,11 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     spacing, slot) for the runs without lane changes, ``controller`` "idm" (model seed -1) or "rl". The
     humans follow ``idm`` (default: the models' IDM set); the start gaps follow ``spawn`` (default: the IDM
     equilibrium, or the authors' rule for an IDM set without equilibrium at some drive's first speed;
-    column ``spawn``).
+    column ``spawn``); every follower's acceleration bounds follow ``human_accel`` (default: the models' training
+    setting, :func:`~trafficsmooth.evaluation.jobs.models_human_accel`).
     """
     idm = models_idm_set(models) if idm is None else idm
+    human_accel = models_human_accel(models) if human_accel is None else human_accel
     spawn = evaluation_spawn(idm, drives, data_root) if spawn is None else spawn
     bar = tqdm(total=len(models) * len(av_every) * len(lane_changes) * len(drives), desc="fidelity runs", unit="run",
                disable=not progress)
@@ -144,7 +146,8 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
     for i in drives:  # one drive at a time, so that only its records are held for the smoothing metrics
         jobs = [replace(job, record_hook=keep_record if job.lane_changes is None else None)
                 for k in av_every for lc in lane_changes
-                for job in table1_jobs(models, [i], [k], [lc], n_vehicles, n_steps, lc_seed, idm, spawn, data_root)]
+                for job in table1_jobs(models, [i], [k], [lc], n_vehicles, n_steps, lc_seed, idm, spawn, data_root,
+                                       human_accel=human_accel)]
         rl_recs: dict[tuple[int, int], Recorder] = {}
         for r in run_jobs(jobs, progress=False):
             # these runs tables count the distinct followers scored (cut-ins included) in n_vehicles
@@ -154,7 +157,8 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
             bar.update(1)
         if rl_recs:
             smooth.extend(_drive_smoothing(load_drive(eval_drive(i), data_root), i, rl_recs, n_vehicles,
-                                           dict(idm=idm, seed=lc_seed, n_steps=n_steps, spawn=spawn)))
+                                           dict(idm=idm, seed=lc_seed, n_steps=n_steps, spawn=spawn,
+                                                human_accel=human_accel)))
     bar.close()
     runs = pd.DataFrame(rows, columns=[*RUN_COLUMNS])
     smoothing = pd.concat(smooth, ignore_index=True) if smooth else pd.DataFrame()
@@ -291,8 +295,8 @@ def _model_sha(paths: Mapping[int, os.PathLike]) -> dict[str, str]:
 
 def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None, n_vehicles: int = 200,
                   n_steps: int | None = None, configs: Sequence[str] | None = None, lc_seed: int = 0,
-                  progress: bool = True, eval_spawn_authors: Sequence[str] = ()
-                  ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+                  progress: bool = True, eval_spawn_authors: Sequence[str] = (),
+                  eval_idm: Mapping[str, str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Evaluate every configuration of ``grid`` (a :class:`trafficsmooth.studies.grid.Grid`) whose models exist.
 
     Per configuration, ``out_dir/<config>/runs.csv`` and ``smoothing.csv`` are written, with ``result.json``
@@ -303,26 +307,36 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
 
     The configurations named in ``eval_spawn_authors`` are evaluated a second time with the authors' start
     gaps in the evaluation platoon too (an evaluation convention the paper does not state), reported as
-    ``<configuration> [eval spawn: authors]``.
+    ``<configuration> [eval spawn: authors]``. A configuration named in ``eval_idm`` (``{configuration: IDM
+    set}``) is also evaluated with humans of that IDM set (not the one its models were trained with), reported as
+    ``<configuration> [eval idm: <set>]``.
     """
     import json
     from pathlib import Path
 
     out_dir = Path(out_dir)
     all_runs, all_smooth, summary = [], [], []
-    jobs = [(cfg, None) for cfg in grid.configs] + [(cfg, "authors") for cfg in grid.configs
-                                                     if cfg.name in eval_spawn_authors]
-    for cfg, spawn in jobs:
+    eval_idm = dict(eval_idm or {})
+    jobs = ([(cfg, None, None) for cfg in grid.configs]
+            + [(cfg, "authors", None) for cfg in grid.configs if cfg.name in eval_spawn_authors]
+            + [(cfg, None, eval_idm[cfg.name]) for cfg in grid.configs if cfg.name in eval_idm])
+    for cfg, spawn, idm in jobs:
         if configs is not None and cfg.name not in configs:
             continue
         models = cfg.finished_models(data_root)
         if not models:
             continue
-        name = cfg.name if spawn is None else f"{cfg.name} [eval spawn: {spawn}]"
-        folder = out_dir / (cfg.name if spawn is None else f"{cfg.name}__eval_spawn_{spawn}")
+        name, folder = cfg.name, out_dir / cfg.name
+        if spawn is not None:
+            name, folder = f"{cfg.name} [eval spawn: {spawn}]", out_dir / f"{cfg.name}__eval_spawn_{spawn}"
+        if idm is not None:
+            name, folder = f"{cfg.name} [eval idm: {idm}]", out_dir / f"{cfg.name}__eval_idm_{idm}"
+        human_accel = models_human_accel(models)
         key = {"models_sha256": _model_sha(models), "n_vehicles": n_vehicles, "n_steps": n_steps,
-               "lc_seed": lc_seed, "overrides": cfg.overrides, **({"eval_spawn": spawn} if spawn else {})}
-        if (spawn or evaluation_spawn(models_idm_set(models), data_root=data_root)) == "authors":
+               "lc_seed": lc_seed, "overrides": cfg.overrides, **({"eval_spawn": spawn} if spawn else {}),
+               **({"eval_idm": idm} if idm else {}), **({"human_accel": human_accel} if human_accel != "none" else {})}
+        eval_idm_set = idm or models_idm_set(models)
+        if (spawn or evaluation_spawn(eval_idm_set, data_root=data_root)) == "authors":
             # a cached run from before the baselines started where the controlled platoon starts (the authors'
             # rule gives AV slots other gaps) is stale: this entry makes it rerun
             key["baseline_start"] = "controlled platoon"
@@ -332,7 +346,8 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
             smoothing = pd.read_csv(folder / "smoothing.csv")
         else:
             runs, smoothing = evaluate_models(models, n_vehicles=n_vehicles, n_steps=n_steps, lc_seed=lc_seed,
-                                              data_root=data_root, progress=progress, spawn=spawn)
+                                              idm=idm, data_root=data_root, progress=progress, spawn=spawn,
+                                              human_accel=human_accel)
             folder.mkdir(parents=True, exist_ok=True)
             for frame, fname in ((runs, "runs.csv"), (smoothing, "smoothing.csv")):
                 with atomic_path(folder / fname) as tmp:

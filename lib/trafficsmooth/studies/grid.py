@@ -123,6 +123,19 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
         raise
 
 
+def _eval_idm(items: list[str]) -> dict[str, str]:
+    """``--eval-idm CONFIG=IDM_SET ...`` as ``{configuration: IDM set}``; ValueError naming a malformed item."""
+    from ..sim.idm import IDM_SETS
+
+    out = {}
+    for item in items:
+        config, sep, idm = item.partition("=")
+        if not sep or not config or idm not in IDM_SETS:
+            raise ValueError(f"--eval-idm {item!r}: expected CONFIG=IDM_SET with an IDM set of {sorted(IDM_SETS)}")
+        out[config] = idm
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.grid"), description=__doc__.splitlines()[0])
     cli.add_debug_flag(ap)
@@ -140,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="train or evaluate only these configurations")
     ap.add_argument("--overwrite", action="store_true",
                     help="train: replace trial models of other settings (e.g. after raising iterations in the file)")
+    ap.add_argument("--eval-idm", nargs="*", default=[], metavar="CONFIG=IDM_SET",
+                    help="evaluate: also evaluate these configurations with humans of another IDM set "
+                         "(e.g. spawn_authors=paper18)")
     ap.add_argument("--eval-spawn-authors", nargs="*", default=[],
                     help="evaluate: also evaluate these configurations with the authors' start gaps")
     ap.add_argument("--out", default=str(FIGURES_DIR / "fidelity"),
@@ -161,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "evaluate":
         _, _, summary = evaluate_grid(grid, Path(args.out), args.data_root, configs=args.only,
-                                      eval_spawn_authors=args.eval_spawn_authors)
+                                      eval_spawn_authors=args.eval_spawn_authors,
+                                      eval_idm=_eval_idm(args.eval_idm))
         print(summary.to_string(index=False))
         return 0
     if args.runner == "ray":

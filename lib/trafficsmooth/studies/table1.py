@@ -273,7 +273,8 @@ def lane_change_percentiles(runs: pd.DataFrame) -> pd.DataFrame:
     counting a tie as half (the mid-rank percentile: 0 below every run, 100 above every run); ``p05_pct``,
     ``p50_pct`` and ``p95_pct`` are the runs' 5th, 50th and 95th percentiles (linear interpolation)."""
     rows = []
-    for (i, k, lc), cell in runs.groupby(["drive_index", "av_every", "lane_changes"], sort=True):
+    for key, cell in runs.groupby(["drive_index", "av_every", "lane_changes"], sort=True):
+        i, k, lc = cast(tuple[int, int, str], key)
         gains = cell["mpg_gain_pct"].to_numpy(dtype=float)
         paper = float(cell["paper_mpg_gain_pct"].iloc[0])
         below, ties = float(np.sum(gains < paper)), float(np.sum(gains == paper))

@@ -4,8 +4,9 @@
 #                                executed copies of the notebooks in output/notebooks/ (gitignored)
 #   make figures SEEDS="0 1"     fewer model seeds (default 0 1 2 3; figures 2, 4, 5 use the first one)
 #   make figures ABLATION_SEEDS="0 1"  seeds of the no-planner ablation (default 0 1 2)
+#   make figures CI_SEEDS="0 1 2"  seeds of both arms in the ablation's confidence intervals (default 0 1 2 3 4 5)
 #   make figures ITERATIONS=500  PPO iterations of the models (paper 2500)
-#                                SEEDS, ABLATION_SEEDS or ITERATIONS other than their defaults make a make-level
+#                                SEEDS, ABLATION_SEEDS, CI_SEEDS or ITERATIONS other than their defaults make a make-level
 #                                variant: figures in figures/variants/make/<key=value,...>/ (e.g. iterations=500),
 #                                models (ITERATIONS only) in models/variants/<key=value>/, executed notebooks in
 #                                output/notebooks/variants/<key=value,...>/; the committed figures, models and
@@ -25,6 +26,7 @@
 
 SEEDS ?= 0 1 2 3
 ABLATION_SEEDS ?= 0 1 2
+CI_SEEDS ?= 0 1 2 3 4 5
 ITERATIONS ?= 2500
 MODEL_SEED := $(firstword $(SEEDS))
 NB := notebooks
@@ -42,6 +44,9 @@ VARIANT_KEYS :=
 MODEL_VARIANT_KEYS :=
 ifneq ($(strip $(ABLATION_SEEDS)),0 1 2)
 VARIANT_KEYS += ablation_seeds=$(call variant_list,$(ABLATION_SEEDS))
+endif
+ifneq ($(strip $(CI_SEEDS)),0 1 2 3 4 5)
+VARIANT_KEYS += ci_seeds=$(call variant_list,$(CI_SEEDS))
 endif
 ifneq ($(strip $(ITERATIONS)),2500)
 VARIANT_KEYS += iterations=$(strip $(ITERATIONS))
@@ -170,9 +175,11 @@ $(FIG)/table1_mpg_noplanner.csv: $(NOPLANNER_MODELS) $(NB)/table1_mpg.ipynb $(ca
 	$(call run_nb,table1_mpg,table1_mpg_noplanner,-p seeds "$(ABLATION_SEEDS)" -p speed_planner False -p suffix _noplanner)
 
 # the speed-planner ablation compares the runs of both tables (table1_runs*.csv are written with table1_mpg*.csv)
-$(call output,planner_ablation,$(FIG)/planner_ablation.csv,planner_ablation planner_use)
-$(FIG)/planner_ablation.csv: $(FIG)/table1_mpg.csv $(FIG)/table1_mpg_noplanner.csv $(PLANNER_MODELS) $(NB)/planner_ablation.ipynb $(call nb_lib,planner_ablation) | $(STAMP)
-	$(call run_nb,planner_ablation,planner_ablation,-p seeds "$(SEEDS)")
+# (planner_ablation_ci reruns both arms' CI_SEEDS on every drive at 4 %: 6 seeds each, more than Table I's)
+$(call output,planner_ablation,$(FIG)/planner_ablation.csv,planner_ablation planner_use planner_ablation_ci)
+CI_MODELS := $(foreach s,$(CI_SEEDS),$(MODELS_DIR)/planner_seed$(s)/model.zip $(MODELS_DIR)/noplanner_seed$(s)/model.zip)
+$(FIG)/planner_ablation.csv: $(FIG)/table1_mpg.csv $(FIG)/table1_mpg_noplanner.csv $(PLANNER_MODELS) $(CI_MODELS) $(NB)/planner_ablation.ipynb $(call nb_lib,planner_ablation) | $(STAMP)
+	$(call run_nb,planner_ablation,planner_ablation,-p seeds "$(SEEDS)" -p ci_seeds "$(CI_SEEDS)")
 
 # ---- smoothing along the platoon (Figs. 2 and 4 claims) for the default policies ------------------------------
 $(call output,smoothing,$(FIG)/smoothing_drive6.png,smoothing_drive6 smoothing_all_drives fig2_smoothing_table smoothing_slots)

@@ -26,7 +26,9 @@
 # with and without the planner, their difference, the paper's values where it gives them),
 # `planner_ablation_by_seed` (the same per model seed) and `planner_use` (does a planner policy use its targets?
 # each planner seed fed its own drive's targets, the constant 33 m/s a no-planner policy sees, and another
-# drive's targets: free-flow drive 1's, or drive 6's on drive 1).
+# drive's targets: free-flow drive 1's, or drive 6's on drive 1) and `planner_ablation_ci` (per drive at 4 %: the
+# difference with minus without the planner paired by model seed over `ci_seeds`, with its 95 % Student-t
+# interval; every drive rerun for both arms, so that each has as many seeds as the interval needs).
 #
 # Run it from the repository root with `make figures` (after both Table I runs), or alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/planner_ablation.ipynb output/notebooks/planner_ablation.ipynb`
@@ -45,7 +47,9 @@ use_drives = [6]  # evaluation drives of planner_use
 use_av_every = [25]  # AV spacings of planner_use (25 = 4 %)
 n_vehicles = 200  # followers of planner_use's runs (smoke: 40)
 n_steps = None  # simulate only the first N steps; None: whole drives (smoke: 1500)
-workers = 2  # worker processes for planner_use (smoke: 1)
+workers = 2  # worker processes for planner_use and the paired runs (smoke: 1)
+ci_seeds = [0, 1, 2, 3, 4, 5]  # model seeds of both arms for planner_ablation_ci (smoke: first 2)
+ci_drives = [1, 2, 3, 4, 5, 6]  # evaluation drives of planner_ablation_ci
 
 # %%
 from trafficsmooth.notebook import spec
@@ -55,7 +59,7 @@ NB = start("planner_ablation", globals(), {
     "runs_with": spec.text(), "runs_without": spec.text(),
     "seeds": spec.integers(0), "use_drives": spec.integers(1, 6), "n_vehicles": spec.integer(2, 2000),
     "use_av_every": spec.integers(1, "n_vehicles"), "n_steps": spec.integer(10, optional=True),
-    "workers": spec.integer(1, 64),
+    "workers": spec.integer(1, 64), "ci_seeds": spec.integers(0), "ci_drives": spec.integers(1, 6),
 }, models="seeds", cut=("n_vehicles", "n_steps", "workers", "seeds"))
 
 # %%
@@ -102,3 +106,28 @@ outputs.save_table(use, out_dir / "planner_use",
 display(use.pivot_table(index=["drive_index", "penetration_pct", "model_seed"], columns="targets",
                         values="mpg_gain_pct").round(2))
 display(use.groupby(["drive_index", "penetration_pct", "targets"])["mpg_gain_pct"].agg(["mean", "std"]).round(2))
+
+# %% [markdown]
+# ## How sure is the difference? (paired by model seed, 95 % interval)
+#
+# Both arms' seeds `ci_seeds` on every drive at 4 % without lane changes; a seed number is a different training
+# run in each arm, started from the same random state, so the pairs share the seed's initial weights and
+# episode draws. The interval is mean ± t_{n-1} s / sqrt(n) of the per-seed differences.
+
+# %%
+from trafficsmooth.notebook.registry import get_models
+
+CI_SEEDS = list(ci_seeds)[:2] if smoke else list(ci_seeds)
+with_paths, with_tags = get_models(NB.models_dir, CI_SEEDS, True, smoke=smoke, data_root=NB.data_root)
+without_paths, without_tags = get_models(NB.models_dir, CI_SEEDS, False, smoke=smoke, data_root=NB.data_root)
+pairs = studies.planner_pair_runs(with_paths, without_paths, ci_drives, use_av_every, RUN.n_vehicles, RUN.n_steps,
+                                  NB.data_root, RUN.workers)
+ci = studies.planner_ablation_ci(pairs)
+CI_REC = NB.record([eval_drive(i) for i in ci_drives], models={**with_tags, **without_tags},
+                   effective=dict(vars(RUN), ci_seeds=CI_SEEDS))
+outputs.save_table(ci, out_dir / "planner_ablation_ci", CI_REC)
+display(ci.round(2))
+for _, r in ci.iterrows():
+    sign = "excludes 0" if r.ci_low_pp > 0 or r.ci_high_pp < 0 else "includes 0"
+    print(f"drive {r['index']:.0f} at {r.penetration_pct:g} %: {r.mean_diff_pp:+.2f} pp over {r.n_pairs} pairs, "
+          f"95 % interval [{r.ci_low_pp:+.2f}, {r.ci_high_pp:+.2f}] ({sign})")

@@ -82,7 +82,7 @@ ABLATION = [
     ("table1_mpg", {"speed_planner": False},
      _files("table1_mpg_noplanner", TAB) + _files("mpg_by_seed_noplanner", TAB)),
     ("planner_ablation", {}, _files("planner_ablation", TAB) + _files("planner_ablation_by_seed", TAB)
-     + _files("planner_use", TAB)),
+     + _files("planner_use", TAB) + _files("planner_ablation_ci", TAB)),
     ("eval_drive_choice", {}, _files("eval_drive_candidates", TAB)),
 ]
 EXPECTED["planner_ablation"] = ABLATION[-2][2]

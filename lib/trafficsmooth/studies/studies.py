@@ -129,6 +129,48 @@ def planner_use_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[i
     return study_runs(jobs, workers, progress, desc="planner targets")
 
 
+def planner_pair_runs(with_planner: Mapping[int, str | os.PathLike], without_planner: Mapping[int, str | os.PathLike],
+                      drives: Sequence[int] = (1, 2, 3, 4, 5, 6), av_every: Sequence[int] = (25,),
+                      n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
+                      workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """The planner ablation's runs for its confidence intervals: every model seed of both arms (``{seed:
+    model.zip}`` trained with and without the speed planner) on every drive and AV spacing, one lane, column
+    ``speed_planner`` the arm (:func:`planner_ablation_ci` pairs them by model seed)."""
+    jobs = [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root,
+                tags=(("drive_index", i), ("speed_planner", arm)))
+            for arm, models in ((True, with_planner), (False, without_planner))
+            for spec in rl_specs(models) for i in drives for k in av_every]
+    return study_runs(jobs, workers, progress, desc="planner ablation pairs")
+
+
+PLANNER_CI_COLUMNS = ("index", "penetration_pct", "n_pairs", "mean_diff_pp", "ci_low_pp", "ci_high_pp",
+                      "std_diff_pp", "mean_with_pct", "mean_without_pct")
+"""Columns of :func:`planner_ablation_ci` (``figures/planner_ablation_ci.csv``)."""
+
+
+def planner_ablation_ci(runs: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
+    """Per (drive, AV spacing) of :func:`planner_pair_runs`: the paired difference of the MPG gain with minus
+    without the planner (pp) over the model seeds both arms have, with its Student-t ``confidence`` interval
+    (mean ± t_{n-1} s / sqrt(n); NaN bounds below 2 pairs): :data:`PLANNER_CI_COLUMNS`."""
+    from scipy import stats
+
+    rows = []
+    for key, cell in runs.groupby(["drive_index", "av_every"], sort=True):
+        i, k = cast(tuple[int, int], key)
+        arms = cell.pivot_table(index="model_seed", columns="speed_planner", values="mpg_gain_pct")
+        pairs = arms.dropna() if {True, False} <= set(arms.columns) else arms.iloc[0:0]
+        diff = (pairs[True] - pairs[False]).to_numpy(dtype=float) if len(pairs) else np.array([])
+        n = diff.size
+        mean = float(diff.mean()) if n else math.nan
+        sd = float(diff.std(ddof=1)) if n > 1 else math.nan
+        half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * sd / math.sqrt(n)) if n > 1 else math.nan
+        rows.append({"index": int(i), "penetration_pct": round(100.0 / int(k), 1), "n_pairs": n,
+                     "mean_diff_pp": mean, "ci_low_pp": mean - half, "ci_high_pp": mean + half, "std_diff_pp": sd,
+                     "mean_with_pct": float(pairs[True].mean()) if n else math.nan,
+                     "mean_without_pct": float(pairs[False].mean()) if n else math.nan})
+    return pd.DataFrame(rows, columns=list(PLANNER_CI_COLUMNS))
+
+
 AUTHORS_KNOWN_INDICES = (3, 4, 6)
 """Evaluation drives known to be the authors' (data/splits.json's description); indices 1, 2 and 5 are ours."""
 

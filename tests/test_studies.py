@@ -5,6 +5,7 @@ import json
 import shutil
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from tests.test_classic import constant_drive
@@ -142,3 +143,24 @@ seeds = [0]
     runs = studies.retrained_threshold_runs(grid_file, drives=[6], n_vehicles=30, n_steps=300, progress=False)
     assert list(runs["trained_for"]) == ["g60_tau3"]
     assert runs["gap_closing_min_m"].iloc[0] == 60.0 and runs["gap_closing_time_s"].iloc[0] == 3.0
+
+
+def test_planner_ablation_ci_by_hand():
+    from trafficsmooth.studies.studies import PLANNER_CI_COLUMNS, planner_ablation_ci
+
+    # drive 6 at 4 %: with 20, 21, 22, 23 and without 18, 18, 20, 21 -> differences 2, 3, 2, 2 (seed 4: one arm only)
+    rows = [dict(drive_index=6, av_every=25, model_seed=s, speed_planner=True, mpg_gain_pct=20.0 + s) for s in range(5)]
+    rows += [dict(drive_index=6, av_every=25, model_seed=s, speed_planner=False, mpg_gain_pct=g)
+             for s, g in enumerate([18.0, 18.0, 20.0, 21.0])]
+    rows += [dict(drive_index=1, av_every=25, model_seed=0, speed_planner=True, mpg_gain_pct=5.0),
+             dict(drive_index=1, av_every=25, model_seed=0, speed_planner=False, mpg_gain_pct=4.0)]
+    out = planner_ablation_ci(pd.DataFrame(rows))
+    assert list(out.columns) == list(PLANNER_CI_COLUMNS) and list(out["index"]) == [1, 6]
+    r = out.iloc[1]
+    assert (r.penetration_pct, r.n_pairs) == (4.0, 4)
+    assert r.mean_diff_pp == pytest.approx(2.25) and r.std_diff_pp == pytest.approx(0.5)
+    half = 3.182446305284263 * 0.5 / 2  # t_{0.975, 3} s / sqrt(4)
+    assert (r.ci_low_pp, r.ci_high_pp) == (pytest.approx(2.25 - half), pytest.approx(2.25 + half))
+    assert (r.mean_with_pct, r.mean_without_pct) == (pytest.approx(21.5), pytest.approx(19.25))
+    one = out.iloc[0]  # a single pair: a difference, no interval
+    assert one.n_pairs == 1 and one.mean_diff_pp == pytest.approx(1.0) and np.isnan(one.ci_low_pp)

@@ -1,0 +1,393 @@
+"""Multi-agent training platoons (issue 23, the environment): several AVs per platoon, every AV an agent, all
+sharing one policy by parameter sharing. Each AV is one row of the VecEnv, so SB3's PPO runs unchanged.
+
+A platoon is ``n_vehicles`` followers behind the trajectory leader, an AV at followers 0, k, 2k, ... for a
+penetration "an AV every k" (:meth:`~trafficsmooth.sim.simulator.Platoon.build`); k is drawn per platoon and
+per episode from :attr:`MultiAgentConfig.av_every`. Start state, chunks of the training drives and episode end
+are the single-agent training's (:class:`~trafficsmooth.rl.env.EnvConfig`: its spawn rule, terminal chunks, ...).
+
+Agent rows (the choice of this module). A VecEnv needs a fixed number of rows, but the number of AVs of a platoon
+depends on its penetration. So the penetrations are drawn per *group of platoons*: ``n_platoons`` must be a
+multiple of the number of choices, each episode exactly ``n_platoons / len(av_every)`` platoons get each choice,
+and which platoons get which is a fresh random permutation (the batch's seeded generator). The total AV count,
+hence ``num_envs``, is then the same in every episode. The agents are the simulator's AVs in row-major order
+(:attr:`Simulator.av_rows`, :attr:`Simulator.av_cols`): the platoons' rows, each from its front AV to its last.
+Between episodes a row may belong to another platoon and position; all episodes start and end together, so a row
+never changes hands within an episode.
+
+Per agent, with its own leader, gap and speed history and the planner's targets at its own position:
+
+* observation: :func:`~trafficsmooth.rl.observation.observe_av`'s 14 entries (no communication);
+* value-only entries (augmented value): those of :class:`~trafficsmooth.rl.env.PlatoonBatch`, each the agent's
+  own: its progress since its start, and the cumulative miles and gallons of its energy scope (below);
+* reward: :func:`~trafficsmooth.rl.reward.reward_terms` with the agent's acceleration, gap band and time gap,
+  and the energy term c1 times the mean fuel rate (gal/h) over the agent's *energy scope*: ``sub_platoon``
+  (default: the AV and the humans behind it up to the next AV) or ``whole_platoon`` (every follower of its
+  platoon, the variant). With one AV per platoon both are the single-agent reward.
+
+Only the numpy path exists here (no numba kernel); the single-agent environment of :mod:`trafficsmooth.rl.env`
+is untouched.
+
+Wiring into training (not done yet). :func:`trafficsmooth.rl.train.train` builds
+``TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root), ...)``; a multi-agent variant would build
+``MultiAgentVecEnv(n_platoons, MultiAgentConfig(env=settings.env_config(data_root), ...), seed=...)`` instead,
+with ``n_platoons`` chosen so that ``num_envs`` x ``n_steps`` is the intended rollout size, and record
+``n_vehicles``, ``av_every`` and ``energy_scope`` in the sidecar. The trainer's per-step logging reads
+:attr:`MultiAgentVecEnv.last_info`, which has the same keys (plus ``av_every`` and, at the end, ``platoon_mpg``).
+
+What the numba kernel (:func:`trafficsmooth.rl.fast.substep`) would need for several AVs per row: the commanded
+accelerations as a flat (n_agents,) array with a per-row offset into it (or one AV column table per row), the
+per-AV wrappers and reward terms in a loop over a row's AVs, per-AV speed outputs, and the energy and miles sums
+per sub-platoon in numpy's pairwise order over each slice (bit equality with this module); rows stay at most
+:data:`~trafficsmooth.rl.fast.PAIRWISE_MAX` followers, which :class:`MultiAgentConfig` already enforces.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from ..controllers.planner import make_planner_stack
+from ..data.drives import load_drive
+from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
+from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL
+from ..sim.simulator import AV, LeaderSchedule, Platoon, Simulator, initial_state
+from . import fast as fast_kernel
+from .acc_action import ACCActuator
+from .env import STRUCTURAL_SETTINGS, EnvConfig, _action_space, _observation_space, per_env_infos
+from .observation import HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
+from .reward import REWARD_TERMS, reward_terms
+
+ENERGY_SCOPES = ("sub_platoon", "whole_platoon")
+"""Over which vehicles an agent's energy term averages (module docstring)."""
+
+
+@dataclass(frozen=True)
+class MultiAgentConfig:
+    """A multi-agent training episode: the single-agent :class:`EnvConfig` it wraps (horizon, action repeat, IDM
+    set, spawn rule, reward weights, gap closing, speed planner, augmented value, episode end, drives; its
+    ``n_humans`` is not used) and the platoon's size, penetrations and energy scope."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Everything of the episode but the platoon (see the class docstring)."""
+    n_vehicles: int = 100
+    """Followers (AVs and humans) behind the trajectory leader in each platoon; at most
+    :data:`~trafficsmooth.rl.fast.PAIRWISE_MAX` (128), the rows the numba kernel can take."""
+    av_every: tuple[int, ...] = (25, 10)
+    """Penetrations to draw from, as "an AV every k followers" (25: 4 %, 10: 10 %); one per platoon and episode,
+    each on the same number of platoons (module docstring). A k >= n_vehicles is one AV, at the front."""
+    energy_scope: str = "sub_platoon"
+    """Vehicles of an agent's energy term: sub_platoon (the AV and the humans behind it up to the next AV) or
+    whole_platoon (every follower of its platoon)."""
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.n_vehicles <= fast_kernel.PAIRWISE_MAX:
+            raise ValueError(f"n_vehicles must be in [1, {fast_kernel.PAIRWISE_MAX}], got {self.n_vehicles}")
+        if not self.av_every or any(int(k) != k or k < 1 for k in self.av_every):
+            raise ValueError(f"av_every must be a non-empty tuple of integers >= 1, got {self.av_every!r}")
+        if self.energy_scope not in ENERGY_SCOPES:
+            raise ValueError(f"energy_scope must be one of {ENERGY_SCOPES}, got {self.energy_scope!r}")
+
+    def platoons(self) -> tuple[Platoon, ...]:
+        """The platoon of each penetration choice, in the order of :attr:`av_every`."""
+        return tuple(Platoon.build(self.n_vehicles, av_every=int(k)) for k in self.av_every)
+
+    def n_agents(self, n_platoons: int) -> int:
+        """Agents (VecEnv rows) of ``n_platoons`` platoons, the same in every episode."""
+        check_n_platoons(n_platoons, self)
+        return n_platoons // len(self.av_every) * sum(p.n_avs for p in self.platoons())
+
+
+def check_n_platoons(n_platoons: int, config: MultiAgentConfig) -> None:
+    n_choices = len(config.av_every)
+    if n_platoons < 1 or n_platoons % n_choices:
+        raise ValueError(f"n_platoons must be a positive multiple of len(av_every) = {n_choices} (each penetration "
+                         f"on as many platoons), got {n_platoons}")
+
+
+@dataclass(frozen=True)
+class AgentLayout:
+    """Where the agents are: ``rows``, ``cols`` (n_agents,), the simulator slot of each AV, row-major; ``labels``
+    (n_platoons * n_followers,), the agent whose sub-platoon each follower is in (followers row-major); ``counts``
+    (n_agents,), the size of each sub-platoon (the AV included)."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    labels: np.ndarray
+    counts: np.ndarray
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.rows)
+
+
+def agent_layout(kind: np.ndarray) -> AgentLayout:
+    """The :class:`AgentLayout` of vehicle kinds (n_platoons, 1 + n_followers), leader first. Every platoon's first
+    follower must be an AV (as :meth:`Platoon.build` places them), so that every human has an AV ahead of it."""
+    is_av = np.asarray(kind)[:, 1:] == AV
+    if not is_av[:, 0].all():
+        bad = int(np.flatnonzero(~is_av[:, 0])[0])
+        raise ValueError(f"kind: the first follower of every platoon must be an AV; platoon {bad} has none there")
+    rows, cols = np.nonzero(is_av)
+    labels = np.cumsum(is_av.ravel()) - 1
+    return AgentLayout(rows, cols + 1, labels, np.bincount(labels, minlength=len(rows)))
+
+
+def scope_mean(values: np.ndarray, layout: AgentLayout, scope: str) -> np.ndarray:
+    """Mean of per-follower ``values`` (n_platoons, n_followers) over each agent's energy scope, (n_agents,):
+    its sub-platoon or its whole platoon (:data:`ENERGY_SCOPES`)."""
+    if scope == "whole_platoon":
+        return values.mean(axis=1)[layout.rows]
+    if scope == "sub_platoon":
+        return np.bincount(layout.labels, weights=values.ravel(), minlength=layout.n_agents) / layout.counts
+    raise ValueError(f"scope must be one of {ENERGY_SCOPES}, got {scope!r}")
+
+
+class MultiAgentPlatoonBatch:
+    """``n_platoons`` multi-agent platoons (:class:`MultiAgentConfig`) in one :class:`Simulator`, numpy path.
+
+    The counterpart of :class:`~trafficsmooth.rl.env.PlatoonBatch` whose environments are the agents (module
+    docstring): ``reset`` and ``step`` return (n_agents, n_obs) observations and (n_agents,) rewards. Simulator
+    row r is platoon r; its ``platoon`` attribute is the first choice's, its state holds each row's own kinds.
+    """
+
+    def __init__(self, n_platoons: int, config: MultiAgentConfig = MultiAgentConfig(), seed: int | None = None):
+        self.n_agents = config.n_agents(n_platoons)
+        self.n_platoons = n_platoons
+        self.ma_config = config
+        self.config = config.env  # the single-agent settings under their usual name (VecEnv get_attr/set_attr)
+        self.rng = np.random.default_rng(seed)
+        self.drives = [load_drive(n, config.env.data_root) for n in config.env.drive_names()]
+        self.planner = make_planner_stack(self.drives, config.env.speed_planner, config.env.data_root)
+        self.platoons = config.platoons()
+        self.chunk_steps = config.env.horizon * config.env.action_repeat
+        for d in self.drives:
+            if d.n_steps <= self.chunk_steps + 1:
+                raise ValueError(f"drive {d.name} ({d.n_steps} rows) is shorter than a chunk of {self.chunk_steps}")
+        self.fuel = load_fuel_model()
+        self._drive_rows = np.array([d.n_steps for d in self.drives])
+        self.sim: Simulator = None  # type: ignore[assignment]  # made by reset(), which every step follows
+        self.layout: AgentLayout = None  # type: ignore[assignment]  # likewise
+        self.acc: ACCActuator | None = None
+        self.t_action = 0
+
+    def seed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def _draw_chunks(self) -> LeaderSchedule:
+        """Drive and start row of every platoon, drawn as :class:`PlatoonBatch` draws them (same generator calls,
+        so one AV per platoon reproduces its chunks); platoons sorted by drive (simulator row r = platoon r)."""
+        drive_idx = self.rng.integers(0, len(self.drives), size=self.n_platoons)
+        starts = np.empty(self.n_platoons, dtype=np.int64)
+        order = np.argsort(drive_idx, kind="stable")
+        schedules = []
+        for i, d in enumerate(self.drives):
+            envs = order[drive_idx[order] == i]
+            if envs.size == 0:
+                continue
+            starts[envs] = self.rng.integers(0, d.n_steps - self.chunk_steps - 1, size=len(envs))
+            schedules.append(LeaderSchedule.from_chunks(d, starts[envs], self.chunk_steps))
+        self.drive_idx, self.starts = drive_idx[order], starts[order]
+        self.env_order = order  # platoon r drives the chunk PlatoonBatch would give environment order[r]
+        return LeaderSchedule.stack(schedules)
+
+    def _draw_penetrations(self) -> np.ndarray:
+        """The penetration choice (index into av_every) of every platoon: each choice on n_platoons / n_choices."""
+        n_choices = len(self.ma_config.av_every)
+        return self.rng.permutation(np.arange(self.n_platoons) % n_choices)
+
+    def reset(self) -> np.ndarray:
+        """New chunks and penetrations for every platoon; returns the observations (n_agents, n_obs)."""
+        cfg = self.config
+        leader = self._draw_chunks()
+        self.choice = self._draw_penetrations()
+        self.sim = Simulator(self.platoons[0], leader, idm=cfg.idm, spawn=cfg.spawn, gap_closing=cfg.gap_closing,
+                             human_accel=cfg.human_accel)
+        s = self.sim.state
+        for c, platoon in enumerate(self.platoons):
+            rows = np.flatnonzero(self.choice == c)
+            start = initial_state(platoon, leader.x[rows, 0], leader.v[rows, 0], self.sim.idm, spawn=cfg.spawn)
+            s.x[rows], s.v[rows], s.kind[rows] = start.x, start.v, start.kind
+        self.sim.refresh_layout()
+        self.layout = agent_layout(s.kind)
+        if self.layout.n_agents != self.n_agents:  # guards the fixed row count the VecEnv relies on
+            raise RuntimeError(f"{self.layout.n_agents} AVs, expected {self.n_agents}")
+        self.t_action = 0
+        v0, _, _, x0 = self.sim.av_view()
+        self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # each AV's speeds, oldest first, current last
+        self.cum_miles = np.zeros(self.n_agents)  # over each agent's energy scope
+        self.cum_gallons = np.zeros(self.n_agents)
+        self.platoon_miles = np.zeros(self.n_platoons)
+        self.platoon_gallons = np.zeros(self.n_platoons)
+        self.x_start = x0.copy()
+        self.leader_span = (leader.x[:, -1] - leader.x[:, 0])[self.layout.rows]
+        self.acc = None
+        if cfg.action != "accel":
+            v, _, gap, _ = self.sim.av_view()
+            self.acc = ACCActuator(cfg.acc_time_gap)
+            self.acc.reset(v, gap)
+        return self.observe()
+
+    def _targets(self, x_av: np.ndarray) -> np.ndarray:
+        rows = self.layout.rows
+        t = (self.starts[rows] + self.sim.k) * self.sim.dt
+        return self.planner.targets(t, x_av, PLANNER_OFFSETS, drive=self.drive_idx[rows])
+
+    def observe(self) -> np.ndarray:
+        """The observations (n_agents, n_obs), float32: each AV's own (module docstring)."""
+        cfg, rows = self.config, self.layout.rows
+        v, v_lead, gap, x = self.sim.av_view()
+        obs = np.empty((self.n_agents, cfg.n_obs))
+        observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
+                   gap_closing=self.sim.gap_closing)
+        if cfg.augmented_value:
+            extra = obs[:, N_POLICY_OBS:]
+            extra[:, 0] = self.t_action / cfg.horizon
+            extra[:, 1] = cfg.horizon / 100.0
+            extra[:, 2] = self.drive_idx[rows] / max(len(self.drives), 1)
+            extra[:, 3] = self.starts[rows] / self._drive_rows[self.drive_idx[rows]]
+            extra[:, 4] = (x - self.x_start) / np.maximum(self.leader_span, 1.0)
+            extra[:, 5] = self.cum_miles
+            extra[:, 6] = self.cum_gallons / 0.02
+            extra[:, 7] = (v_lead - v) / SPEED_SCALE
+            np.clip(extra, -1.0, 1.0, out=extra)
+        return obs.astype(np.float32)
+
+    def _repeat(self, cmd: np.ndarray | Callable[[], np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """``action_repeat`` simulator steps under the AV commands ``cmd`` (m/s^2, (n_agents,), or a function giving
+        them before each step). Returns the mean reward terms, each (n_agents,), and each AV's speed after each
+        step (m/s, (n_agents, action_repeat)); accumulates the miles and gallons."""
+        sim, lay, w, scope = self.sim, self.layout, self.config.reward, self.ma_config.energy_scope
+        n_rep = self.config.action_repeat
+        terms = {k: np.zeros(self.n_agents) for k in REWARD_TERMS}
+        speeds = np.empty((self.n_agents, n_rep))
+        for j in range(n_rep):
+            v_before, v_lead_before, gap_before, _ = sim.av_view()
+            sim.step(cmd() if callable(cmd) else cmd)
+            s = sim.state
+            vf, af = s.v[:, 1:], s.a[:, 1:]
+            energy = self.fuel.gallons_per_hour(vf, af)
+            agent_energy = scope_mean(energy, lay, scope)
+            # reward_terms averages its energy over axis 1: one column, the scope's mean already
+            step_terms = reward_terms(agent_energy[:, None], s.a[lay.rows, lay.cols], gap_before, v_before,
+                                      v_lead_before, w, sim.gap_closing)
+            for k in terms:
+                terms[k] += step_terms[k] / n_rep
+            self.cum_miles += scope_mean(vf, lay, scope) * sim.dt / METERS_PER_MILE
+            self.cum_gallons += agent_energy * sim.dt / SECONDS_PER_HOUR
+            self.platoon_miles += vf.mean(axis=1) * sim.dt / METERS_PER_MILE
+            self.platoon_gallons += energy.mean(axis=1) * sim.dt / SECONDS_PER_HOUR
+            speeds[:, j] = s.v[lay.rows, lay.cols]
+        return terms, speeds
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
+        """Apply one action per agent for ``action_repeat`` steps.
+
+        Returns observations (n_agents, n_obs), rewards (n_agents,), whether the episodes ended, and the reward
+        terms and metrics (each (n_agents,)): ``av_speed``, ``av_gap``, ``av_every``, and at the end
+        ``episode_mpg`` (the agent's energy scope) and ``platoon_mpg`` (its whole platoon).
+        """
+        actions = np.asarray(actions, dtype=float).reshape(self.n_agents)
+        if not np.isfinite(actions).all():
+            bad = np.flatnonzero(~np.isfinite(actions))
+            raise ValueError(f"actions: not finite, {actions[bad[0]]} for agent {int(bad[0])} ({bad.size} of "
+                             f"{self.n_agents}); expected "
+                             + ("accelerations in m/s^2" if self.acc is None else "set-speed actions in [-1, 1]"))
+        if self.acc is None:
+            terms, speeds = self._repeat(np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL))
+        else:
+            acc = self.acc
+            acc.decide(actions, self.sim.av_view()[0])
+            terms, speeds = self._repeat(lambda: acc.accel(*self.sim.av_view()[:3]))
+        self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
+        self.t_action += 1
+        reward = -(terms["energy"] + terms["accel"] + terms["gap_band"] + terms["time_gap"])
+        done = self.t_action >= self.config.horizon
+        info = dict(terms)
+        v, _, gap, _ = self.sim.av_view()
+        info.update(av_speed=v, av_gap=gap,
+                    av_every=np.asarray(self.ma_config.av_every, dtype=float)[self.choice[self.layout.rows]])
+        if done:
+            rows = self.layout.rows
+            info.update(episode_mpg=self.cum_miles / np.maximum(self.cum_gallons, 1e-12),
+                        platoon_mpg=(self.platoon_miles / np.maximum(self.platoon_gallons, 1e-12))[rows])
+        return self.observe(), reward, done, info
+
+
+class MultiAgentVecEnv(VecEnv):
+    """Stable-Baselines3 VecEnv over :class:`MultiAgentPlatoonBatch`: one row per AV of ``n_platoons`` platoons.
+
+    The conventions of :class:`~trafficsmooth.rl.env.TrafficSmoothingVecEnv`: the same observation and action
+    spaces; episodes end at the horizon, every row at once; with ``episode_end`` "terminal" or "time_limit" each
+    final step's info has ``terminal_observation`` and ``TimeLimit.truncated`` (= time_limit), with "continuing"
+    nothing is signalled; then the batch auto-resets (new chunks and penetrations). The seed applies at the first
+    reset. The step's terms and metrics are in :attr:`last_info` (dict of (n_agents,) arrays), and in the
+    per-row infos when ``per_env_info``.
+    """
+
+    def __init__(self, n_platoons: int, config: MultiAgentConfig = MultiAgentConfig(), seed: int | None = None,
+                 per_env_info: bool = True):
+        self.batch = MultiAgentPlatoonBatch(n_platoons, config, seed)
+        super().__init__(self.batch.n_agents, _observation_space(config.env), _action_space(config.env))
+        self._actions = np.zeros(self.batch.n_agents)
+        self._seed = seed
+        self.per_env_info = per_env_info
+        self.last_info: dict[str, np.ndarray] = {}
+
+    def reset(self) -> np.ndarray:
+        if self._seed is not None:
+            self.batch.seed(self._seed)
+            self._seed = None
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self.batch.reset()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        obs, reward, done, info = self.batch.step(self._actions)
+        n, end = self.num_envs, self.batch.config.episode_end
+        self.last_info = info
+        infos = per_env_infos(info) if self.per_env_info else [{} for _ in range(n)]
+        dones = np.full(n, done and end != "continuing")
+        if done:
+            if end != "continuing":
+                for i in range(n):
+                    infos[i]["terminal_observation"] = obs[i]
+                    infos[i]["TimeLimit.truncated"] = end == "time_limit"
+            obs = self.batch.reset()
+        return obs, reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        self._seed = seed
+        return [seed] * self.num_envs
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.batch.config, attr_name, None) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        """Change a setting of the wrapped :class:`EnvConfig` for every agent, from the next reset on; the settings
+        the batch is built from (:data:`~trafficsmooth.rl.env.STRUCTURAL_SETTINGS`) cannot change."""
+        if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
+            raise ValueError(f"set_attr({attr_name!r}): the agents share one config; give indices=None")
+        if attr_name in STRUCTURAL_SETTINGS:
+            raise ValueError(f"set_attr({attr_name!r}): the environment is built from it; make a new one instead")
+        self.batch.config = replace(self.batch.config, **{attr_name: value})
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        raise NotImplementedError("the batched environment has no per-environment methods")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)

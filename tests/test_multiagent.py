@@ -82,7 +82,7 @@ def test_sub_platoon_energy_is_the_mean_over_the_av_and_the_humans_behind_it():
 def test_a_platoon_whose_first_follower_is_human_is_refused():
     kind, _, _ = _two_platoons()
     kind[1, 1] = HUMAN
-    with pytest.raises(ValueError, match="first follower.*platoon 1"):
+    with pytest.raises(ValueError, match=r"first follower.*platoon 1"):
         agent_layout(kind)
 
 

@@ -217,3 +217,164 @@ def test_bad_settings_are_one_error_naming_the_parameter(kwargs, message):
 def test_platoon_count_must_split_evenly_over_the_penetrations():
     with pytest.raises(ValueError, match="n_platoons must be a positive multiple of len\\(av_every\\) = 2"):
         MultiAgentPlatoonBatch(3, MultiAgentConfig(env=QUICK))
+
+
+# ---- training (issue 23, step 2): the agents=multi variant of TrainSettings ------------------------------------
+def test_the_batch_resumes_mid_episode_bit_for_bit_from_its_episode_state():
+    """Checkpointed after 3 of 5 actions, a fresh batch of the same config continues as the original: the same
+    observations, rewards and mpg to the end of the episode and through the next reset (same chunks and
+    penetrations)."""
+    cfg = MultiAgentConfig(env=EnvConfig(speed_planner=False, horizon=5), n_vehicles=20, av_every=(10, 5))
+    original = MultiAgentPlatoonBatch(4, cfg, seed=5)
+    original.reset()
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-3.0, 1.5, (12, original.n_agents))
+    for a in actions[:3]:
+        original.step(a)
+    state = original.episode_state()
+    resumed = MultiAgentPlatoonBatch(4, cfg, seed=99)
+    resumed.restore_episode_state(state)
+    for a in actions[3:5]:
+        got, want = resumed.step(a), original.step(a)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+    assert got[2] and want[2]
+    np.testing.assert_array_equal(got[3]["platoon_mpg"], want[3]["platoon_mpg"])
+    np.testing.assert_array_equal(resumed.reset(), original.reset())
+    np.testing.assert_array_equal(resumed.choice, original.choice)
+    with pytest.raises(ValueError, match="holds settings, not state: \\['ma_config'\\]"):
+        resumed.restore_episode_state({**state, "ma_config": cfg})
+
+
+# 2 platoons of 10 followers, one with an AV every 5 (2 AVs), one with an AV every 10 (1 AV): 3 agents; an
+# iteration is 3 x 15 = 45 steps, a checkpoint falls mid-episode (horizon 10)
+MULTI = dict(agents="multi", n_envs=2, ma_n_vehicles=10, ma_av_every="5,10", n_steps=15, horizon=10, batch_size=15,
+             n_epochs=1, speed_planner=False, checkpoint_every=2, iterations=4)
+
+
+@pytest.fixture(scope="module")
+def multi_run(tmp_path_factory):
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    folder = tmp_path_factory.mktemp("multi")
+    settings = TrainSettings(**MULTI)
+    train(settings, folder)
+    return settings, folder
+
+
+def _rows(folder):
+    import csv
+
+    with open(folder / "progress.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+@pytest.mark.slow
+def test_a_multi_agent_training_logs_per_agent_steps_and_records_its_settings(multi_run):
+    import json
+
+    from trafficsmooth.rl.sidecars import cached_model
+
+    settings, folder = multi_run
+    assert settings.n_rows == 3 and settings.steps_per_iteration == 45
+    rows = _rows(folder)
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
+    assert [int(r["timesteps"]) for r in rows] == [45, 90, 135, 180]
+    assert all(np.isfinite(float(r["platoon_mpg"])) and float(r["platoon_mpg"]) > 0 for r in rows)
+    params = json.loads((folder / "model.json").read_text())["parameters"]
+    assert {k: params[k] for k in MULTI} == MULTI and params["ma_energy_scope"] == "sub_platoon"
+    assert cached_model(settings, folder) == folder / "model.zip"
+
+
+@pytest.mark.slow
+def test_a_killed_and_resumed_multi_agent_training_is_bit_identical_to_an_uninterrupted_one(multi_run, tmp_path,
+                                                                                            capsys):
+    from trafficsmooth.rl.policy import load_ppo
+    from trafficsmooth.rl.train import train
+
+    settings, straight = multi_run
+
+    def stop_at_3(row):
+        if row["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(settings, tmp_path, report=stop_at_3)
+    assert not (tmp_path / "model.zip").exists()
+    capsys.readouterr()
+    train(settings, tmp_path)
+    assert "resuming from iteration 2 of 4" in capsys.readouterr().err
+    assert _rows(tmp_path) == _rows(straight)
+    a, b = load_ppo(straight / "model.zip"), load_ppo(tmp_path / "model.zip")
+    for name, tensor in a.policy.state_dict().items():
+        assert th.equal(tensor, b.policy.state_dict()[name]), name
+
+
+@pytest.mark.slow
+def test_a_multi_agent_model_drives_the_evaluation_and_exports_to_onnx(multi_run, tmp_path):
+    """An ordinary acceleration policy: ``--controller rl`` loads it from its sidecar (new keys and all), it drives
+    an evaluation platoon without collision, and its ONNX export gives the torch actions."""
+    from trafficsmooth.data.drives import eval_drive, load_drive
+    from trafficsmooth.evaluation.evaluate import make_controller, simulate
+    from trafficsmooth.rl import export
+    from trafficsmooth.sim.simulator import Platoon
+
+    _, folder = multi_run
+    controller = make_controller("rl", str(folder / "model.zip"))
+    assert controller.speed_planner is False and controller.action_type == "accel"
+    run = simulate(load_drive(eval_drive(6)), Platoon.build(20, av_every=5), controller, n_steps=300)
+    assert run.metrics["collisions"] == 0 and np.isfinite(run.metrics["system_mpg"])
+    onnx_path = export.export_onnx(folder / "model.zip", tmp_path / "multi.onnx")
+    assert export.read_metadata(onnx_path)["training_parameters"]["agents"] == "multi"
+    obs = np.random.default_rng(0).uniform(-1, 1, (50, controller.n_obs)).astype(np.float32)
+    np.testing.assert_allclose(export.OnnxController(onnx_path).actions(obs), controller.actions(obs), atol=1e-5,
+                               rtol=0)
+
+
+@pytest.mark.parametrize(("kwargs", "words"), [
+    (dict(ma_n_vehicles=50), "ma_n_vehicles (--ma-n-vehicles) applies to --agents multi only; with --agents "
+                             "single leave it at 100, got 50"),
+    (dict(ma_energy_scope="whole_platoon"), "ma_energy_scope (--ma-energy-scope) applies to --agents multi only"),
+    (dict(agents="many"), "agents (--agents) must be one of ('single', 'multi'), got 'many'"),
+    (dict(agents="multi", n_envs=3), "n_envs (--n-envs) with --agents multi is the number of platoons, a multiple "
+                                     "of the 2 penetrations of --ma-av-every 25,10 (each on as many platoons), got 3"),
+    (dict(agents="multi", ma_av_every="25;10"), "ma_av_every (--ma-av-every) must be comma-separated integers >= 1 "
+                                                "(e.g. 25,10), got '25;10'"),
+    (dict(agents="multi", ma_av_every="25,0"), "ma_av_every (--ma-av-every) must be comma-separated integers"),
+    (dict(agents="multi", ma_n_vehicles=129), "ma_n_vehicles (--ma-n-vehicles) must be an integer in [1, 128], "
+                                              "got 129"),
+    (dict(agents="multi", ma_energy_scope="platoon"), "ma_energy_scope (--ma-energy-scope) must be one of "
+                                                      "('sub_platoon', 'whole_platoon'), got 'platoon'"),
+    (dict(agents="multi", n_humans=10), "n_humans (--n-humans) is the single-agent platoon's"),
+    # 14 platoons: 7 x 4 + 7 x 10 = 98 agents, 8,820 steps per iteration, which 3,000 does not divide
+    (dict(agents="multi", n_envs=14), "batch_size (--batch-size) 3000 must divide the agents of 14 platoons (98) "
+                                      "* n_steps = 8820"),
+])
+def test_a_bad_multi_agent_setting_is_one_error_naming_its_flag(kwargs, words):
+    from trafficsmooth.rl.train import SettingError, TrainSettings
+
+    with pytest.raises(SettingError) as e:
+        TrainSettings(**kwargs).validate()
+    assert str(e.value).startswith(words)
+
+
+def test_the_paper_scale_multi_agent_rollout_and_the_single_agent_default():
+    """agents=multi with the grid's 14 platoons: 98 agents x 90 steps = 8,820 steps per iteration (the paper's
+    9,000 as near as 7 agents per platoon pair allows), in minibatches of 2,940; the default is unchanged."""
+    from trafficsmooth.rl.env import TrafficSmoothingVecEnv
+    from trafficsmooth.rl.sidecars import LEGACY_DEFAULTS
+    from trafficsmooth.rl.train import MULTI_AGENT_SETTINGS, TrainSettings, build_env
+
+    multi = TrainSettings(agents="multi", n_envs=14, batch_size=2940)
+    multi.validate()
+    assert (multi.n_rows, multi.steps_per_iteration, multi.av_every) == (98, 8820, (25, 10))
+    single = TrainSettings()
+    assert (single.n_rows, single.steps_per_iteration) == (100, 9000)
+    env = build_env(TrainSettings(n_envs=2, speed_planner=False), seed=0)
+    assert type(env) is TrafficSmoothingVecEnv and env.num_envs == 2
+    env = build_env(TrainSettings(**{**MULTI, "speed_planner": False}), seed=0)
+    assert type(env) is MultiAgentVecEnv and env.num_envs == 3
+    assert env.batch.ma_config == MultiAgentConfig(env=env.batch.config, n_vehicles=10, av_every=(5, 10))
+    # a sidecar written before these settings existed reads as a single-agent run
+    for k in ("agents", *MULTI_AGENT_SETTINGS):
+        assert LEGACY_DEFAULTS[k] == getattr(single, k), k

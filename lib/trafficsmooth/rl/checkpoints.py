@@ -21,6 +21,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from ..common import portable as portable_mode
 from ..common.outputs import atomic_path, write_json
 from .env import TrafficSmoothingVecEnv
+from .multiagent import MultiAgentVecEnv
 
 if TYPE_CHECKING:
     from .train import TrainSettings
@@ -30,10 +31,15 @@ CHECKPOINT_STATE = "state.pkl"
 """Suffix of a checkpoint's random and episode state (``iter_NNNNN.state.pkl``), beside its ``.zip`` and ``.json``."""
 
 
-def _platoons(model: BaseAlgorithm) -> TrafficSmoothingVecEnv:
-    """The :class:`TrafficSmoothingVecEnv` ``model`` trains on (SB3 wraps no vectorised environment of vector
+TrainingEnv = TrafficSmoothingVecEnv | MultiAgentVecEnv
+"""The VecEnv of a training: one row per platoon (agents=single) or per AV (agents=multi); both have
+``episode_state`` and ``restore_episode_state``."""
+
+
+def _platoons(model: BaseAlgorithm) -> TrainingEnv:
+    """The :data:`TrainingEnv` ``model`` trains on (SB3 wraps no vectorised environment of vector
     observations; it annotates the environment as any ``VecEnv | None``)."""
-    return cast(TrafficSmoothingVecEnv, model.get_env())
+    return cast(TrainingEnv, model.get_env())
 
 
 def save_checkpoint(model: BaseAlgorithm, out_dir: Path, iteration: int, wall_s: float,

@@ -28,12 +28,13 @@ Per agent, with its own leader, gap and speed history and the planner's targets 
 Only the numpy path exists here (no numba kernel); the single-agent environment of :mod:`trafficsmooth.rl.env`
 is untouched.
 
-Wiring into training (not done yet). :func:`trafficsmooth.rl.train.train` builds
-``TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root), ...)``; a multi-agent variant would build
-``MultiAgentVecEnv(n_platoons, MultiAgentConfig(env=settings.env_config(data_root), ...), seed=...)`` instead,
-with ``n_platoons`` chosen so that ``num_envs`` x ``n_steps`` is the intended rollout size, and record
-``n_vehicles``, ``av_every`` and ``energy_scope`` in the sidecar. The trainer's per-step logging reads
-:attr:`MultiAgentVecEnv.last_info`, which has the same keys (plus ``av_every`` and, at the end, ``platoon_mpg``).
+Training (``--agents multi`` of :class:`~trafficsmooth.rl.train.TrainSettings`). :func:`trafficsmooth.rl.train.train`
+builds ``MultiAgentVecEnv(settings.n_envs, settings.multi_agent_config(data_root), ...)``: ``n_envs`` is the number
+of platoons, and a rollout is ``num_envs`` (the agents) x ``n_steps`` steps, which ``batch_size`` must divide
+(grids/multiagent.toml: 14 platoons, 98 agents, 8,820 steps). The sidecar records ``ma_n_vehicles``,
+``ma_av_every`` and ``ma_energy_scope``; the trainer's per-step logging reads :attr:`MultiAgentVecEnv.last_info`,
+which has the same keys (plus ``av_every`` and, at the end, ``platoon_mpg``, logged too); checkpoints save
+:meth:`MultiAgentVecEnv.episode_state` for a bit-for-bit resume.
 
 What the numba kernel (:func:`trafficsmooth.rl.fast.substep`) would need for several AVs per row: the commanded
 accelerations as a flat (n_agents,) array with a per-row offset into it (or one AV column table per row), the
@@ -44,6 +45,7 @@ per sub-platoon in numpy's pairwise order over each slice (bit equality with thi
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -177,6 +179,24 @@ class MultiAgentPlatoonBatch:
 
     def seed(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
+
+    _FIXED = frozenset({"n_agents", "n_platoons", "ma_config", "config", "drives", "planner", "platoons",
+                        "chunk_steps", "fuel", "_drive_rows"})
+    """Attributes set once by ``__init__`` from the config and the data; everything else is episode state."""
+
+    def episode_state(self) -> dict[str, Any]:
+        """A deep copy of everything that changes while the platoons drive (the random generator, the chunks and
+        penetrations, the simulator with its vehicles, the agent layout, the AVs' speed histories, the miles and
+        gallons): what a checkpoint needs to resume mid-episode bit for bit, as
+        :meth:`PlatoonBatch.episode_state <trafficsmooth.rl.env.PlatoonBatch.episode_state>`."""
+        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._FIXED})
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`episode_state` returned (on a batch built with the same config)."""
+        unknown = set(state) & self._FIXED
+        if unknown:
+            raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
+        self.__dict__.update(copy.deepcopy(state))
 
     def _draw_chunks(self) -> LeaderSchedule:
         """Drive and start row of every platoon, drawn as :class:`PlatoonBatch` draws them (same generator calls,
@@ -344,6 +364,15 @@ class MultiAgentVecEnv(VecEnv):
             self._seed = None
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self.batch.reset()
+
+    def episode_state(self) -> dict[str, Any]:
+        """The platoons' state (:meth:`MultiAgentPlatoonBatch.episode_state`) and the seed still to apply at the
+        next reset: with :meth:`restore_episode_state`, a checkpoint resumes mid-episode bit for bit."""
+        return {"batch": self.batch.episode_state(), "pending_seed": self._seed}
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        self.batch.restore_episode_state(state["batch"])
+        self._seed = state["pending_seed"]
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)

@@ -11,9 +11,14 @@ and each reward term, episode MPG, SB3's losses, wall time), and ``checkpoints/i
 ``checkpoint_every`` iterations. A killed run started again with the same ``out_dir`` resumes from its last
 checkpoint (the environment's random stream is re-seeded from the seed and the iteration).
 
+Variant ``--agents multi`` (issue 23, :mod:`trafficsmooth.rl.multiagent`): several AVs per platoon of
+``--ma-n-vehicles`` followers, one VecEnv row per AV and one shared policy (parameter sharing, PPO unchanged);
+``--n-envs`` is then the number of platoons and an iteration is their AVs x ``n_steps`` steps.
+
 Command line::
 
     python -m trafficsmooth.train --out runs/seed0 --seed 0 --iterations 2500
+    python -m trafficsmooth.train --out runs/multi0 --agents multi --n-envs 14 --batch-size 2940
 """
 
 from __future__ import annotations
@@ -51,8 +56,10 @@ from ..sim.safety import (
     GapClosing,
     human_accel_bounds,
 )
-from .checkpoints import latest_checkpoint, restore_checkpoint_state, save_checkpoint
+from . import fast as fast_kernel
+from .checkpoints import TrainingEnv, latest_checkpoint, restore_checkpoint_state, save_checkpoint
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
+from .multiagent import ENERGY_SCOPES, MultiAgentConfig, MultiAgentVecEnv
 from .observation import N_POLICY_OBS
 from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
 from .progress_log import last_progress_row, trim_progress
@@ -92,7 +99,8 @@ class TrainSettings(EpisodeSettings):
     n_envs: int = 100
     """Parallel platoons per rollout (the paper's "100 simulation rollouts" per batch)."""
     n_steps: int = 90
-    """Policy steps per platoon per rollout: a batch is n_envs x n_steps = 9,000 steps."""
+    """Policy steps per platoon (agents=multi: per AV) per rollout: a batch is n_envs x n_steps = 9,000 steps
+    (agents=multi: the AVs of the n_envs platoons x n_steps)."""
     batch_size: int = 3000
     """PPO minibatch size (the paper's 3,000)."""
     n_epochs: int = 5
@@ -109,10 +117,37 @@ class TrainSettings(EpisodeSettings):
     """Save a checkpoint every N iterations (a killed run resumes from the last one)."""
     torch_threads: int = 1
     """torch threads of the PPO update (one: the networks are small)."""
+    agents: str = "single"
+    """Training platoons: single (one AV + n_humans humans per platoon, the paper's) or multi (several AVs per
+    platoon of ma_n_vehicles, each AV an agent with the one shared policy, rl.multiagent; n_envs is then the
+    number of platoons)."""
+    ma_n_vehicles: int = 100
+    """agents=multi: followers (AVs and humans) per training platoon, at most 128."""
+    ma_av_every: str = "25,10"
+    """agents=multi: the penetrations drawn per platoon and episode, "an AV every k followers", comma-separated
+    (25: 4 %, 10: 10 %), each on n_envs / (number of them) platoons."""
+    ma_energy_scope: str = "sub_platoon"
+    """agents=multi: the vehicles of an agent's energy term: sub_platoon (the AV and the humans behind it up to
+    the next AV) or whole_platoon (its platoon's every follower) (rl.multiagent.ENERGY_SCOPES)."""
+
+    @property
+    def n_rows(self) -> int:
+        """Rows of the training VecEnv: n_envs platoons (agents=single), or the AVs of n_envs platoons
+        (agents=multi: :meth:`MultiAgentConfig.n_agents <trafficsmooth.rl.multiagent.MultiAgentConfig.n_agents>`,
+        the same in every episode)."""
+        if self.agents == "multi":
+            return self.multi_agent_config().n_agents(self.n_envs)
+        return self.n_envs
 
     @property
     def steps_per_iteration(self) -> int:
-        return self.n_envs * self.n_steps
+        """Environment steps of one rollout: VecEnv rows x n_steps."""
+        return self.n_rows * self.n_steps
+
+    @property
+    def av_every(self) -> tuple[int, ...]:
+        """:attr:`ma_av_every` as integers (ValueError if it is not a comma-separated list of integers)."""
+        return tuple(int(k) for k in self.ma_av_every.split(","))
 
     @property
     def gap_closing(self) -> GapClosing:
@@ -125,6 +160,13 @@ class TrainSettings(EpisodeSettings):
         return EnvConfig(**{f.name: getattr(self, f.name) for f in fields(EpisodeSettings)},
                          gap_closing=self.gap_closing, reward=REWARD_SETS[self.reward], data_root=data_root)
 
+    def multi_agent_config(self, data_root: str | None = None) -> MultiAgentConfig:
+        """The multi-agent environment of this run (agents=multi): :meth:`env_config` in platoons of
+        :attr:`ma_n_vehicles` with the penetrations :attr:`ma_av_every` and the energy scope
+        :attr:`ma_energy_scope`."""
+        return MultiAgentConfig(env=self.env_config(data_root), n_vehicles=self.ma_n_vehicles,
+                                av_every=self.av_every, energy_scope=self.ma_energy_scope)
+
     def validate(self) -> None:
         """Raise :class:`SettingError` naming the first setting that is out of range, and its flag."""
         for f in ("iterations", "n_envs", "n_steps", "batch_size", "n_epochs", "horizon", "action_repeat",
@@ -133,8 +175,13 @@ class TrainSettings(EpisodeSettings):
                 raise SettingError(f, f"must be an integer >= 1, got {getattr(self, f)}")
         if self.seed < 0:
             raise SettingError("seed", f"must be an integer >= 0, got {self.seed}")
+        for f, allowed in SETTING_CHOICES.items():
+            if getattr(self, f) not in allowed:
+                raise SettingError(f, f"must be one of {allowed}, got {getattr(self, f)!r}")
+        self._validate_agents()
         if self.steps_per_iteration % self.batch_size:
-            raise SettingError("batch_size", f"{self.batch_size} must divide n_envs * n_steps = "
+            rows = "n_envs" if self.agents == "single" else f"the agents of {self.n_envs} platoons ({self.n_rows})"
+            raise SettingError("batch_size", f"{self.batch_size} must divide {rows} * n_steps = "
                                              f"{self.steps_per_iteration}")
         if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
             raise SettingError("learning_rate", f"must be a finite number > 0, got {self.learning_rate}")
@@ -142,9 +189,6 @@ class TrainSettings(EpisodeSettings):
             raise SettingError("gamma", f"must be in (0, 1], got {self.gamma}")
         if not 0 <= self.gae_lambda <= 1:
             raise SettingError("gae_lambda", f"must be in [0, 1], got {self.gae_lambda}")
-        for f, allowed in SETTING_CHOICES.items():
-            if getattr(self, f) not in allowed:
-                raise SettingError(f, f"must be one of {allowed}, got {getattr(self, f)!r}")
         for f, unit in (("gap_closing_accel", "m/s^2"), ("gap_closing_min", "m"), ("gap_closing_time", "s")):
             if not (math.isfinite(getattr(self, f)) and getattr(self, f) > 0):
                 raise SettingError(f, f"must be a finite number > 0 {unit}, got {getattr(self, f)}")
@@ -156,6 +200,40 @@ class TrainSettings(EpisodeSettings):
             raise SettingError("human_accel", f"is not valid: {e}") from None
 
 
+    def _validate_agents(self) -> None:
+        """The multi-agent settings: in range under agents=multi, at their defaults under agents=single (where
+        they would change nothing but the sidecar), and n_humans at its default under agents=multi."""
+        defaults = TrainSettings()
+        if self.agents == "single":
+            for f in MULTI_AGENT_SETTINGS:
+                if getattr(self, f) != getattr(defaults, f):
+                    raise SettingError(f, f"applies to --agents multi only; with --agents single leave it at "
+                                          f"{getattr(defaults, f)!r}, got {getattr(self, f)!r}")
+            return
+        if self.n_humans != defaults.n_humans:
+            raise SettingError("n_humans", f"is the single-agent platoon's; with --agents multi a platoon is "
+                                           f"--ma-n-vehicles followers: leave it at {defaults.n_humans}, got "
+                                           f"{self.n_humans}")
+        if not 1 <= self.ma_n_vehicles <= fast_kernel.PAIRWISE_MAX:
+            raise SettingError("ma_n_vehicles", f"must be an integer in [1, {fast_kernel.PAIRWISE_MAX}], got "
+                                                f"{self.ma_n_vehicles}")
+        try:
+            every = self.av_every
+        except ValueError:
+            every = ()
+        if not every or min(every) < 1:
+            raise SettingError("ma_av_every", f"must be comma-separated integers >= 1 (e.g. 25,10), got "
+                                              f"{self.ma_av_every!r}")
+        if self.n_envs % len(every):
+            raise SettingError("n_envs", f"with --agents multi is the number of platoons, a multiple of the "
+                                         f"{len(every)} penetrations of --ma-av-every {self.ma_av_every} (each on "
+                                         f"as many platoons), got {self.n_envs}")
+
+
+MULTI_AGENT_SETTINGS = ("ma_n_vehicles", "ma_av_every", "ma_energy_scope")
+"""The settings of agents=multi (:class:`~trafficsmooth.rl.multiagent.MultiAgentConfig`)."""
+
+
 class SettingError(ValueError):
     """A training setting out of range; the message names the setting and its command-line flag."""
 
@@ -164,7 +242,11 @@ class SettingError(ValueError):
         super().__init__(f"{setting} (--{setting.replace('_', '-')}) {problem}")
 
 
-SETTING_CHOICES = {**EPISODE_CHOICES, "reward": tuple(REWARD_SETS)}
+AGENT_MODES = ("single", "multi")
+"""The values of :attr:`TrainSettings.agents`."""
+
+SETTING_CHOICES = {**EPISODE_CHOICES, "reward": tuple(REWARD_SETS), "agents": AGENT_MODES,
+                   "ma_energy_scope": ENERGY_SCOPES}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
 
 class ProgressLogger(BaseCallback):
@@ -187,15 +269,18 @@ class ProgressLogger(BaseCallback):
         self.sums = {k: 0.0 for k in (*REWARD_TERMS, "reward")}
         self.count = 0
         self.mpg: list[float] = []
+        self.platoon_mpg: list[float] = []
 
     def _on_step(self) -> bool:
-        info, rewards = cast(TrafficSmoothingVecEnv, self.training_env).last_info, self.locals["rewards"]
+        info, rewards = cast(TrainingEnv, self.training_env).last_info, self.locals["rewards"]
         self.sums["reward"] += float(np.sum(rewards))
         for k in REWARD_TERMS:  # Python's sum over the floats, as the per-environment infos were summed
             self.sums[k] += sum(np.asarray(info[k], dtype=float).tolist())
         self.count += len(rewards)
         if "episode_mpg" in info:
             self.mpg.extend(np.asarray(info["episode_mpg"], dtype=float).tolist())
+        if "platoon_mpg" in info:  # agents=multi
+            self.platoon_mpg.extend(np.asarray(info["platoon_mpg"], dtype=float).tolist())
         return True
 
     def on_iteration_end(self) -> None:
@@ -206,6 +291,8 @@ class ProgressLogger(BaseCallback):
                "reward_per_step": self.sums["reward"] / n,
                **{f"penalty_{k}": self.sums[k] / n for k in REWARD_TERMS},
                "episode_mpg": float(np.mean(self.mpg)) if self.mpg else float("nan")}
+        if self.s.agents == "multi":  # episode_mpg is then the mean over agents of their energy scope's MPG
+            row["platoon_mpg"] = float(np.mean(self.platoon_mpg)) if self.platoon_mpg else float("nan")
         for key in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/entropy_loss",
                     "train/approx_kl", "train/clip_fraction", "train/explained_variance", "train/std"):
             val = self.model.logger.name_to_value.get(key)
@@ -262,7 +349,17 @@ def _fast_torch():
         th.distributions.Distribution.set_default_validate_args(validate)
 
 
-def build_model(settings: TrainSettings, env: TrafficSmoothingVecEnv) -> PPO:
+def build_env(settings: TrainSettings, data_root: str | None = None, seed: int | None = None) -> TrainingEnv:
+    """The training VecEnv of ``settings``: :attr:`~TrainSettings.n_envs` single-agent platoons, or (agents=multi)
+    the AVs of n_envs multi-agent platoons, :attr:`~TrainSettings.n_rows` rows either way; the trainer reads
+    :attr:`last_info`, so no per-row infos."""
+    if settings.agents == "multi":
+        return MultiAgentVecEnv(settings.n_envs, settings.multi_agent_config(data_root), seed=seed,
+                                per_env_info=False)
+    return TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root), seed=seed, per_env_info=False)
+
+
+def build_model(settings: TrainSettings, env: TrainingEnv) -> PPO:
     return PPO(
         AugmentedValuePolicy, env, learning_rate=settings.learning_rate, n_steps=settings.n_steps,
         batch_size=settings.batch_size, n_epochs=settings.n_epochs, gamma=settings.gamma,
@@ -363,8 +460,7 @@ def _train(settings: TrainSettings, out_dir: Path, data_root: str | None, resume
         # a version that logged there
         shutil.copyfile(out_dir / "progress.csv", partial)
     start_it, wall_offset = (ckpt[1], ckpt[2]) if ckpt is not None else (0, 0.0)
-    env = TrafficSmoothingVecEnv(settings.n_envs, settings.env_config(data_root),
-                                 seed=settings.seed * 100_003 + start_it, per_env_info=False)
+    env = build_env(settings, data_root, seed=settings.seed * 100_003 + start_it)
     if ckpt is not None:
         model = load_ppo(ckpt[0], env=env)
         exact = restore_checkpoint_state(model, ckpt[0])

@@ -51,6 +51,14 @@ spawn_authors+idm_paper18/seed1      1  models/fidelity/spawn_authors+idm_paper1
 g60_tau3/seed0                       0  models/gap_threshold/g60_tau3/seed0
 g240_tau12/seed0                     0  models/gap_threshold/g240_tau12/seed0
 """,
+    "grids/multiagent.toml": """
+sub_platoon/seed0                    0  models/multiagent/sub_platoon/seed0
+sub_platoon/seed1                    1  models/multiagent/sub_platoon/seed1
+whole_platoon/seed0                  0  models/multiagent/whole_platoon/seed0
+whole_platoon/seed1                  1  models/multiagent/whole_platoon/seed1
+sub_platoon/seed2                    2  models/multiagent/sub_platoon/seed2
+sub_platoon/seed3                    3  models/multiagent/sub_platoon/seed3
+""",
     "grids/gap_closing.toml": """
 gap_closing_accel=0.5,seed=0         0  models/gap_closing_sweep/gap_closing_accel=0.5,seed=0
 gap_closing_accel=0.5,seed=1         1  models/gap_closing_sweep/gap_closing_accel=0.5,seed=1
@@ -90,6 +98,13 @@ EXPECTED_CONFIGS = {
     "grids/gap_threshold.toml": {
         "g60_tau3": ({"gap_closing_min": 60.0, "gap_closing_time": 3.0},) * 2,
         "g240_tau12": ({"gap_closing_min": 240.0, "gap_closing_time": 12.0},) * 2,
+    },
+    "grids/multiagent.toml": {  # a new file: the settings that differ from the defaults
+        "sub_platoon": ({"agents": "multi", "n_envs": 14, "batch_size": 2940, "iterations": 2500},
+                        {"agents": "multi", "n_envs": 14, "batch_size": 2940}),
+        "whole_platoon": ({"agents": "multi", "n_envs": 14, "batch_size": 2940, "iterations": 2500,
+                           "ma_energy_scope": "whole_platoon"},
+                          {"agents": "multi", "n_envs": 14, "batch_size": 2940, "ma_energy_scope": "whole_platoon"}),
     },
     "grids/gap_closing.toml": {
         "gap_closing_accel=0.5": ({"gap_closing_accel": 0.5},) * 2,

@@ -199,7 +199,6 @@ class TrainSettings(EpisodeSettings):
         except ValueError as e:
             raise SettingError("human_accel", f"is not valid: {e}") from None
 
-
     def _validate_agents(self) -> None:
         """The multi-agent settings: in range under agents=multi, at their defaults under agents=single (where
         they would change nothing but the sidecar), and n_humans at its default under agents=multi."""

@@ -1,4 +1,4 @@
-"""A policy that drives through adaptive cruise control: its action is the ACC's set speed (the paper's future
+"""A policy that drives through adaptive cruise control: its action sets the ACC's set speed (the paper's future
 work, §V), and the ACC (:mod:`trafficsmooth.controllers.acc`) turns it into an acceleration at every 0.1 s step.
 
 Action types (:data:`ACTION_TYPES`), a training setting (``action``) recorded in every sidecar:
@@ -8,26 +8,42 @@ Action types (:data:`ACTION_TYPES`), a training setting (``action``) recorded in
   ``clip(v + SET_SPEED_SPAN u, 0, MAX_SET_SPEED)`` where v is the AV's speed when it decides, so that u = 0 means
   "hold the current speed" (what a driver's resume button does) and PPO's first, untrained actions sit near the
   traffic's speed. The set speed is held for ``action_repeat`` steps (1 s); the gap setting is ``acc_time_gap``.
+* ``acc_set_speed_planner`` - as ``acc_set_speed``, but around the speed planner's target at the AV (the first
+  planner entry of the observation, unscaled): set speed = ``clip(target + SET_SPEED_SPAN u, 0, MAX_SET_SPEED)``.
+  u = 0 means "drive at the planner's speed", which the set-speed action around v cannot say (there u = 0 leaves
+  the ACC's gap law in charge at the AV's own speed, and a set speed near it never takes over from the gap law);
+  the ACC's gap law still keeps the gap, so the policy only has to learn the deviations from the plan. Without
+  the planner (``speed_planner=False``) the target is its constant 33 m/s.
+* ``acc_set_speed_gap`` - two actions (u_speed, u_gap), each in [-1, 1]: the set speed from u_speed as
+  ``acc_set_speed``, and the gap setting from u_gap by thirds of [-1, 1] (:func:`gap_setting`: below -1/3 the
+  shortest of :data:`~trafficsmooth.controllers.acc.TIME_GAP_SETTINGS`, up to 1/3 the middle one, above it the
+  longest), changeable at every decision (1 s), as the authors' ACC-wrapped vehicle had three gap settings. The
+  action space is Box(-1, 1, (2,)); ``acc_time_gap`` is unused (the first decision precedes the first ACC step).
 
 The reward is the paper's, unchanged: its acceleration term penalises the acceleration the AV applies (after
 the ACC and the wrappers), which for the acceleration policy is its action and here the ACC's response. The
 AV wrappers (gap closing, TTC failsafe, safe speed) remain the last layer, as for every controller.
 
-:class:`ACCActuator` is the one place that maps actions to set speeds and runs the ACC: the training
-environment (:class:`trafficsmooth.rl.env.PlatoonBatch`) and the evaluation controllers
-(:class:`trafficsmooth.rl.policy.BasePolicyController`) both use it.
+:class:`ACCActuator` is the one place that maps actions to set speeds (and gap settings) and runs the ACC: the
+training environments (:class:`trafficsmooth.rl.env.PlatoonBatch`, both its numpy and numba paths, which take
+the ACC's accelerations as the AV's command, and :class:`trafficsmooth.rl.multiagent.MultiAgentPlatoonBatch`)
+and the evaluation controllers (:class:`trafficsmooth.rl.policy.BasePolicyController`) all use it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, ACCParams, acc_accel, check_time_gap
+from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS, ACCParams, acc_accel, check_time_gap
 
-ACTION_TYPES = ("accel", "acc_set_speed")
+ACTION_TYPES = ("accel", "acc_set_speed", "acc_set_speed_planner", "acc_set_speed_gap")
 """What a policy's action is (module docstring)."""
+ACTION_DIMS = {"accel": 1, "acc_set_speed": 1, "acc_set_speed_planner": 1, "acc_set_speed_gap": 2}
+"""Entries of one AV's action under each action type."""
 SET_SPEED_SPAN = 5.0
-"""Set-speed change (m/s) from the AV's current speed at the action's extremes u = -1 and +1."""
+"""Set-speed change (m/s) from the base speed (the AV's own, or the planner's target) at u = -1 and +1."""
+GAP_THIRDS = (-1.0 / 3.0, 1.0 / 3.0)
+"""Bounds of u_gap between the gap settings under ``acc_set_speed_gap`` (:func:`gap_setting`)."""
 
 
 def check_action_type(action: str) -> str:
@@ -36,17 +52,63 @@ def check_action_type(action: str) -> str:
     return action
 
 
+def action_dim(action: str) -> int:
+    """Entries of one AV's action under ``action`` (:data:`ACTION_DIMS`)."""
+    return ACTION_DIMS[check_action_type(action)]
+
+
+def action_description(action: str) -> str:
+    """What the actions of ``action`` are, in words (for error messages)."""
+    return {"accel": "accelerations in m/s^2", "acc_set_speed_gap": "(set-speed, gap-setting) actions in [-1, 1]"
+            }.get(check_action_type(action), "set-speed actions in [-1, 1]")
+
+
+def batch_actions(actions, n: int, action: str, row: str = "environment") -> np.ndarray:
+    """``actions`` as floats shaped (n,) (one entry per AV) or (n, 2) (``acc_set_speed_gap``), from anything of n
+    times :func:`action_dim` values (SB3 gives (n, 1) and (n, 2)). ValueError where the count is wrong, or where
+    an entry is NaN or infinite (it would reach the planner's index arithmetic and the reward), naming the first
+    ``row`` (environment or agent) with one."""
+    dim = action_dim(action)
+    a = np.asarray(actions, dtype=float)
+    if a.size != n * dim:
+        raise ValueError(f"actions: {a.size} values (shape {a.shape}) for {n} {row}s under action={action!r}; "
+                         f"expected {n * dim} ({dim} per {row})")
+    a = a.reshape((n, dim) if dim > 1 else (n,))
+    finite = np.isfinite(a).reshape(n, dim).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise ValueError(f"the action is not finite: {a[bad[0]]} for {row} {int(bad[0])} ({bad.size} of {n}); "
+                         f"expected {action_description(action)}")
+    return a
+
+
+def gap_setting(u_gap) -> np.ndarray:
+    """The gap setting (s) of each action u_gap (any shape): thirds of [-1, 1], u_gap < -1/3 the shortest of
+    TIME_GAP_SETTINGS (1.1 s), -1/3 <= u_gap <= 1/3 the middle one (1.6 s), u_gap > 1/3 the longest (2.2 s); values
+    outside [-1, 1] count as their end's third."""
+    u = np.asarray(u_gap, dtype=float)
+    short, middle, long = TIME_GAP_SETTINGS
+    return np.where(u < GAP_THIRDS[0], short, np.where(u <= GAP_THIRDS[1], middle, long))
+
+
 class ACCActuator:
-    """Set speeds from actions and the ACC's accelerations for ``n`` AVs (module docstring).
+    """Set speeds (and gap settings) from actions and the ACC's accelerations for ``n`` AVs (module docstring).
 
     Args:
-        time_gap: the ACC's gap setting (s), one of :data:`trafficsmooth.controllers.acc.TIME_GAP_SETTINGS`.
+        time_gap: the ACC's gap setting (s), one of :data:`trafficsmooth.controllers.acc.TIME_GAP_SETTINGS`
+            (under ``acc_set_speed_gap``, the setting until the first decision).
         params: the ACC's gains and thresholds.
+        action: the ACC action type (:data:`ACTION_TYPES` but ``accel``).
     """
 
-    def __init__(self, time_gap: float, params: ACCParams = ACC_PARAMS):
+    def __init__(self, time_gap: float, params: ACCParams = ACC_PARAMS, action: str = "acc_set_speed"):
         check_time_gap(time_gap, "acc_time_gap")
-        self.time_gap, self.params = float(time_gap), params
+        if check_action_type(action) == "accel":
+            raise ValueError(f"ACCActuator: action must be an ACC action type {ACTION_TYPES[1:]}, got 'accel'")
+        self.action = action
+        self.params = params
+        # the gap setting (s) in force: a float, or (n,) under acc_set_speed_gap once it has decided
+        self.time_gap: float | np.ndarray = float(time_gap)
         self.set_speed = np.zeros(0)
         self.gap_mode = np.zeros(0, dtype=bool)
 
@@ -55,10 +117,26 @@ class ACCActuator:
         self.set_speed = np.asarray(v, dtype=float).copy()
         self.gap_mode = np.asarray(gap, dtype=float) < self.params.speed_mode_above
 
-    def decide(self, actions: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """New set speeds (m/s), (n,), from actions u (n,) clipped to [-1, 1] and the AVs' speeds ``v``."""
-        u = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0)
-        self.set_speed = np.clip(np.asarray(v, dtype=float) + SET_SPEED_SPAN * u, 0.0, MAX_SET_SPEED)
+    def decide(self, actions: np.ndarray, v: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
+        """New set speeds (m/s), (n,), from the actions and the AVs' speeds ``v`` (m/s, (n,)).
+
+        ``actions``: u (n,) clipped to [-1, 1]; under ``acc_set_speed_gap`` (n, 2), u_speed and u_gap, the latter
+        setting :attr:`time_gap` to (n,) gap settings (:func:`gap_setting`). ``target``: the speed planner's target
+        at each AV (m/s, (n,)), the base of the set speed under ``acc_set_speed_planner`` (which needs it)."""
+        a = np.asarray(actions, dtype=float)
+        if self.action == "acc_set_speed_gap":
+            if a.ndim != 2 or a.shape[1] != 2:
+                raise ValueError(f"acc_set_speed_gap: actions must be (n, 2) (u_speed, u_gap), got shape {a.shape}")
+            u, self.time_gap = a[:, 0], gap_setting(a[:, 1])
+        else:
+            u = a
+        if self.action == "acc_set_speed_planner":
+            if target is None:
+                raise ValueError("acc_set_speed_planner: decide needs the planner's target at each AV (m/s)")
+            base = np.asarray(target, dtype=float)
+        else:
+            base = np.asarray(v, dtype=float)
+        self.set_speed = np.clip(base + SET_SPEED_SPAN * np.clip(u, -1.0, 1.0), 0.0, MAX_SET_SPEED)
         return self.set_speed
 
     def accel(self, v: np.ndarray, v_lead: np.ndarray, gap: np.ndarray) -> np.ndarray:

@@ -8,7 +8,9 @@ exposes it as a Stable-Baselines3 ``VecEnv`` and :class:`TrafficSmoothingEnv` as
 The observation is :mod:`trafficsmooth.rl.observation`'s (its table of entries and scales), the reward
 :mod:`trafficsmooth.rl.reward`'s (§III-A.3).
 
-Action: commanded acceleration in [-3, 1.5] m/s^2, then the gap-closing and failsafe wrappers.
+Action: commanded acceleration in [-3, 1.5] m/s^2, then the gap-closing and failsafe wrappers; or an ACC action
+(``action``, :mod:`trafficsmooth.rl.acc_action`): a set speed, around the AV's speed or the planner's target, and
+under ``acc_set_speed_gap`` also the gap setting (two entries per environment).
 
 Settings the paper leaves open, each a named variant of :class:`EnvConfig` (see the fidelity grid):
 ``spawn`` (start gaps, :func:`trafficsmooth.sim.simulator.spawn_gaps`), ``idm`` (the humans' parameter set),
@@ -44,7 +46,7 @@ from ..sim.safety import (
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
-from .acc_action import ACTION_TYPES, ACCActuator, check_action_type
+from .acc_action import ACTION_TYPES, ACCActuator, action_dim, batch_actions, check_action_type
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
 from .reward import REWARD_TERMS, RewardWeights, reward_terms
 
@@ -87,10 +89,12 @@ class EpisodeSettings:
     or equilibrium (the IDM equilibrium gap; the setting of a model whose sidecar names none,
     sidecars.LEGACY_DEFAULTS) (sim.SPAWN_RULES)."""
     action: str = "accel"
-    """What the policy's action is: accel (the paper's acceleration) or acc_set_speed (the set speed of an ACC
-    that drives the AV, rl.acc_action.ACTION_TYPES)."""
+    """What the policy's action is: accel (the paper's acceleration), or the set speed of an ACC that drives the AV:
+    acc_set_speed (around the AV's speed), acc_set_speed_planner (around the planner's target) or acc_set_speed_gap
+    (around the AV's speed, and the gap setting as a second action) (rl.acc_action.ACTION_TYPES)."""
     acc_time_gap: float = TIME_GAP_SETTINGS[0]
-    """The ACC's gap setting (s) under action=acc_set_speed: one of controllers.acc.TIME_GAP_SETTINGS."""
+    """The ACC's gap setting (s) under action=acc_set_speed and acc_set_speed_planner: one of
+    controllers.acc.TIME_GAP_SETTINGS (acc_set_speed_gap chooses its own)."""
     human_accel: str = "none"
     """Bounds of every follower's acceleration, applied after the safe-speed bound: none (the paper's, the default),
     authors ([-4, 1.5] m/s^2, the authors' simulator) or LOWER,UPPER in m/s^2 (sim.safety.human_accel_bounds)."""
@@ -166,7 +170,7 @@ class PlatoonBatch:
         self._drive_rows = np.array([d.n_steps for d in self.drives])
         self._scratch = (np.empty(self.platoon.n_followers), np.empty(self.platoon.n_followers))
         self.sim: Simulator = None  # type: ignore[assignment]  # made by reset(), which every step follows
-        self.acc: ACCActuator | None = None  # the ACC of action=acc_set_speed (episode state: its set speeds, mode)
+        self.acc: ACCActuator | None = None  # the ACC of an ACC action (episode state: its set speeds, mode, gap)
         self.t_action = 0
 
     def seed(self, seed: int | None) -> None:
@@ -238,7 +242,7 @@ class PlatoonBatch:
         self.acc = None
         if self.config.action != "accel":
             v, _, gap, _ = self._av_state()
-            self.acc = ACCActuator(self.config.acc_time_gap)
+            self.acc = ACCActuator(self.config.acc_time_gap, action=self.config.action)
             self.acc.reset(v, gap)
         return self.observe()
 
@@ -316,22 +320,23 @@ class PlatoonBatch:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
         """Apply one action per environment for ``action_repeat`` steps.
 
-        Returns observations (n_envs, n_obs), rewards (n_envs,), whether the episodes ended, and the
-        reward terms and episode metrics (each (n_envs,)). A NaN or infinite action is a ValueError (it would
-        reach the planner's index arithmetic and the reward), checked once here for both paths.
+        ``actions``: (n_envs,) or (n_envs, 1), or (n_envs, 2) under ``acc_set_speed_gap``. Returns observations
+        (n_envs, n_obs), rewards (n_envs,), whether the episodes ended, and the reward terms and episode metrics
+        (each (n_envs,)). A NaN or infinite action is a ValueError (it would reach the planner's index arithmetic
+        and the reward), checked once here for both paths.
         """
-        actions = np.asarray(actions, dtype=float).reshape(self.n_envs)
-        if not np.isfinite(actions).all():
-            bad = np.flatnonzero(~np.isfinite(actions))
-            raise ValueError(f"the action is not finite: {actions[bad[0]]} for environment {int(bad[0])} "
-                             f"({bad.size} of {self.n_envs}); expected "
-                             + ("accelerations in m/s^2" if self.acc is None else "set-speed actions in [-1, 1]"))
+        # the episode's action type (a set_attr applies from the next reset, as for the other settings)
+        action = "accel" if self.acc is None else self.acc.action
+        actions = batch_actions(actions, self.n_envs, action)
         repeat = self._repeat_fast if self.fast else self._repeat_numpy
         if self.acc is None:
             terms, speeds = repeat(np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL)[self._order])
         else:
             acc = self.acc
-            acc.decide(actions, self._av_state()[0])
+            v, _, _, x = self._av_state()
+            # the planner's target at the AV: the observation's first planner entry, where the policy decided
+            acc.decide(actions, v, self._targets(x)[:, 0] if action == "acc_set_speed_planner" else None)
+            # both paths take the ACC's accelerations as the AV's command (the numba kernel needs no ACC of its own)
             terms, speeds = repeat(lambda: acc.accel(*self._av_state()[:3])[self._order])
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
         self.t_action += 1
@@ -350,10 +355,11 @@ def _observation_space(config: EnvConfig) -> spaces.Box:
 
 
 def _action_space(config: EnvConfig) -> spaces.Box:
-    """The acceleration (m/s^2) within the AV's limits, or the ACC set-speed action in [-1, 1]."""
+    """The acceleration (m/s^2) within the AV's limits, or the ACC action in [-1, 1]: shape (1,), or (2,) under
+    ``acc_set_speed_gap`` (set speed, gap setting)."""
     if config.action == "accel":
         return spaces.Box(AV_MAX_DECEL, AV_MAX_ACCEL, shape=(1,), dtype=np.float32)
-    return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+    return spaces.Box(-1.0, 1.0, shape=(action_dim(config.action),), dtype=np.float32)
 
 
 def per_env_infos(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
@@ -367,6 +373,18 @@ def per_env_infos(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
 STRUCTURAL_SETTINGS = frozenset({"drives", "data_root", "speed_planner", "n_humans", "horizon", "action_repeat"})
 """Settings of :class:`EnvConfig` that :class:`PlatoonBatch` is built from (its drives, planner, platoon and
 chunk length): they cannot change on a built environment."""
+
+
+def check_setting_change(config: EnvConfig, attr_name: str, value: Any) -> None:
+    """ValueError unless a built environment's ``set_attr(attr_name, value)`` may change its config: not a
+    :data:`STRUCTURAL_SETTINGS` entry, nor an ``action`` of another action shape (the action space is fixed)."""
+    if attr_name in STRUCTURAL_SETTINGS:
+        raise ValueError(f"set_attr({attr_name!r}): the environment is built from it (drives, platoon, "
+                         "planner, chunk length); make a new environment instead")
+    if attr_name == "action" and action_dim(check_action_type(value)) != action_dim(config.action):
+        raise ValueError(f"set_attr('action', {value!r}): its actions have {action_dim(value)} entries, this "
+                         f"environment's action space ({config.action!r}) {action_dim(config.action)}; make a new "
+                         "environment instead")
 
 
 class TrafficSmoothingVecEnv(VecEnv):
@@ -440,13 +458,11 @@ class TrafficSmoothingVecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         """Change a setting of :class:`EnvConfig` for every platoon (they share one config), from the next
         reset on (the episodes under way finish with the old one). Settings that the batch is built from
-        (:data:`STRUCTURAL_SETTINGS`) cannot change: make a new environment."""
+        (:data:`STRUCTURAL_SETTINGS`) and the action's shape cannot change: make a new environment."""
         if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
             raise ValueError(f"set_attr({attr_name!r}): the {self.num_envs} platoons share one config; give "
                              "indices=None (all of them)")
-        if attr_name in STRUCTURAL_SETTINGS:
-            raise ValueError(f"set_attr({attr_name!r}): the environment is built from it (drives, platoon, "
-                             "planner, chunk length); make a new environment instead")
+        check_setting_change(self.batch.config, attr_name, value)
         self.batch.config = replace(self.batch.config, **{attr_name: value})
 
     def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
@@ -480,7 +496,7 @@ class TrafficSmoothingEnv(gym.Env):
         return self.batch.reset()[0], {}
 
     def step(self, action):
-        obs, reward, done, info = self.batch.step(np.asarray(action, dtype=float).reshape(1))
+        obs, reward, done, info = self.batch.step(np.asarray(action, dtype=float).reshape(1, -1))
         # A single gymnasium episode always ends at the horizon; "continuing" is a VecEnv-only variant.
         terminal = bool(done) and self.batch.config.episode_end != "time_limit"
         truncated = bool(done) and self.batch.config.episode_end == "time_limit"

@@ -59,8 +59,8 @@ from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL
 from ..sim.simulator import AV, LeaderSchedule, Platoon, Simulator, initial_state
 from . import fast as fast_kernel
-from .acc_action import ACCActuator
-from .env import STRUCTURAL_SETTINGS, EnvConfig, _action_space, _observation_space, per_env_infos
+from .acc_action import ACCActuator, batch_actions
+from .env import EnvConfig, _action_space, _observation_space, check_setting_change, per_env_infos
 from .observation import HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
 from .reward import REWARD_TERMS, reward_terms
 
@@ -248,7 +248,7 @@ class MultiAgentPlatoonBatch:
         self.acc = None
         if cfg.action != "accel":
             v, _, gap, _ = self.sim.av_view()
-            self.acc = ACCActuator(cfg.acc_time_gap)
+            self.acc = ACCActuator(cfg.acc_time_gap, action=cfg.action)
             self.acc.reset(v, gap)
         return self.observe()
 
@@ -311,17 +311,14 @@ class MultiAgentPlatoonBatch:
         terms and metrics (each (n_agents,)): ``av_speed``, ``av_gap``, ``av_every``, and at the end
         ``episode_mpg`` (the agent's energy scope) and ``platoon_mpg`` (its whole platoon).
         """
-        actions = np.asarray(actions, dtype=float).reshape(self.n_agents)
-        if not np.isfinite(actions).all():
-            bad = np.flatnonzero(~np.isfinite(actions))
-            raise ValueError(f"actions: not finite, {actions[bad[0]]} for agent {int(bad[0])} ({bad.size} of "
-                             f"{self.n_agents}); expected "
-                             + ("accelerations in m/s^2" if self.acc is None else "set-speed actions in [-1, 1]"))
+        action = "accel" if self.acc is None else self.acc.action  # the episode's (set_attr: from the next reset)
+        actions = batch_actions(actions, self.n_agents, action, row="agent")
         if self.acc is None:
             terms, speeds = self._repeat(np.clip(actions, AV_MAX_DECEL, AV_MAX_ACCEL))
         else:
             acc = self.acc
-            acc.decide(actions, self.sim.av_view()[0])
+            v, _, _, x = self.sim.av_view()
+            acc.decide(actions, v, self._targets(x)[:, 0] if action == "acc_set_speed_planner" else None)
             terms, speeds = self._repeat(lambda: acc.accel(*self.sim.av_view()[:3]))
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
         self.t_action += 1
@@ -406,8 +403,7 @@ class MultiAgentVecEnv(VecEnv):
         the batch is built from (:data:`~trafficsmooth.rl.env.STRUCTURAL_SETTINGS`) cannot change."""
         if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
             raise ValueError(f"set_attr({attr_name!r}): the agents share one config; give indices=None")
-        if attr_name in STRUCTURAL_SETTINGS:
-            raise ValueError(f"set_attr({attr_name!r}): the environment is built from it; make a new one instead")
+        check_setting_change(self.batch.config, attr_name, value)
         self.batch.config = replace(self.batch.config, **{attr_name: value})
 
     def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:

@@ -3,7 +3,9 @@
 The graph maps ``obs`` (batch, n_obs) float32, the observation of :mod:`trafficsmooth.rl.env` (scaled and
 clipped to [-1, 1]; with a value-augmented model only its first ``n_policy_obs`` entries are read) to
 ``accel`` (batch, 1) float32, the mean commanded acceleration in m/s^2 before the AV wrappers (for a policy
-trained with ``action=acc_set_speed``, the ACC set-speed action in [-1, 1]; ``action_type`` says which). The ONNX
+trained with an ACC action, ``acc_set_speed`` or ``acc_set_speed_planner``, the ACC set-speed action in [-1, 1];
+for ``acc_set_speed_gap`` (batch, 2), the set-speed and gap-setting actions; ``action_type`` says which, and the
+output keeps its name ``accel`` for every type so that existing readers find it). The ONNX
 metadata carries what a car needs to build the input and interpret the output (JSON strings):
 ``observation_layout`` (index, entry, unit, scale), ``action`` (what the output is, its unit and bounds; for
 the ACC action the ACC's model, constants and gap setting), ``action_type``, ``acc_time_gap``, ``speed_planner``,
@@ -35,7 +37,7 @@ from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS
 from ..controllers.base import register
 from ..data.drives import file_sha256
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GapClosing
-from .acc_action import SET_SPEED_SPAN
+from .acc_action import GAP_THIRDS, SET_SPEED_SPAN, action_dim
 from .env import ACTION_REPEAT
 from .observation import GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from .policy import BasePolicyController, PolicyController
@@ -105,17 +107,29 @@ def export_onnx(model_path: str | Path, out: str | Path) -> Path:
 
 
 def action_metadata(controller: BasePolicyController) -> dict:
-    """What the graph's output is: the commanded acceleration, or the ACC set-speed action with the ACC's model,
-    constants, gap setting and the set-speed rule (:mod:`trafficsmooth.rl.acc_action`)."""
-    if controller.action_type == "accel":
+    """What the graph's output is: the commanded acceleration, or the ACC action with the ACC's model, constants,
+    gap setting (or the rule choosing it) and the set-speed rule (:mod:`trafficsmooth.rl.acc_action`); ``shape``
+    is one AV's output."""
+    action = controller.action_type
+    if action == "accel":
         return dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
-                    wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
-    return dict(entry="ACC set-speed action u (mean of the policy): set speed = clip(v + span u, 0, max_set_speed) "
-                      "with v the AV's speed when it decides, held for action_repeat steps",
-                unit="1", clip=[-1.0, 1.0], span_m_s=SET_SPEED_SPAN, max_set_speed_m_s=MAX_SET_SPEED,
+                    shape=[1], wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
+    base = ("the speed planner's target at the AV (observation entry 10, unscaled: times 40 m/s) when it decides"
+            if action == "acc_set_speed_planner" else "v the AV's speed when it decides")
+    meta = dict(entry=f"ACC set-speed action u (mean of the policy): set speed = clip(base + span u, 0, "
+                      f"max_set_speed) with base {base}, held for action_repeat steps",
+                unit="1", shape=[action_dim(action)], clip=[-1.0, 1.0], span_m_s=SET_SPEED_SPAN,
+                max_set_speed_m_s=MAX_SET_SPEED,
                 acc_model="Xiao, Wang & van Arem 2017 (TRR 2623), trafficsmooth.controllers.acc",
                 acc_time_gap_s=controller.acc_time_gap, acc_parameters=asdict(ACC_PARAMS),
                 acc_output_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
+    if action == "acc_set_speed_gap":
+        meta.update(entry="[u_speed, u_gap] (mean of the policy), held for action_repeat steps: set speed = "
+                          "clip(v + span u_speed, 0, max_set_speed) with v the AV's speed when it decides; gap "
+                          "setting (time gap, s) = gap_settings_s[0] if u_gap < gap_thirds[0], gap_settings_s[1] "
+                          "if u_gap <= gap_thirds[1], else gap_settings_s[2]",
+                    gap_settings_s=list(TIME_GAP_SETTINGS), gap_thirds=list(GAP_THIRDS), acc_time_gap_s=None)
+    return meta
 
 
 def read_metadata(path: str | Path) -> dict:
@@ -160,6 +174,10 @@ class OnnxController(BasePolicyController):
             gap_closing=metadata_gap_closing(meta) if gap_closing is None else gap_closing,
             action=str(meta.get("action_type", "accel")),
             acc_time_gap=float(meta.get("acc_time_gap", TIME_GAP_SETTINGS[0])))
+        width = self.session.get_outputs()[0].shape[-1]
+        if width != action_dim(self.action_type):
+            raise ValueError(f"{path}: the graph's output has {width} entries per AV, its action_type "
+                             f"{self.action_type!r} {action_dim(self.action_type)}: not an export of this package")
 
     @classmethod
     def make(cls, model: str | None = None, **kwargs) -> OnnxController:
@@ -169,7 +187,7 @@ class OnnxController(BasePolicyController):
         return cls(model, **kwargs)
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
-        return self.session.run(None, {INPUT_NAME: obs})[0].reshape(-1).astype(float)
+        return self.shape_actions(self.session.run(None, {INPUT_NAME: obs})[0])
 
 
 def main(argv: list[str] | None = None) -> int:

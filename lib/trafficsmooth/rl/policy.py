@@ -30,7 +30,7 @@ from ..controllers.planner import ConstantPlanner, make_planner
 from ..data.drives import load_drive
 from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
-from .acc_action import ACCActuator, check_action_type
+from .acc_action import ACCActuator, action_dim, check_action_type
 from .env import ACTION_REPEAT
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
 from .sidecars import read_sidecar
@@ -121,17 +121,23 @@ def n_observations(space: spaces.Space) -> int:
     return int(np.prod(space.shape))
 
 
-def check_policy(policy, path: str | Path) -> None:
+def check_policy(policy, path: str | Path, action: str = "accel") -> None:
     """Raise ValueError naming ``path`` unless ``policy`` can drive an AV: a Box observation of at least the
-    :data:`~trafficsmooth.rl.observation.N_POLICY_OBS` policy entries and one continuous action (m/s^2)."""
+    :data:`~trafficsmooth.rl.observation.N_POLICY_OBS` policy entries and a continuous action of the entries
+    ``action`` has (:data:`~trafficsmooth.rl.acc_action.ACTION_DIMS`: one, an acceleration in m/s^2 or a set-speed
+    action; two under ``acc_set_speed_gap``)."""
     from gymnasium import spaces
 
     obs, act = policy.observation_space, policy.action_space
     if not isinstance(obs, spaces.Box) or len(obs.shape) != 1 or obs.shape[0] < N_POLICY_OBS:
         raise ValueError(f"{path}: the policy observes {obs}; an AV policy observes a vector of at least "
                          f"{N_POLICY_OBS} entries (trafficsmooth.rl.env)")
-    if not isinstance(act, spaces.Box) or act.shape != (1,):
-        raise ValueError(f"{path}: the policy acts in {act}; an AV policy gives one acceleration, Box shape (1,)")
+    dim = action_dim(action)
+    if not isinstance(act, spaces.Box) or act.shape != (dim,):
+        what = {"accel": "one acceleration", "acc_set_speed_gap": "two actions (set speed, gap setting)"}.get(
+            action, "one set-speed action")
+        raise ValueError(f"{path}: the policy acts in {act}; an AV policy of action={action!r} gives {what}, "
+                         f"Box shape ({dim},)")
 
 
 class BasePolicyController(Controller):
@@ -147,8 +153,9 @@ class BasePolicyController(Controller):
         gap_closing: the gap closing the policy was trained with (the simulator applies its acceleration; its
             h_max = max(g, τ v) is the evaluation's default); the paper's by default.
         action: what the policy's action is (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`): an acceleration,
-            or the set speed of an ACC (:class:`~trafficsmooth.rl.acc_action.ACCActuator`) with gap setting
-            ``acc_time_gap`` (s), which then drives the AV at every step.
+            or the set speed (and under ``acc_set_speed_gap`` the gap setting) of an ACC
+            (:class:`~trafficsmooth.rl.acc_action.ACCActuator`) with gap setting ``acc_time_gap`` (s), which then
+            drives the AV at every step.
         targets_from: where a planner policy's targets come from: None, the run's drive (the paper's);
             "constant", the constant 33 m/s a policy trained without the planner sees; or another drive (a name or
             a trajectory.csv), whose planner then gives the targets (a test of whether the policy uses them).
@@ -169,8 +176,14 @@ class BasePolicyController(Controller):
 
     @abstractmethod
     def actions(self, obs: np.ndarray) -> np.ndarray:
-        """Mean actions, (n_avs,), of the policy for observations (n_avs, n_obs) float32: accelerations (m/s^2),
-        or set-speed actions in [-1, 1] (``action="acc_set_speed"``)."""
+        """Mean actions of the policy for observations (n_avs, n_obs) float32 (:meth:`shape_actions`):
+        accelerations (m/s^2), or ACC actions in [-1, 1]."""
+
+    def shape_actions(self, raw: np.ndarray) -> np.ndarray:
+        """A policy's output (n_avs, action_dim) as floats: (n_avs,) accelerations or set-speed actions, or
+        (n_avs, 2) (u_speed, u_gap) under ``acc_set_speed_gap``."""
+        a = np.asarray(raw, dtype=float)
+        return a.reshape(len(a), -1) if action_dim(self.action_type) > 1 else a.reshape(-1)
 
     def reset(self, sim: Simulator, drive=None) -> None:
         """Start a run on ``sim`` behind ``drive``. A policy trained with the speed planner needs the drive (the
@@ -187,12 +200,18 @@ class BasePolicyController(Controller):
         self.acc = None
         if self.action_type != "accel":
             _, _, gap, _ = sim.av_view()
-            self.acc = ACCActuator(self.acc_time_gap)
+            self.acc = ACCActuator(self.acc_time_gap, action=self.action_type)
             self.acc.reset(v, gap)
 
-    def observe(self, sim: Simulator) -> np.ndarray:
-        v, v_lead, gap, x = sim.av_view()
-        targets = self.planner.targets(np.full(len(x), sim.k * sim.dt), x, PLANNER_OFFSETS)
+    def targets(self, sim: Simulator) -> np.ndarray:
+        """The planner targets (m/s) the AVs observe, (n_avs, len(PLANNER_OFFSETS)); column 0 is at the AV."""
+        x = sim.av_view()[3]
+        return self.planner.targets(np.full(len(x), sim.k * sim.dt), x, PLANNER_OFFSETS)
+
+    def observe(self, sim: Simulator, targets: np.ndarray | None = None) -> np.ndarray:
+        """The observations (n_avs, n_obs) float32, value-only entries at 0; ``targets``: :meth:`targets`'s."""
+        v, v_lead, gap, _ = sim.av_view()
+        targets = self.targets(sim) if targets is None else targets
         obs = np.zeros((len(v), self.n_obs), dtype=np.float32)
         obs[:, :N_POLICY_OBS] = observe_av(v, v_lead, gap, self.recent[:, -2::-1], targets, gap_closing=sim.gap_closing)
         return obs
@@ -202,9 +221,10 @@ class BasePolicyController(Controller):
         if self.steps > 0:
             self.recent = np.concatenate([self.recent[:, 1:], v[:, None]], axis=1)
         if self.steps % self.action_repeat == 0:
-            self.action = self.actions(self.observe(sim))
+            targets = self.targets(sim)
+            self.action = self.actions(self.observe(sim, targets))
             if self.acc is not None:
-                self.acc.decide(self.action, v)
+                self.acc.decide(self.action, v, targets[:, 0])
         self.steps += 1
         if self.acc is not None:
             return self.acc.accel(*sim.av_view()[:3])
@@ -262,7 +282,7 @@ class PolicyController(BasePolicyController):
             cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
             raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
                              "a model.zip saved by python -m trafficsmooth.train") from None
-        check_policy(model.policy, path)
+        check_policy(model.policy, path, kwargs.get("action", record.get("parameters", {}).get("action", "accel")))
         if record:
             params = record["parameters"]
             n_obs = n_observations(model.policy.observation_space)
@@ -285,4 +305,4 @@ class PolicyController(BasePolicyController):
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
         with th.no_grad():
-            return self.policy._predict(th.as_tensor(obs), deterministic=True).numpy().reshape(-1).astype(float)
+            return self.shape_actions(self.policy._predict(th.as_tensor(obs), deterministic=True).numpy())

@@ -1,13 +1,15 @@
-"""The ACC set-speed action (:mod:`trafficsmooth.rl.acc_action`): set speeds from actions, the ACC at every
-sub-step of the training environment (both paths alike), the same actuator in the evaluation controller, and
-a training that records the action type its controller then reads back."""
+"""The ACC actions (:mod:`trafficsmooth.rl.acc_action`): set speeds (around the AV's speed or the planner's target)
+and gap settings from actions, the ACC at every sub-step of the training environment (both paths alike), the same
+actuator in the evaluation controllers (SB3 and ONNX), and trainings that record the action type their controller
+then reads back."""
 
 import numpy as np
 import pytest
 
-from trafficsmooth.controllers.acc import MAX_SET_SPEED, acc_accel
-from trafficsmooth.rl.acc_action import SET_SPEED_SPAN, ACCActuator
-from trafficsmooth.rl.env import EnvConfig, PlatoonBatch, TrafficSmoothingVecEnv
+from trafficsmooth.controllers.acc import MAX_SET_SPEED, TIME_GAP_SETTINGS, acc_accel
+from trafficsmooth.rl.acc_action import GAP_THIRDS, SET_SPEED_SPAN, ACCActuator, batch_actions, gap_setting
+from trafficsmooth.rl.env import EnvConfig, PlatoonBatch, TrafficSmoothingEnv, TrafficSmoothingVecEnv
+from trafficsmooth.rl.observation import PLANNER_OFFSETS, SPEED_SCALE
 
 N_ENVS = 4
 
@@ -112,3 +114,150 @@ def test_switching_the_action_back_to_acceleration_drops_the_acc_at_the_next_res
     env.set_attr("action", "accel")
     env.reset()
     assert env.batch.acc is None
+
+
+def test_planner_set_speeds_are_the_target_plus_the_span_times_the_action():
+    acc = ACCActuator(1.6, action="acc_set_speed_planner")
+    v = np.array([10.0, 20.0, 30.0, 34.0, 25.0])
+    acc.reset(v, np.full(5, 50.0))
+    target = np.array([25.0, 30.0, 2.0, 34.0, 31.0])
+    s = acc.decide(np.array([0.0, 0.5, -1.0, 1.0, -2.0]), v, target)
+    # 25 + 0; 30 + 2.5; 2 - 5 -> 0; 34 + 5 -> 35.76; u = -2 clipped to -1: 31 - 5 (the AVs' own speeds play no part)
+    np.testing.assert_array_equal(s, [25.0, 32.5, 0.0, MAX_SET_SPEED, 26.0])
+    assert acc.time_gap == 1.6
+    with pytest.raises(ValueError, match="planner's target"):
+        acc.decide(np.zeros(5), v)
+
+
+def test_gap_settings_are_the_thirds_of_the_action_at_their_boundaries():
+    low, high = GAP_THIRDS
+    u = [-1.0, np.nextafter(low, -1.0), low, 0.0, high, np.nextafter(high, 1.0), 1.0, -7.0, 7.0]
+    np.testing.assert_array_equal(gap_setting(u), [1.1, 1.1, 1.6, 1.6, 1.6, 2.2, 2.2, 1.1, 2.2])
+    acc = ACCActuator(1.1, action="acc_set_speed_gap")
+    v, v_lead, gap = np.array([20.0, 30.0, 25.0]), np.array([21.0, 29.0, 25.0]), np.array([40.0, 45.0, 60.0])
+    acc.reset(v, gap)
+    s = acc.decide(np.array([[0.2, -0.9], [-0.4, 0.0], [3.0, 0.9]]), v)
+    np.testing.assert_array_equal(s, [21.0, 28.0, 30.0])  # the set speed as acc_set_speed's: v + 5 u
+    np.testing.assert_array_equal(acc.time_gap, [1.1, 1.6, 2.2])
+    expected, _ = acc_accel(v, v_lead, gap, s, np.array([1.1, 1.6, 2.2]), [True, True, True])
+    np.testing.assert_array_equal(acc.accel(v, v_lead, gap), expected)
+    with pytest.raises(ValueError, match=r"\(n, 2\)"):
+        acc.decide(np.zeros(3), v)
+
+
+def test_batched_actions_are_shaped_per_action_type_and_refuse_wrong_counts():
+    assert batch_actions(np.zeros((4, 1)), 4, "acc_set_speed_planner").shape == (4,)
+    assert batch_actions(np.zeros((4, 2)), 4, "acc_set_speed_gap").shape == (4, 2)
+    with pytest.raises(ValueError, match="expected 8 \\(2 per environment\\)"):
+        batch_actions(np.zeros(4), 4, "acc_set_speed_gap")
+    with pytest.raises(ValueError, match=r"not finite: \[ 0. nan\] for agent 2"):
+        batch_actions(np.array([[0, 0], [0, 0], [0, np.nan]]), 3, "acc_set_speed_gap", row="agent")
+
+
+def test_the_env_offers_two_actions_under_the_gap_setting_action():
+    env = TrafficSmoothingVecEnv(2, EnvConfig(action="acc_set_speed_gap", speed_planner=False, horizon=5), seed=0)
+    assert env.action_space.shape == (2,) and (env.action_space.low == -1).all() and (env.action_space.high == 1).all()
+    env.reset()
+    env.step_async(np.array([[0.0, -1.0], [0.0, 1.0]], dtype=np.float32))
+    env.step_wait()
+    np.testing.assert_array_equal(env.batch.acc.time_gap, [1.1, 2.2])  # environment order
+    with pytest.raises(ValueError, match="make a new environment"):
+        env.set_attr("action", "acc_set_speed")
+    single = TrafficSmoothingEnv(EnvConfig(action="acc_set_speed_gap", speed_planner=False, horizon=3))
+    assert single.action_space.shape == (2,)
+    single.reset(seed=1)
+    single.step(np.array([0.5, 0.0]))
+    assert single.batch.acc.time_gap.tolist() == [1.6]
+
+
+def test_zero_planner_actions_drive_at_the_observed_planner_target():
+    """u = 0 sets the set speed to the planner's target at the AV: the observation's first planner entry."""
+    config = EnvConfig(action="acc_set_speed_planner", speed_planner=True, horizon=6)
+    batch = PlatoonBatch(N_ENVS, config, seed=5, fast=False)
+    obs = batch.reset()
+    column = 5 + 5  # the planner target at the AV (rl.observation's table)
+    assert PLANNER_OFFSETS[0] == 0
+    for _ in range(3):
+        v = batch._av_state()[0].copy()
+        target = obs[:, column].astype(float) * SPEED_SCALE
+        obs, *_ = batch.step(np.zeros(N_ENVS))
+        np.testing.assert_allclose(batch.acc.set_speed, target, rtol=0, atol=1e-5)  # float32 observation
+        assert not np.allclose(batch.acc.set_speed, v, atol=0.5)  # not the AV's own speed (acc_set_speed's base)
+
+
+@pytest.mark.parametrize(("action", "planner", "dim"), [("acc_set_speed_planner", True, 1),
+                                                         ("acc_set_speed_gap", False, 2)])
+def test_numpy_and_numba_paths_agree_under_the_new_acc_actions(action, planner, dim):
+    config = EnvConfig(action=action, speed_planner=planner, horizon=12, acc_time_gap=1.6)
+    ref = PlatoonBatch(N_ENVS, config, seed=11, fast=False)
+    new = PlatoonBatch(N_ENVS, config, seed=11, fast=True)
+    assert new.fast
+    rng = np.random.default_rng(11)
+    np.testing.assert_allclose(ref.reset(), new.reset(), atol=1e-9)
+    for _ in range(config.horizon):
+        act = rng.uniform(-1.5, 1.5, (N_ENVS, dim))
+        o1, r1, _, _ = ref.step(act)
+        o2, r2, _, _ = new.step(act)
+        np.testing.assert_allclose(o1, o2, atol=1e-6)
+        np.testing.assert_allclose(r1, r2, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(ref.acc.set_speed, new.acc.set_speed)
+        np.testing.assert_array_equal(ref.acc.time_gap, new.acc.time_gap)
+        for f in ("x", "v", "a"):
+            np.testing.assert_allclose(getattr(ref.sim.state, f), getattr(new.sim.state, f), rtol=0, atol=1e-9)
+    if dim == 2:  # the draws cover all three settings, which the ACC then used
+        assert set(np.unique(ref.acc.time_gap)) <= set(TIME_GAP_SETTINGS) and np.unique(ref.acc.time_gap).size > 1
+
+
+def test_the_multiagent_env_takes_the_new_acc_actions():
+    from trafficsmooth.rl.multiagent import MultiAgentConfig, MultiAgentPlatoonBatch
+
+    for action, dim, u in (("acc_set_speed_planner", 1, -0.3), ("acc_set_speed_gap", 2, 0.9)):
+        env = EnvConfig(action=action, speed_planner=False, horizon=3)
+        batch = MultiAgentPlatoonBatch(2, MultiAgentConfig(env=env, n_vehicles=25, av_every=(5,)), seed=0)
+        batch.reset()
+        batch.step(np.full((batch.n_agents, dim), u))
+        assert batch.acc is not None and batch.acc.set_speed.shape == (batch.n_agents,)
+        if dim == 1:  # 33 m/s, the constant target without the planner, - 5 * 0.3
+            np.testing.assert_allclose(batch.acc.set_speed, 31.5)
+        else:
+            np.testing.assert_array_equal(batch.acc.time_gap, np.full(batch.n_agents, 2.2))
+
+
+@pytest.mark.parametrize(("action", "planner"), [("acc_set_speed_planner", True), ("acc_set_speed_gap", False)])
+def test_a_tiny_training_of_each_new_action_evaluates_and_exports(tmp_path, action, planner):
+    """Two PPO iterations train; the SB3 controller reads the action type back and drives 300 steps; the ONNX
+    export says what its output is and drives the same run."""
+    from trafficsmooth.data.drives import eval_drive, load_drive
+    from trafficsmooth.evaluation.evaluate import compare
+    from trafficsmooth.rl.export import OnnxController, export_onnx, read_metadata
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.rl.sidecars import read_sidecar
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    out = tmp_path / "m"
+    model = train(TrainSettings(iterations=2, n_envs=4, n_steps=10, batch_size=20, action=action, acc_time_gap=1.6,
+                                speed_planner=planner, seed=2), out)
+    assert read_sidecar(model)["parameters"]["action"] == action
+    controller = PolicyController.load(model)
+    assert controller.action_type == action
+    drive = load_drive(eval_drive(5))
+    a = compare(drive, 20, 5, controller, n_steps=300)
+    assert np.isfinite(a["system_mpg"]) and a["collisions"] == 0
+    assert controller.acc is not None and controller.acc.action == action
+    assert np.all((controller.acc.set_speed >= 0) & (controller.acc.set_speed <= MAX_SET_SPEED))
+    onnx_path = export_onnx(model, tmp_path / "policy.onnx")
+    meta = read_metadata(onnx_path)
+    assert meta["action_type"] == action and meta["action"]["span_m_s"] == SET_SPEED_SPAN
+    onnx = OnnxController(onnx_path)
+    assert onnx.action_type == action
+    b = compare(drive, 20, 5, onnx, n_steps=300)
+    assert b["system_mpg"] == pytest.approx(a["system_mpg"], rel=1e-6)
+    np.testing.assert_allclose(onnx.acc.set_speed, controller.acc.set_speed, rtol=1e-5)
+    if action == "acc_set_speed_gap":
+        assert meta["action"]["shape"] == [2] and meta["action"]["gap_settings_s"] == list(TIME_GAP_SETTINGS)
+        np.testing.assert_array_equal(onnx.acc.time_gap, controller.acc.time_gap)
+        assert set(np.unique(controller.acc.time_gap)) <= set(TIME_GAP_SETTINGS)
+        with pytest.raises(ValueError, match=r"Box shape \(1,\)"):
+            PolicyController.load(model, action="acc_set_speed")
+    else:
+        assert meta["action"]["shape"] == [1] and "planner's target" in meta["action"]["entry"]

@@ -261,3 +261,15 @@ def test_a_tiny_training_of_each_new_action_evaluates_and_exports(tmp_path, acti
             PolicyController.load(model, action="acc_set_speed")
     else:
         assert meta["action"]["shape"] == [1] and "planner's target" in meta["action"]["entry"]
+
+
+def test_a_checkpointed_actuator_of_before_the_other_acc_actions_resumes_as_acc_set_speed():
+    config = EnvConfig(action="acc_set_speed", speed_planner=False, horizon=4)
+    batch = PlatoonBatch(2, config, seed=0, fast=False)
+    batch.reset()
+    state = batch.episode_state()
+    del vars(state["acc"])["action"]  # what an older checkpoint's actuator holds
+    batch.restore_episode_state(state)
+    v = batch._av_state()[0].copy()
+    batch.step(np.full(2, 0.2))
+    np.testing.assert_allclose(batch.acc.set_speed, v + 0.2 * SET_SPEED_SPAN)

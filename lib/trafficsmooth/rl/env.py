@@ -197,6 +197,8 @@ class PlatoonBatch:
         # no follower bounds) gets their defaults, which are what that version simulated
         if self._constants.size < fast_kernel.constants_array().size:
             self._constants = np.r_[self._constants, fast_kernel.constants_array()[self._constants.size:]]
+        if self.acc is not None and "action" not in vars(self.acc):  # an actuator of before the other ACC actions
+            self.acc.action = "acc_set_speed"
         if self.sim is not None and "human_safe_speed" not in vars(self.sim):
             self.sim.human_safe_speed = True
         if self.sim is not None and "human_accel" not in vars(self.sim):  # before the followers' bounds existed

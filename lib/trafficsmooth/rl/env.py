@@ -133,7 +133,27 @@ class EnvConfig(EpisodeSettings):
         return self.drives or tuple(load_splits()["train"])
 
 
-class PlatoonBatch:
+class EpisodeState:
+    """Checkpointing of a batch of platoons: every attribute but the ones in ``_FIXED`` (set once from the config and
+    the data) is episode state."""
+
+    _FIXED: frozenset[str] = frozenset()
+
+    def episode_state(self) -> dict[str, Any]:
+        """A deep copy of everything that changes while the platoons drive (the random generator, the chunks,
+        the simulator with its vehicles, the AVs' speed histories, the episode's miles and gallons): what a
+        checkpoint needs to resume mid-episode bit for bit. About 1.3 MB for 100 single-agent platoons."""
+        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._FIXED})
+
+    def restore_episode_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`episode_state` returned (on a batch built with the same config)."""
+        unknown = set(state) & self._FIXED
+        if unknown:
+            raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
+        self.__dict__.update(copy.deepcopy(state))
+
+
+class PlatoonBatch(EpisodeState):
     """``n_envs`` training platoons (leader, 1 AV, ``n_humans`` humans) stepped together.
 
     All episodes have the same horizon and start together, so they also end together; ``reset`` draws
@@ -181,18 +201,9 @@ class PlatoonBatch:
     """Attributes set once by ``__init__`` from the config and the data; everything else is episode state (the
     numba kernel's constants too: their gap-closing entries are the episode's, set at each reset)."""
 
-    def episode_state(self) -> dict[str, Any]:
-        """A deep copy of everything that changes while the platoons drive (the random generator, the chunks,
-        the simulator with its vehicles, the AV's speed history, the episode's miles and gallons): what a
-        checkpoint needs to resume mid-episode bit for bit. About 1.3 MB for 100 platoons."""
-        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._FIXED})
-
     def restore_episode_state(self, state: dict[str, Any]) -> None:
-        """Put back what :meth:`episode_state` returned (on a batch built with the same config)."""
-        unknown = set(state) & self._FIXED
-        if unknown:
-            raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
-        self.__dict__.update(copy.deepcopy(state))
+        """:meth:`EpisodeState.restore_episode_state`, then the defaults of what an older checkpoint lacks."""
+        super().restore_episode_state(state)
         # a checkpoint written before the kernel's later constants (14: the clip always on; 15: the failsafe at -3 and
         # no follower bounds) gets their defaults, which are what that version simulated
         if self._constants.size < fast_kernel.constants_array().size:
@@ -389,26 +400,30 @@ def check_setting_change(config: EnvConfig, attr_name: str, value: Any) -> None:
                          "environment instead")
 
 
-class TrafficSmoothingVecEnv(VecEnv):
-    """Stable-Baselines3 VecEnv over :class:`PlatoonBatch`: ``n_envs`` platoons in one array call.
+class BatchVecEnv(VecEnv):
+    """Stable-Baselines3 VecEnv over a batch of platoons stepped together (``batch``: :class:`PlatoonBatch`, or the
+    multi-agent batch of :mod:`trafficsmooth.rl.multiagent`), one row per agent, all rows sharing one
+    :class:`EnvConfig` (``config``) and ending their episodes together.
 
     Episodes end at the horizon only (the safety layer rules out collisions). With ``episode_end``
     "terminal" or "time_limit", every final step has a ``terminal_observation`` in its info and
     ``TimeLimit.truncated`` = (``episode_end == "time_limit"``): False by default, since the paper's task
     is finite-horizon and SB3 must not bootstrap past its end. With "continuing" the end is not
-    signalled (``dones`` stay False). In every case the batch then auto-resets. ``fast`` selects the
-    kernel or the numpy path of :class:`PlatoonBatch` (same results).
+    signalled (``dones`` stay False). In every case the batch then auto-resets. The seed applies at the first
+    reset.
 
-    The step's reward terms and metrics are always in :attr:`last_info` (dict of (n_envs,) arrays). With
-    ``per_env_info`` (the default) each per-environment info dict holds them too, as SB3's contract
-    suggests; the trainer turns it off and reads :attr:`last_info`, which saves building 100 dicts per step.
+    The step's reward terms and metrics are always in :attr:`last_info` (dict of (n_rows,) arrays). With
+    ``per_env_info`` (the default) each per-row info dict holds them too, as SB3's contract suggests; the trainer
+    turns it off and reads :attr:`last_info`, which saves building a dict per row and step.
     """
 
-    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
-                 fast: bool | None = None, per_env_info: bool = True):
-        self.batch = PlatoonBatch(n_envs, config, seed, fast=fast)
-        super().__init__(n_envs, _observation_space(config), _action_space(config))
-        self._actions = np.zeros(n_envs)
+    row_name = "rows"
+    """What a row is, in messages."""
+
+    def __init__(self, batch: Any, n_rows: int, config: EnvConfig, seed: int | None, per_env_info: bool):
+        self.batch = batch
+        super().__init__(n_rows, _observation_space(config), _action_space(config))
+        self._actions = np.zeros(n_rows)
         self._seed = seed
         self.per_env_info = per_env_info
         self.last_info: dict[str, np.ndarray] = {}
@@ -458,11 +473,11 @@ class TrafficSmoothingVecEnv(VecEnv):
         return [getattr(self.batch.config, attr_name, None) for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        """Change a setting of :class:`EnvConfig` for every platoon (they share one config), from the next
-        reset on (the episodes under way finish with the old one). Settings that the batch is built from
+        """Change a setting of :class:`EnvConfig` for every row (they share one config), from the next reset on
+        (the episodes under way finish with the old one). Settings that the batch is built from
         (:data:`STRUCTURAL_SETTINGS`) and the action's shape cannot change: make a new environment."""
         if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
-            raise ValueError(f"set_attr({attr_name!r}): the {self.num_envs} platoons share one config; give "
+            raise ValueError(f"set_attr({attr_name!r}): the {self.num_envs} {self.row_name} share one config; give "
                              "indices=None (all of them)")
         check_setting_change(self.batch.config, attr_name, value)
         self.batch.config = replace(self.batch.config, **{attr_name: value})
@@ -477,6 +492,19 @@ class TrafficSmoothingVecEnv(VecEnv):
         if indices is None:
             return list(range(self.num_envs))
         return [indices] if isinstance(indices, int) else list(indices)
+
+
+
+class TrafficSmoothingVecEnv(BatchVecEnv):
+    """The single-agent training VecEnv: :class:`BatchVecEnv` over :class:`PlatoonBatch`, ``n_envs`` platoons of
+    one AV each in one array call. ``fast`` selects the kernel or the numpy path of :class:`PlatoonBatch` (same
+    results)."""
+
+    row_name = "platoons"
+
+    def __init__(self, n_envs: int, config: EnvConfig = EnvConfig(), seed: int | None = None,
+                 fast: bool | None = None, per_env_info: bool = True):
+        super().__init__(PlatoonBatch(n_envs, config, seed, fast=fast), n_envs, config, seed, per_env_info)
 
 
 class TrafficSmoothingEnv(gym.Env):

@@ -45,13 +45,10 @@ per sub-platoon in numpy's pairwise order over each slice (bit equality with thi
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ..controllers.planner import make_planner_stack
 from ..data.drives import load_drive
@@ -60,7 +57,7 @@ from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL
 from ..sim.simulator import AV, LeaderSchedule, Platoon, Simulator, initial_state
 from . import fast as fast_kernel
 from .acc_action import ACCActuator, batch_actions
-from .env import EnvConfig, _action_space, _observation_space, check_setting_change, per_env_infos
+from .env import BatchVecEnv, EnvConfig, EpisodeState
 from .observation import HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
 from .reward import REWARD_TERMS, reward_terms
 
@@ -149,7 +146,7 @@ def scope_mean(values: np.ndarray, layout: AgentLayout, scope: str) -> np.ndarra
     raise ValueError(f"scope must be one of {ENERGY_SCOPES}, got {scope!r}")
 
 
-class MultiAgentPlatoonBatch:
+class MultiAgentPlatoonBatch(EpisodeState):
     """``n_platoons`` multi-agent platoons (:class:`MultiAgentConfig`) in one :class:`Simulator`, numpy path.
 
     The counterpart of :class:`~trafficsmooth.rl.env.PlatoonBatch` whose environments are the agents (module
@@ -183,20 +180,6 @@ class MultiAgentPlatoonBatch:
     _FIXED = frozenset({"n_agents", "n_platoons", "ma_config", "config", "drives", "planner", "platoons",
                         "chunk_steps", "fuel", "_drive_rows"})
     """Attributes set once by ``__init__`` from the config and the data; everything else is episode state."""
-
-    def episode_state(self) -> dict[str, Any]:
-        """A deep copy of everything that changes while the platoons drive (the random generator, the chunks and
-        penetrations, the simulator with its vehicles, the agent layout, the AVs' speed histories, the miles and
-        gallons): what a checkpoint needs to resume mid-episode bit for bit, as
-        :meth:`PlatoonBatch.episode_state <trafficsmooth.rl.env.PlatoonBatch.episode_state>`."""
-        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._FIXED})
-
-    def restore_episode_state(self, state: dict[str, Any]) -> None:
-        """Put back what :meth:`episode_state` returned (on a batch built with the same config)."""
-        unknown = set(state) & self._FIXED
-        if unknown:
-            raise ValueError(f"episode state holds settings, not state: {sorted(unknown)}")
-        self.__dict__.update(copy.deepcopy(state))
 
     def _draw_chunks(self) -> LeaderSchedule:
         """Drive and start row of every platoon, drawn as :class:`PlatoonBatch` draws them (same generator calls,
@@ -335,84 +318,16 @@ class MultiAgentPlatoonBatch:
         return self.observe(), reward, done, info
 
 
-class MultiAgentVecEnv(VecEnv):
-    """Stable-Baselines3 VecEnv over :class:`MultiAgentPlatoonBatch`: one row per AV of ``n_platoons`` platoons.
+class MultiAgentVecEnv(BatchVecEnv):
+    """The multi-agent training VecEnv: :class:`~trafficsmooth.rl.env.BatchVecEnv` (the single-agent VecEnv's
+    conventions: spaces, episode end, auto-reset with new chunks and penetrations, :attr:`last_info`) over
+    :class:`MultiAgentPlatoonBatch`, one row per AV of ``n_platoons`` platoons."""
 
-    The conventions of :class:`~trafficsmooth.rl.env.TrafficSmoothingVecEnv`: the same observation and action
-    spaces; episodes end at the horizon, every row at once; with ``episode_end`` "terminal" or "time_limit" each
-    final step's info has ``terminal_observation`` and ``TimeLimit.truncated`` (= time_limit), with "continuing"
-    nothing is signalled; then the batch auto-resets (new chunks and penetrations). The seed applies at the first
-    reset. The step's terms and metrics are in :attr:`last_info` (dict of (n_agents,) arrays), and in the
-    per-row infos when ``per_env_info``.
-    """
+    row_name = "agents"
 
     def __init__(self, n_platoons: int, config: MultiAgentConfig = MultiAgentConfig(), seed: int | None = None,
                  per_env_info: bool = True):
-        self.batch = MultiAgentPlatoonBatch(n_platoons, config, seed)
-        super().__init__(self.batch.n_agents, _observation_space(config.env), _action_space(config.env))
-        self._actions = np.zeros(self.batch.n_agents)
-        self._seed = seed
-        self.per_env_info = per_env_info
-        self.last_info: dict[str, np.ndarray] = {}
+        batch = MultiAgentPlatoonBatch(n_platoons, config, seed)
+        super().__init__(batch, batch.n_agents, config.env, seed, per_env_info)
 
-    def reset(self) -> np.ndarray:
-        if self._seed is not None:
-            self.batch.seed(self._seed)
-            self._seed = None
-        self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self.batch.reset()
 
-    def episode_state(self) -> dict[str, Any]:
-        """The platoons' state (:meth:`MultiAgentPlatoonBatch.episode_state`) and the seed still to apply at the
-        next reset: with :meth:`restore_episode_state`, a checkpoint resumes mid-episode bit for bit."""
-        return {"batch": self.batch.episode_state(), "pending_seed": self._seed}
-
-    def restore_episode_state(self, state: dict[str, Any]) -> None:
-        self.batch.restore_episode_state(state["batch"])
-        self._seed = state["pending_seed"]
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-
-    def step_wait(self):
-        obs, reward, done, info = self.batch.step(self._actions)
-        n, end = self.num_envs, self.batch.config.episode_end
-        self.last_info = info
-        infos = per_env_infos(info) if self.per_env_info else [{} for _ in range(n)]
-        dones = np.full(n, done and end != "continuing")
-        if done:
-            if end != "continuing":
-                for i in range(n):
-                    infos[i]["terminal_observation"] = obs[i]
-                    infos[i]["TimeLimit.truncated"] = end == "time_limit"
-            obs = self.batch.reset()
-        return obs, reward.astype(np.float32), dones, infos
-
-    def close(self) -> None:
-        pass
-
-    def seed(self, seed: int | None = None) -> list[int | None]:
-        self._seed = seed
-        return [seed] * self.num_envs
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self.batch.config, attr_name, None) for _ in self._indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        """Change a setting of the wrapped :class:`EnvConfig` for every agent, from the next reset on; the settings
-        the batch is built from (:data:`~trafficsmooth.rl.env.STRUCTURAL_SETTINGS`) cannot change."""
-        if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
-            raise ValueError(f"set_attr({attr_name!r}): the agents share one config; give indices=None")
-        check_setting_change(self.batch.config, attr_name, value)
-        self.batch.config = replace(self.batch.config, **{attr_name: value})
-
-    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
-        raise NotImplementedError("the batched environment has no per-environment methods")
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
-
-    def _indices(self, indices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        return [indices] if isinstance(indices, int) else list(indices)

@@ -148,8 +148,10 @@ with plots.figure(plots.DOUBLE_COLUMN, 1.35 * len(names) + 0.9, nrows=len(names)
         study_plots.table1_dots(ax, labels, values, paper, title=f"{name}: mean |ours − paper| "
                           f"{row['mean_abs_diff_pp']:.1f} pp, {row['within_1std_or_3pp']}/{row['cells']} cells "
                           f"within max(1 std, 3 pp)")
-    axes[0, 0].legend(loc="upper left", ncol=3, frameon=False)
-    fig.tight_layout()
+    # the legend below the last panel's tick labels: inside the first panel it would cover its highest cells
+    handles, legend_labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, legend_labels, loc="lower center", ncol=3, frameon=False)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
     outputs.save_figure(fig, out_dir / "fidelity_table1_dots", REC)
 plt.show()
 
@@ -170,11 +172,13 @@ plt.show()
 # %%
 with plots.figure(plots.DOUBLE_COLUMN, 2.6) as (fig, ax):
     base_drawn = False
-    for name in names:
+    for k, name in enumerate(names):
         table = fidelity.av_table(smoothing[smoothing["configuration"] == name], 6, 25)
         if table.empty:
             continue
-        ax.plot(np.arange(len(table)), table["speed_std_m_s_mean"], marker="o", ms=2.5, lw=0.9, label=name)
+        # more configurations than one colour cycle: tab20's colours, evaluation-only variants dotted
+        ax.plot(np.arange(len(table)), table["speed_std_m_s_mean"], marker="o", ms=2.5, lw=0.9, label=name,
+                color=plt.cm.tab20(k % 20), ls=":" if "[eval" in name else "-")
         if not base_drawn:
             ax.plot(np.arange(len(table)), table["speed_std_m_s_all_idm"], color="0.6", lw=0.9, ls="--",
                     label="all IDM, same slots")

@@ -116,8 +116,9 @@ display(use.groupby(["drive_index", "penetration_pct", "targets"])["mpg_gain_pct
 
 # %%
 from trafficsmooth.notebook.registry import get_models
+from trafficsmooth.notebook.smoke import effective
 
-CI_SEEDS = list(ci_seeds)[:2] if smoke else list(ci_seeds)
+CI_SEEDS = effective(smoke, seeds=ci_seeds).seeds
 with_paths, with_tags = get_models(NB.models_dir, CI_SEEDS, True, smoke=smoke, data_root=NB.data_root)
 without_paths, without_tags = get_models(NB.models_dir, CI_SEEDS, False, smoke=smoke, data_root=NB.data_root)
 pairs = studies.planner_pair_runs(with_paths, without_paths, ci_drives, use_av_every, RUN.n_vehicles, RUN.n_steps,

@@ -128,10 +128,11 @@ def test_the_policys_gap_closing_comes_from_its_sidecar(tmp_path):
     model = tmp_path / "model.zip"
     shutil.copy(MODEL, model)
     record = json.loads(MODEL.with_suffix(".json").read_text())
-    record["parameters"].update(gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0)
+    record["parameters"].update(gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0,
+                                failsafe_decel=-4.0)
     model.with_suffix(".json").write_text(json.dumps(record))
     controller = PolicyController.load(model)
-    assert controller.gap_closing == GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0)
+    assert controller.gap_closing == GapClosing(accel=1.0, min_gap=60.0, time_gap=3.0, failsafe_decel=-4.0)
     given = GapClosing(accel=1.5, min_gap=240.0, time_gap=12.0)
     assert PolicyController.load(model, gap_closing=given).gap_closing is given
     # a sidecar written before the gap closing was a setting: the paper's, which those models were trained with

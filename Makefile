@@ -25,7 +25,7 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m ipykernel install --sys-prefix --name python3 >/dev/null
 	touch $(STAMP)
 
-test: lint                ## lint (ruff, mypy, the layer contracts) and all tests (about 11 min on 2 cores)
+test: lint                ## lint (ruff, mypy, the layer contracts) and all tests (about 15 min on 2 cores)
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP)       ## tests without the slow ones

@@ -47,7 +47,14 @@ from ..sim.safety import (
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
 from .acc_action import ACTION_TYPES, ACCActuator, action_dim, batch_actions, check_action_type
-from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
+from .observation import (
+    HISTORY,
+    N_POLICY_OBS,
+    N_VALUE_ONLY_OBS,
+    PLANNER_OFFSETS,
+    observe_av,
+    observe_value_only,
+)
 from .reward import REWARD_TERMS, RewardWeights, reward_terms
 
 ACTION_REPEAT = 10
@@ -276,16 +283,11 @@ class PlatoonBatch(EpisodeState):
         observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
                    gap_closing=self.sim.gap_closing)  # the episode's (a set_attr applies from the next reset)
         if self.config.augmented_value:
-            extra = obs[:, N_POLICY_OBS:]
-            extra[:, 0] = self.t_action / self.config.horizon
-            extra[:, 1] = self.config.horizon / 100.0
-            extra[:, 2] = self.drive_idx / max(len(self.drives), 1)
-            extra[:, 3] = self.starts / self._drive_rows[self.drive_idx]
-            extra[:, 4] = (x - self.x_start) / np.maximum(self.leader_span, 1.0)
-            extra[:, 5] = self.cum_miles
-            extra[:, 6] = self.cum_gallons / 0.02
-            extra[:, 7] = (v_lead - v) / SPEED_SCALE
-            np.clip(extra, -1.0, 1.0, out=extra)
+            observe_value_only(obs[:, N_POLICY_OBS:], self.t_action, self.config.horizon,
+                               self.drive_idx / max(len(self.drives), 1),
+                               self.starts / self._drive_rows[self.drive_idx],
+                               (x - self.x_start) / np.maximum(self.leader_span, 1.0), self.cum_miles,
+                               self.cum_gallons, v_lead, v)
         return obs.astype(np.float32)
 
     def _repeat_numpy(self, cmd_rows: np.ndarray | Callable[[], np.ndarray]

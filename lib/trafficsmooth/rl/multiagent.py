@@ -58,7 +58,7 @@ from ..sim.simulator import AV, LeaderSchedule, Platoon, Simulator, initial_stat
 from . import fast as fast_kernel
 from .acc_action import ACCActuator, batch_actions
 from .env import BatchVecEnv, EnvConfig, EpisodeState
-from .observation import HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE, observe_av
+from .observation import HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, observe_av, observe_value_only
 from .reward import REWARD_TERMS, reward_terms
 
 ENERGY_SCOPES = ("sub_platoon", "whole_platoon")
@@ -248,16 +248,11 @@ class MultiAgentPlatoonBatch(EpisodeState):
         observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
                    gap_closing=self.sim.gap_closing)
         if cfg.augmented_value:
-            extra = obs[:, N_POLICY_OBS:]
-            extra[:, 0] = self.t_action / cfg.horizon
-            extra[:, 1] = cfg.horizon / 100.0
-            extra[:, 2] = self.drive_idx[rows] / max(len(self.drives), 1)
-            extra[:, 3] = self.starts[rows] / self._drive_rows[self.drive_idx[rows]]
-            extra[:, 4] = (x - self.x_start) / np.maximum(self.leader_span, 1.0)
-            extra[:, 5] = self.cum_miles
-            extra[:, 6] = self.cum_gallons / 0.02
-            extra[:, 7] = (v_lead - v) / SPEED_SCALE
-            np.clip(extra, -1.0, 1.0, out=extra)
+            observe_value_only(obs[:, N_POLICY_OBS:], self.t_action, cfg.horizon,
+                               self.drive_idx[rows] / max(len(self.drives), 1),
+                               self.starts[rows] / self._drive_rows[self.drive_idx[rows]],
+                               (x - self.x_start) / np.maximum(self.leader_span, 1.0), self.cum_miles,
+                               self.cum_gallons, v_lead, v)
         return obs.astype(np.float32)
 
     def _repeat(self, cmd: np.ndarray | Callable[[], np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:

@@ -70,3 +70,21 @@ def observe_av(v, v_lead, gap, history, targets, out: np.ndarray | None = None,
     obs[:, 5:5 + HISTORY] = history / SPEED_SCALE
     obs[:, 5 + HISTORY:] = targets / SPEED_SCALE
     return np.clip(obs, -1.0, 1.0, out=obs)
+
+
+def observe_value_only(out: np.ndarray, t_action: int, horizon: int, drive_frac, start_frac, progress, cum_miles,
+                       cum_gallons, v_lead, v) -> None:
+    """Write the :data:`N_VALUE_ONLY_OBS` value-only entries (the augmented value function's) into ``out`` (n,
+    N_VALUE_ONLY_OBS), clipped to [-1, 1]: the episode's elapsed share (``t_action`` / ``horizon`` actions), the
+    horizon / 100, the drive's index share, the chunk's start share of its drive, the AV's progress share of the
+    leader's span, the cumulative miles, the cumulative gallons / 0.02, and (v_lead - v) / SPEED_SCALE (speeds in
+    m/s); the per-row arguments are (n,) arrays."""
+    out[:, 0] = t_action / horizon
+    out[:, 1] = horizon / 100.0
+    out[:, 2] = drive_frac
+    out[:, 3] = start_frac
+    out[:, 4] = progress
+    out[:, 5] = cum_miles
+    out[:, 6] = cum_gallons / 0.02
+    out[:, 7] = (v_lead - v) / SPEED_SCALE
+    np.clip(out, -1.0, 1.0, out=out)

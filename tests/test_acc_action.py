@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from trafficsmooth.controllers.acc import MAX_SET_SPEED, TIME_GAP_SETTINGS, acc_accel
-from trafficsmooth.rl.acc_action import GAP_THIRDS, SET_SPEED_SPAN, ACCActuator, batch_actions, gap_setting
+from trafficsmooth.rl.acc_action import (GAP_THIRDS, SET_SPEED_SPAN, ACCActuator, around_planner, batch_actions,
+                                         chooses_gap, gap_setting)
 from trafficsmooth.rl.env import EnvConfig, PlatoonBatch, TrafficSmoothingEnv, TrafficSmoothingVecEnv
 from trafficsmooth.rl.observation import PLANNER_OFFSETS, SPEED_SCALE
 
@@ -145,6 +146,21 @@ def test_gap_settings_are_the_thirds_of_the_action_at_their_boundaries():
         acc.decide(np.zeros(3), v)
 
 
+def test_the_planner_gap_action_sets_both_around_the_planners_target():
+    acc = ACCActuator(1.1, action="acc_set_speed_planner_gap")
+    v = np.array([20.0, 30.0, 25.0])
+    acc.reset(v, np.full(3, 50.0))
+    s = acc.decide(np.array([[0.2, -0.9], [-0.4, 0.0], [3.0, 0.9]]), v, np.array([28.0, 10.0, 33.0]))
+    np.testing.assert_array_equal(s, [29.0, 8.0, MAX_SET_SPEED])  # target + 5 u; 33 + 5 -> 35.76
+    np.testing.assert_array_equal(acc.time_gap, [1.1, 1.6, 2.2])
+    assert around_planner("acc_set_speed_planner_gap") and chooses_gap("acc_set_speed_planner_gap")
+    assert not around_planner("acc_set_speed_gap") and not chooses_gap("acc_set_speed_planner")
+    with pytest.raises(ValueError, match="planner's target"):
+        acc.decide(np.zeros((3, 2)), v)
+    with pytest.raises(ValueError, match=r"\(n, 2\)"):
+        acc.decide(np.zeros(3), v, np.full(3, 20.0))
+
+
 def test_batched_actions_are_shaped_per_action_type_and_refuse_wrong_counts():
     assert batch_actions(np.zeros((4, 1)), 4, "acc_set_speed_planner").shape == (4,)
     assert batch_actions(np.zeros((4, 2)), 4, "acc_set_speed_gap").shape == (4, 2)
@@ -186,7 +202,8 @@ def test_zero_planner_actions_drive_at_the_observed_planner_target():
 
 
 @pytest.mark.parametrize(("action", "planner", "dim"), [("acc_set_speed_planner", True, 1),
-                                                         ("acc_set_speed_gap", False, 2)])
+                                                         ("acc_set_speed_gap", False, 2),
+                                                         ("acc_set_speed_planner_gap", True, 2)])
 def test_numpy_and_numba_paths_agree_under_the_new_acc_actions(action, planner, dim):
     config = EnvConfig(action=action, speed_planner=planner, horizon=12, acc_time_gap=1.6)
     ref = PlatoonBatch(N_ENVS, config, seed=11, fast=False)
@@ -223,7 +240,8 @@ def test_the_multiagent_env_takes_the_new_acc_actions():
             np.testing.assert_array_equal(batch.acc.time_gap, np.full(batch.n_agents, 2.2))
 
 
-@pytest.mark.parametrize(("action", "planner"), [("acc_set_speed_planner", True), ("acc_set_speed_gap", False)])
+@pytest.mark.parametrize(("action", "planner"), [("acc_set_speed_planner", True), ("acc_set_speed_gap", False),
+                                                 ("acc_set_speed_planner_gap", True)])
 def test_a_tiny_training_of_each_new_action_evaluates_and_exports(tmp_path, action, planner):
     """Two PPO iterations train; the SB3 controller reads the action type back and drives 300 steps; the ONNX
     export says what its output is and drives the same run."""
@@ -253,14 +271,15 @@ def test_a_tiny_training_of_each_new_action_evaluates_and_exports(tmp_path, acti
     b = compare(drive, 20, 5, onnx, n_steps=300)
     assert b["system_mpg"] == pytest.approx(a["system_mpg"], rel=1e-6)
     np.testing.assert_allclose(onnx.acc.set_speed, controller.acc.set_speed, rtol=1e-5)
-    if action == "acc_set_speed_gap":
+    if chooses_gap(action):
         assert meta["action"]["shape"] == [2] and meta["action"]["gap_settings_s"] == list(TIME_GAP_SETTINGS)
         np.testing.assert_array_equal(onnx.acc.time_gap, controller.acc.time_gap)
         assert set(np.unique(controller.acc.time_gap)) <= set(TIME_GAP_SETTINGS)
         with pytest.raises(ValueError, match=r"Box shape \(1,\)"):
             PolicyController.load(model, action="acc_set_speed")
     else:
-        assert meta["action"]["shape"] == [1] and "planner's target" in meta["action"]["entry"]
+        assert meta["action"]["shape"] == [1]
+    assert ("planner's target" in meta["action"]["entry"]) == around_planner(action)
 
 
 def test_a_checkpointed_actuator_of_before_the_other_acc_actions_resumes_as_acc_set_speed():

@@ -19,6 +19,8 @@ Action types (:data:`ACTION_TYPES`), a training setting (``action``) recorded in
   shortest of :data:`~trafficsmooth.controllers.acc.TIME_GAP_SETTINGS`, up to 1/3 the middle one, above it the
   longest), changeable at every decision (1 s), as the authors' ACC-wrapped vehicle had three gap settings. The
   action space is Box(-1, 1, (2,)); ``acc_time_gap`` is unused (the first decision precedes the first ACC step).
+* ``acc_set_speed_planner_gap`` - both: the set speed from u_speed around the planner's target, as
+  ``acc_set_speed_planner``, and the gap setting from u_gap, as ``acc_set_speed_gap``.
 
 The reward is the paper's, unchanged: its acceleration term penalises the acceleration the AV applies (after
 the ACC and the wrappers), which for the acceleration policy is its action and here the ACC's response. The
@@ -36,9 +38,10 @@ import numpy as np
 
 from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS, ACCParams, acc_accel, check_time_gap
 
-ACTION_TYPES = ("accel", "acc_set_speed", "acc_set_speed_planner", "acc_set_speed_gap")
+ACTION_TYPES = ("accel", "acc_set_speed", "acc_set_speed_planner", "acc_set_speed_gap", "acc_set_speed_planner_gap")
 """What a policy's action is (module docstring)."""
-ACTION_DIMS = {"accel": 1, "acc_set_speed": 1, "acc_set_speed_planner": 1, "acc_set_speed_gap": 2}
+ACTION_DIMS = {"accel": 1, "acc_set_speed": 1, "acc_set_speed_planner": 1, "acc_set_speed_gap": 2,
+               "acc_set_speed_planner_gap": 2}
 """Entries of one AV's action under each action type."""
 SET_SPEED_SPAN = 5.0
 """Set-speed change (m/s) from the base speed (the AV's own, or the planner's target) at u = -1 and +1."""
@@ -52,6 +55,16 @@ def check_action_type(action: str) -> str:
     return action
 
 
+def around_planner(action: str) -> bool:
+    """Whether the set speed of ``action`` is set around the speed planner's target (else around the AV's speed)."""
+    return check_action_type(action) in ("acc_set_speed_planner", "acc_set_speed_planner_gap")
+
+
+def chooses_gap(action: str) -> bool:
+    """Whether ``action`` chooses the ACC's gap setting too (a second action entry, u_gap)."""
+    return action_dim(action) == 2
+
+
 def action_dim(action: str) -> int:
     """Entries of one AV's action under ``action`` (:data:`ACTION_DIMS`)."""
     return ACTION_DIMS[check_action_type(action)]
@@ -59,12 +72,13 @@ def action_dim(action: str) -> int:
 
 def action_description(action: str) -> str:
     """What the actions of ``action`` are, in words (for error messages)."""
-    return {"accel": "accelerations in m/s^2", "acc_set_speed_gap": "(set-speed, gap-setting) actions in [-1, 1]"
-            }.get(check_action_type(action), "set-speed actions in [-1, 1]")
+    if check_action_type(action) == "accel":
+        return "accelerations in m/s^2"
+    return "(set-speed, gap-setting) actions in [-1, 1]" if chooses_gap(action) else "set-speed actions in [-1, 1]"
 
 
 def batch_actions(actions, n: int, action: str, row: str = "environment") -> np.ndarray:
-    """``actions`` as floats shaped (n,) (one entry per AV) or (n, 2) (``acc_set_speed_gap``), from anything of n
+    """``actions`` as floats shaped (n,) (one entry per AV) or (n, 2) (:func:`chooses_gap`), from anything of n
     times :func:`action_dim` values (SB3 gives (n, 1) and (n, 2)). ValueError where the count is wrong, or where
     an entry is NaN or infinite (it would reach the planner's index arithmetic and the reward), naming the first
     ``row`` (environment or agent) with one."""
@@ -120,19 +134,20 @@ class ACCActuator:
     def decide(self, actions: np.ndarray, v: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
         """New set speeds (m/s), (n,), from the actions and the AVs' speeds ``v`` (m/s, (n,)).
 
-        ``actions``: u (n,) clipped to [-1, 1]; under ``acc_set_speed_gap`` (n, 2), u_speed and u_gap, the latter
-        setting :attr:`time_gap` to (n,) gap settings (:func:`gap_setting`). ``target``: the speed planner's target
-        at each AV (m/s, (n,)), the base of the set speed under ``acc_set_speed_planner`` (which needs it)."""
+        ``actions``: u (n,) clipped to [-1, 1]; where the action chooses the gap (:func:`chooses_gap`) (n, 2),
+        u_speed and u_gap, the latter setting :attr:`time_gap` to (n,) gap settings (:func:`gap_setting`).
+        ``target``: the speed planner's target at each AV (m/s, (n,)), the base of the set speed around the planner
+        (:func:`around_planner`, which needs it)."""
         a = np.asarray(actions, dtype=float)
-        if self.action == "acc_set_speed_gap":
+        if chooses_gap(self.action):
             if a.ndim != 2 or a.shape[1] != 2:
-                raise ValueError(f"acc_set_speed_gap: actions must be (n, 2) (u_speed, u_gap), got shape {a.shape}")
+                raise ValueError(f"{self.action}: actions must be (n, 2) (u_speed, u_gap), got shape {a.shape}")
             u, self.time_gap = a[:, 0], gap_setting(a[:, 1])
         else:
             u = a
-        if self.action == "acc_set_speed_planner":
+        if around_planner(self.action):
             if target is None:
-                raise ValueError("acc_set_speed_planner: decide needs the planner's target at each AV (m/s)")
+                raise ValueError(f"{self.action}: decide needs the planner's target at each AV (m/s)")
             base = np.asarray(target, dtype=float)
         else:
             base = np.asarray(v, dtype=float)

@@ -46,7 +46,7 @@ from ..sim.safety import (
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
-from .acc_action import ACTION_TYPES, ACCActuator, action_dim, batch_actions, check_action_type
+from .acc_action import ACTION_TYPES, ACCActuator, action_dim, around_planner, batch_actions, check_action_type
 from .observation import (
     HISTORY,
     N_POLICY_OBS,
@@ -97,11 +97,12 @@ class EpisodeSettings:
     sidecars.LEGACY_DEFAULTS) (sim.SPAWN_RULES)."""
     action: str = "accel"
     """What the policy's action is: accel (the paper's acceleration), or the set speed of an ACC that drives the AV:
-    acc_set_speed (around the AV's speed), acc_set_speed_planner (around the planner's target) or acc_set_speed_gap
-    (around the AV's speed, and the gap setting as a second action) (rl.acc_action.ACTION_TYPES)."""
+    acc_set_speed (around the AV's speed), acc_set_speed_planner (around the planner's target), acc_set_speed_gap
+    (around the AV's speed, and the gap setting as a second action) or acc_set_speed_planner_gap (around the
+    planner's target, and the gap setting) (rl.acc_action.ACTION_TYPES)."""
     acc_time_gap: float = TIME_GAP_SETTINGS[0]
     """The ACC's gap setting (s) under action=acc_set_speed and acc_set_speed_planner: one of
-    controllers.acc.TIME_GAP_SETTINGS (acc_set_speed_gap chooses its own)."""
+    controllers.acc.TIME_GAP_SETTINGS (the gap-choosing actions choose their own)."""
     human_accel: str = "none"
     """Bounds of every follower's acceleration, applied after the safe-speed bound: none (the paper's, the default),
     authors ([-4, 1.5] m/s^2, the authors' simulator) or LOWER,UPPER in m/s^2 (sim.safety.human_accel_bounds)."""
@@ -350,7 +351,7 @@ class PlatoonBatch(EpisodeState):
             acc = self.acc
             v, _, _, x = self._av_state()
             # the planner's target at the AV: the observation's first planner entry, where the policy decided
-            acc.decide(actions, v, self._targets(x)[:, 0] if action == "acc_set_speed_planner" else None)
+            acc.decide(actions, v, self._targets(x)[:, 0] if around_planner(action) else None)
             # both paths take the ACC's accelerations as the AV's command (the numba kernel needs no ACC of its own)
             terms, speeds = repeat(lambda: acc.accel(*self._av_state()[:3])[self._order])
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]

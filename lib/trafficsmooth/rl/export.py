@@ -37,7 +37,7 @@ from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS
 from ..controllers.base import register
 from ..data.drives import file_sha256
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL, GapClosing
-from .acc_action import GAP_THIRDS, SET_SPEED_SPAN, action_dim
+from .acc_action import GAP_THIRDS, SET_SPEED_SPAN, action_dim, around_planner, chooses_gap
 from .env import ACTION_REPEAT
 from .observation import GAP_SCALE, HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, SPEED_SCALE
 from .policy import BasePolicyController, PolicyController
@@ -115,7 +115,7 @@ def action_metadata(controller: BasePolicyController) -> dict:
         return dict(entry="commanded acceleration (mean of the policy), before the AV wrappers", unit="m/s^2",
                     shape=[1], wrapper_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
     base = ("the speed planner's target at the AV (observation entry 10, unscaled: times 40 m/s) when it decides"
-            if action == "acc_set_speed_planner" else "v the AV's speed when it decides")
+            if around_planner(action) else "v the AV's speed when it decides")
     meta = dict(entry=f"ACC set-speed action u (mean of the policy): set speed = clip(base + span u, 0, "
                       f"max_set_speed) with base {base}, held for action_repeat steps",
                 unit="1", shape=[action_dim(action)], clip=[-1.0, 1.0], span_m_s=SET_SPEED_SPAN,
@@ -123,9 +123,9 @@ def action_metadata(controller: BasePolicyController) -> dict:
                 acc_model="Xiao, Wang & van Arem 2017 (TRR 2623), trafficsmooth.controllers.acc",
                 acc_time_gap_s=controller.acc_time_gap, acc_parameters=asdict(ACC_PARAMS),
                 acc_output_clip=[AV_MAX_DECEL, AV_MAX_ACCEL])
-    if action == "acc_set_speed_gap":
+    if chooses_gap(action):
         meta.update(entry="[u_speed, u_gap] (mean of the policy), held for action_repeat steps: set speed = "
-                          "clip(v + span u_speed, 0, max_set_speed) with v the AV's speed when it decides; gap "
+                          f"clip(base + span u_speed, 0, max_set_speed) with base {base}; gap "
                           "setting (time gap, s) = gap_settings_s[0] if u_gap < gap_thirds[0], gap_settings_s[1] "
                           "if u_gap <= gap_thirds[1], else gap_settings_s[2]",
                     gap_settings_s=list(TIME_GAP_SETTINGS), gap_thirds=list(GAP_THIRDS), acc_time_gap_s=None)

@@ -56,7 +56,7 @@ from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, load_fuel_model
 from ..sim.safety import AV_MAX_ACCEL, AV_MAX_DECEL
 from ..sim.simulator import AV, LeaderSchedule, Platoon, Simulator, initial_state
 from . import fast as fast_kernel
-from .acc_action import ACCActuator, batch_actions
+from .acc_action import ACCActuator, around_planner, batch_actions
 from .env import BatchVecEnv, EnvConfig, EpisodeState
 from .observation import HISTORY, N_POLICY_OBS, PLANNER_OFFSETS, observe_av, observe_value_only
 from .reward import REWARD_TERMS, reward_terms
@@ -296,7 +296,7 @@ class MultiAgentPlatoonBatch(EpisodeState):
         else:
             acc = self.acc
             v, _, _, x = self.sim.av_view()
-            acc.decide(actions, v, self._targets(x)[:, 0] if action == "acc_set_speed_planner" else None)
+            acc.decide(actions, v, self._targets(x)[:, 0] if around_planner(action) else None)
             terms, speeds = self._repeat(lambda: acc.accel(*self.sim.av_view()[:3]))
         self.recent = np.concatenate([self.recent, speeds], axis=1)[:, -(HISTORY + 1):]
         self.t_action += 1

@@ -30,7 +30,7 @@ from ..controllers.planner import ConstantPlanner, make_planner
 from ..data.drives import load_drive
 from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
-from .acc_action import ACCActuator, action_dim, check_action_type
+from .acc_action import ACCActuator, action_dim, check_action_type, chooses_gap
 from .env import ACTION_REPEAT
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
 from .sidecars import read_sidecar
@@ -134,8 +134,8 @@ def check_policy(policy, path: str | Path, action: str = "accel") -> None:
                          f"{N_POLICY_OBS} entries (trafficsmooth.rl.env)")
     dim = action_dim(action)
     if not isinstance(act, spaces.Box) or act.shape != (dim,):
-        what = {"accel": "one acceleration", "acc_set_speed_gap": "two actions (set speed, gap setting)"}.get(
-            action, "one set-speed action")
+        what = ("one acceleration" if action == "accel" else "two actions (set speed, gap setting)"
+                if chooses_gap(action) else "one set-speed action")
         raise ValueError(f"{path}: the policy acts in {act}; an AV policy of action={action!r} gives {what}, "
                          f"Box shape ({dim},)")
 

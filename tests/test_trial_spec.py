@@ -47,6 +47,16 @@ spawn_authors+gap_closing_1/seed3    3  models/fidelity/spawn_authors+gap_closin
 authors_itsc_full/seed1              1  models/fidelity/authors_itsc_full/seed1
 spawn_authors+idm_paper18/seed1      1  models/fidelity/spawn_authors+idm_paper18/seed1
 """,
+    "grids/acc.toml": """
+set_speed_planner/seed0              0  models/acc/set_speed_planner/seed0
+set_speed_planner/seed1              1  models/acc/set_speed_planner/seed1
+set_speed_planner_gap/seed0          0  models/acc/set_speed_planner_gap/seed0
+set_speed_planner_gap/seed1          1  models/acc/set_speed_planner_gap/seed1
+set_speed_planner/seed2              2  models/acc/set_speed_planner/seed2
+set_speed_planner/seed3              3  models/acc/set_speed_planner/seed3
+set_speed_planner_gap/seed2          2  models/acc/set_speed_planner_gap/seed2
+set_speed_planner_gap/seed3          3  models/acc/set_speed_planner_gap/seed3
+""",
     "grids/gap_threshold.toml": """
 g60_tau3/seed0                       0  models/gap_threshold/g60_tau3/seed0
 g240_tau12/seed0                     0  models/gap_threshold/g240_tau12/seed0
@@ -94,6 +104,11 @@ EXPECTED_CONFIGS = {
                               {"idm": "itsc", "reward": "authors_itsc", "episode_end": "continuing",
                                "gap_closing_accel": 1.0, "failsafe_decel": -4.0, "human_accel": "authors"}),
         "spawn_authors+idm_paper18": ({"spawn": "authors", "idm": "paper18"}, {"idm": "paper18"}),
+    },
+    "grids/acc.toml": {  # a new file: the settings that differ from the defaults
+        "set_speed_planner": ({"action": "acc_set_speed_planner", "acc_time_gap": 1.1},
+                              {"action": "acc_set_speed_planner"}),
+        "set_speed_planner_gap": ({"action": "acc_set_speed_planner_gap"},) * 2,
     },
     "grids/gap_threshold.toml": {
         "g60_tau3": ({"gap_closing_min": 60.0, "gap_closing_time": 3.0},) * 2,

@@ -2,8 +2,9 @@
 
 Runs a few paper-sized iterations (100 platoons x 90 steps, minibatch 3,000, 5 epochs) and projects the
 wall time of the paper's 2,500 iterations. Last line: ``bench ppo <env steps/s of the whole loop>
-<projected minutes for 2,500 iterations>``. Pass ``--no-planner`` to time the ablation, ``--portable`` to time portable
-mode (:mod:`trafficsmooth.common.portable`: the script restarts itself with the pinned kernels).
+<projected minutes for 2,500 iterations>``. Pass ``--no-planner`` to time the ablation, ``--action`` to time a
+set-speed policy through the ACC (:mod:`trafficsmooth.rl.acc_action`), ``--portable`` to time portable mode
+(:mod:`trafficsmooth.common.portable`: the script restarts itself with the pinned kernels).
 """
 
 import argparse
@@ -14,6 +15,7 @@ import time
 import numpy as np
 
 from trafficsmooth.common import portable
+from trafficsmooth.rl.acc_action import ACTION_TYPES, action_dim
 from trafficsmooth.rl.env import TrafficSmoothingVecEnv
 from trafficsmooth.rl.train import TrainSettings, train
 
@@ -22,14 +24,16 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--iterations", type=int, default=8)
     ap.add_argument("--no-planner", action="store_true")
+    ap.add_argument("--action", default="accel", choices=ACTION_TYPES, help="the policy's action type (default accel)")
     ap.add_argument("--portable", action="store_true", help="portable mode (pinned kernels, one thread)")
     args = ap.parse_args()
     portable.reexec_if_requested(sys.argv[1:])
-    s = TrainSettings(iterations=args.iterations, speed_planner=not args.no_planner, checkpoint_every=10**6)
+    s = TrainSettings(iterations=args.iterations, speed_planner=not args.no_planner, checkpoint_every=10**6,
+                      action=args.action)
 
     env = TrafficSmoothingVecEnv(s.n_envs, s.env_config(), seed=0, per_env_info=False)  # the trainer's mode
     env.reset()
-    actions = np.zeros((s.n_envs, 1))
+    actions = np.zeros((s.n_envs, action_dim(s.action)))
     env.step(actions)  # warm-up: the first step loads (or compiles) the numba kernel
     n = 2 * s.n_steps
     t0 = time.perf_counter()
@@ -49,7 +53,7 @@ def main():
     loop = s.steps_per_iteration / per_iteration
     projected_min = (2500 * per_iteration + fixed) / 60
     print(f"collection only: {collect:,.0f} environment steps/s ({s.n_envs} platoons, speed planner "
-          f"{'on' if s.speed_planner else 'off'})")
+          f"{'on' if s.speed_planner else 'off'}, action {s.action})")
     print(f"whole PPO loop: {loop:,.0f} environment steps/s, {per_iteration:.3f} s per iteration in steady state "
           f"over {args.iterations} iterations ({wall:.1f} s with {fixed:.1f} s of setup and saving)")
     mode = "on" if portable.requested() else "off"

@@ -13,7 +13,7 @@ from trafficsmooth.common import cli
 from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.data.drives import eval_drive
 from trafficsmooth.evaluation import evaluate
-from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share
+from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share, av_gap_closing_share
 from trafficsmooth.rl.observation import GAP_SCALE, observe_av
 from trafficsmooth.sim.safety import GapClosing, av_wrapped_accel, gap_closing_threshold
 from trafficsmooth.sim.simulator import LeaderSchedule, Platoon, Simulator
@@ -47,6 +47,21 @@ def test_failsafe_share_by_hand():
         sim.state.x[0, 1] = sim.state.x[0, 0] - 5.0 - gap
         rec.record(sim)
     assert av_failsafe_share(rec) == pytest.approx(1 / 3)
+
+
+def test_gap_closing_share_by_hand():
+    drive = constant_drive(20.0, 5.0)
+    sim = Simulator(Platoon.from_spec("1 AV + 1 humans"), LeaderSchedule.from_drive(drive))
+    rec = Recorder(sim, 4)
+    # h_max = max(120, 6 * 20) = 120 m (the paper's); h_min = 22 m (test above): 130 m and 120 m are at or beyond
+    # h_max, 119 m and 10 m are not; with g = 200 m none is
+    sim.state.x[0, 0] = 300.0
+    for gap in (130.0, 120.0, 119.0, 10.0):
+        sim.state.x[0, 1] = sim.state.x[0, 0] - 5.0 - gap
+        rec.record(sim)
+    assert av_gap_closing_share(rec) == pytest.approx(2 / 4)
+    assert av_gap_closing_share(rec, GapClosing(min_gap=200.0)) == 0.0
+    assert np.isnan(av_gap_closing_share(rec, av_controlled=False))
 
 
 def test_penetration_av_every():

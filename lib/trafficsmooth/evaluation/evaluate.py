@@ -178,7 +178,7 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
         if changer is not None:
             cuts += np.asarray(changer.apply(sim))
         rec.record(sim)
-    metrics = score(rec, warmup_end=warmup_end, av_controlled=commanded)
+    metrics = score(rec, warmup_end=warmup_end, av_controlled=commanded, gap_closing=sim.gap_closing)
     metrics.update(cut_ins=int(cuts[0]), cut_outs=int(cuts[1]))
     return RunResult(drive.name, metrics, rec, (int(cuts[0]), int(cuts[1])))
 
@@ -271,7 +271,8 @@ MISSING_REASONS = {
                              + TOO_SHORT,
     "x_ge_0": "no follower sample at a position >= 0 m (after the warm-up), which this MPG definition scores: "
               "the run is too short (--steps)",
-    "av_failsafe_share_idm": "the AVs drove as IDM humans throughout (--controller idm): they have no failsafe",
+    "av_failsafe_share_idm": "the AVs drove as IDM humans throughout (--controller idm): they have no failsafe "
+                             "and no gap closing",
     "av_failsafe_share": "no AV sample at a position >= 0 m, where AVs are controlled: the run is too short (--steps)",
 }
 """Why a metric can be missing (NaN), by metric or family (see :func:`missing_reasons`)."""
@@ -288,8 +289,9 @@ def missing_reasons(metrics: dict) -> dict[str, str]:
     for key, value in metrics.items():
         if not (_is_missing(value) or (isinstance(value, dict) and any(map(_is_missing, value.values())))):
             continue
-        if key == "av_failsafe_share":
-            reason = MISSING_REASONS["av_failsafe_share_idm" if metrics.get("controller") == "idm" else key]
+        if key in ("av_failsafe_share", "av_gap_closing_share"):
+            reason = MISSING_REASONS["av_failsafe_share_idm" if metrics.get("controller") == "idm"
+                                     else "av_failsafe_share"]
         elif key in MISSING_REASONS:
             reason = MISSING_REASONS[key]
         elif key.startswith("throughput"):

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ..sim.fuel import METERS_PER_MILE, SECONDS_PER_HOUR, FuelModel, load_fuel_model
-from ..sim.safety import failsafe_threshold
+from ..sim.safety import PAPER_GAP_CLOSING, GapClosing, failsafe_threshold, gap_closing_threshold
 from ..sim.simulator import AV, EMPTY, LEADER, VEHICLE_LENGTH, Simulator
 
 WARMUP_END = 0.0
@@ -145,6 +145,18 @@ def _miles_and_gallons(v: np.ndarray, a: np.ndarray, counted: np.ndarray, dt: fl
     return miles, gallons
 
 
+def _controlled_av_samples(rec: Recorder, warmup_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Space gap (m), speed and leader speed (m/s) of every sample of a controlled AV (an AV at position >=
+    ``warmup_end``) after the first row, each (n_samples,)."""
+    n = rec.n
+    kind, x, v = rec.kind[1:n], rec.x[1:n], rec.v[1:n]
+    gaps = rec.gaps()[1:n]
+    v_lead = np.full_like(v, np.nan)
+    v_lead[:, 1:] = v[:, :-1]
+    controlled = (kind == AV) & (x >= warmup_end)
+    return gaps[controlled], v[controlled], v_lead[controlled]
+
+
 def av_failsafe_share(rec: Recorder, warmup_end: float = WARMUP_END, av_controlled: bool = True) -> float:
     """Share of the samples of controlled AVs (AVs at position >= ``warmup_end``) whose space gap is at or below
     the failsafe threshold h_min = 6 v_diff (the TTC failsafe brakes there); NaN without such samples: no AV,
@@ -152,20 +164,26 @@ def av_failsafe_share(rec: Recorder, warmup_end: float = WARMUP_END, av_controll
     controller: its AVs drive as humans and have no failsafe, so the share would describe humans)."""
     if not av_controlled:
         return float("nan")
-    n = rec.n
-    kind, x, v = rec.kind[1:n], rec.x[1:n], rec.v[1:n]
-    gaps = rec.gaps()[1:n]
-    v_lead = np.full_like(v, np.nan)
-    v_lead[:, 1:] = v[:, :-1]
-    controlled = (kind == AV) & (x >= warmup_end)
-    if not controlled.any():
+    gaps, v, v_lead = _controlled_av_samples(rec, warmup_end)
+    return float(np.mean(gaps <= failsafe_threshold(v, v_lead))) if gaps.size else float("nan")
+
+
+def av_gap_closing_share(rec: Recorder, gap_closing: GapClosing = PAPER_GAP_CLOSING, warmup_end: float = WARMUP_END,
+                         av_controlled: bool = True) -> float:
+    """Share of the samples of controlled AVs whose space gap is at or beyond the gap-closing threshold h_max =
+    max(g, τ v) of ``gap_closing`` (the wrapper forces its acceleration there) and above the failsafe's h_min
+    (which wins where both hold); NaN where :func:`av_failsafe_share` is."""
+    if not av_controlled:
         return float("nan")
-    return float(np.mean(gaps[controlled] <= failsafe_threshold(v[controlled], v_lead[controlled])))
+    gaps, v, v_lead = _controlled_av_samples(rec, warmup_end)
+    if not gaps.size:
+        return float("nan")
+    return float(np.mean((gaps >= gap_closing_threshold(v, gap_closing)) & (gaps > failsafe_threshold(v, v_lead))))
 
 
 def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=None,
           warmup_end: float = WARMUP_END, mpg_definition: str = DEFAULT_MPG_DEFINITION,
-          av_controlled: bool = True) -> dict:
+          av_controlled: bool = True, gap_closing: GapClosing = PAPER_GAP_CLOSING) -> dict:
     """Metrics of one recorded run. Keys:
 
     ``system_mpg`` (mi/gal, by ``mpg_definition``), ``system_mpg_<definition>`` for every definition of
@@ -174,7 +192,7 @@ def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=Non
     ``throughput_veh_per_h`` (mean over positions), ``throughput_by_position`` (dict m -> veh/h),
     ``collisions`` (follower samples with a space gap <= 0), ``min_gap_m``, ``n_vehicles`` (distinct followers),
     ``av_failsafe_share`` (:func:`av_failsafe_share`; ``av_controlled=False`` when the AVs were never
-    commanded).
+    commanded) and ``av_gap_closing_share`` (:func:`av_gap_closing_share` under ``gap_closing``, the run's).
     """
     if mpg_definition not in MPG_DEFINITIONS:
         raise ValueError(f"mpg_definition must be one of {MPG_DEFINITIONS}, got {mpg_definition!r}")
@@ -205,6 +223,7 @@ def score(rec: Recorder, fuel: FuelModel | None = None, throughput_positions=Non
         min_gap_m=float(np.nanmin(gaps)),
         n_vehicles=int(followers.sum()),
         av_failsafe_share=av_failsafe_share(rec, warmup_end, av_controlled),
+        av_gap_closing_share=av_gap_closing_share(rec, gap_closing, warmup_end, av_controlled),
     )
     return out
 

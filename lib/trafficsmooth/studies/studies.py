@@ -40,7 +40,7 @@ GAP_THRESHOLDS = ((60.0, 3.0), (60.0, 6.0), (120.0, 3.0), (120.0, 6.0), (120.0, 
                   (240.0, 12.0))
 """(g m, τ s) of the gap-threshold sweep, around the paper's (120 m, 6 s)."""
 RUN_METRICS = ("mpg_gain_pct", "mpg_gain_pct_x_ge_0", "system_mpg", "baseline_system_mpg", "throughput_change_pct",
-               "distance_change_pct", "collisions", "min_gap_m", "av_failsafe_share", "n_avs")
+               "distance_change_pct", "collisions", "min_gap_m", "av_failsafe_share", "av_gap_closing_share", "n_avs")
 
 
 def penetration_av_every(pct: float) -> int:

@@ -19,6 +19,7 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -144,7 +145,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
              lane_changes: str | None = None, seed: int = 0, n_steps: int | None = None,
              warmup_end: float = WARMUP_END, progress: bool = False, spawn: str = "equilibrium",
              gap_closing: GapClosing | None = None, human_safe_speed: bool = True,
-             human_accel: str | None = None) -> RunResult:
+             human_accel: str | None = None,
+             on_step: Callable[[Simulator, Controller], None] | None = None) -> RunResult:
     """Run one platoon behind ``drive`` (from its first row, ``n_steps`` steps or to the end) and score it.
 
     ``spawn`` is the start-gap rule (:func:`trafficsmooth.sim.simulator.spawn_gaps`): the IDM equilibrium by default;
@@ -156,6 +158,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
     follow pure IDM (no safe-speed bound; :class:`~trafficsmooth.sim.simulator.Simulator`), as SUMO's do.
     ``human_accel`` bounds every follower's acceleration after the safe-speed bound ("none", the default;
     "authors" [-4, 1.5] m/s^2; "LOWER,UPPER"): :func:`~trafficsmooth.sim.safety.human_accel_bounds`.
+    ``on_step`` is called with the simulator and the controller after every step (e.g. to record a controller's
+    internal state, such as an ACC's set speed).
     """
     leader = LeaderSchedule.from_drive(drive, 0, n_steps)
     check_memory(platoon.n_followers, leader.n_steps, lane_changes)
@@ -178,6 +182,8 @@ def simulate(drive: Drive, platoon: Platoon, controller: Controller, idm: str = 
         if changer is not None:
             cuts += np.asarray(changer.apply(sim))
         rec.record(sim)
+        if on_step is not None:
+            on_step(sim, controller)
     metrics = score(rec, warmup_end=warmup_end, av_controlled=commanded, gap_closing=sim.gap_closing)
     metrics.update(cut_ins=int(cuts[0]), cut_outs=int(cuts[1]))
     return RunResult(drive.name, metrics, rec, (int(cuts[0]), int(cuts[1])))

@@ -201,6 +201,13 @@ $(call output,classic_controllers,$(FIG)/classic_controllers.png,classic_control
 $(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipynb $(call nb_lib,classic_controllers) | $(STAMP)
 	$(call run_nb,classic_controllers,classic_controllers,-p seeds "$(SEEDS)")
 
+# ---- beyond the paper: a policy that drives through adaptive cruise control (issue 22) -------------------------
+# Its set-speed models are trained by grids/acc.toml (python -m trafficsmooth.grid train grids/acc.toml), not by make.
+ACC_MODELS := $(wildcard models/acc/*/seed*/model.zip models/acc_set_speed_seed*/model.zip)
+$(call output,acc_controller,$(FIG)/acc_table1.csv,acc_table1 acc_runs acc_shares acc_per_av acc_set_speed_trace acc_smoothing_per_av acc_set_speed_drive6)
+$(FIG)/acc_table1.csv: $(PLANNER_MODELS) $(ACC_MODELS) $(NB)/acc_controller.ipynb $(call nb_lib,acc_controller) | $(STAMP)
+	$(call run_nb,acc_controller,acc_controller,-p accel_seeds "$(SEEDS)")
+
 # ---- SUMO as a referee: one lane and a 3-lane highway -------------------------------------------------------
 # The tables it draws (figures/sumo_crosscheck*, figures/sumo_multilane*) take more than an hour on 2 cores: they are
 # made by `make sumo-tables` (Makefile), committed, and kept by clean-figures; the notebook reads them.

@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 
 from trafficsmooth.controllers.acc import MAX_SET_SPEED, TIME_GAP_SETTINGS, acc_accel
-from trafficsmooth.rl.acc_action import (GAP_THIRDS, SET_SPEED_SPAN, ACCActuator, around_planner, batch_actions,
-                                         chooses_gap, gap_setting)
+from trafficsmooth.rl.acc_action import (
+    GAP_THIRDS,
+    SET_SPEED_SPAN,
+    ACCActuator,
+    around_planner,
+    batch_actions,
+    chooses_gap,
+    gap_setting,
+)
 from trafficsmooth.rl.env import EnvConfig, PlatoonBatch, TrafficSmoothingEnv, TrafficSmoothingVecEnv
 from trafficsmooth.rl.observation import PLANNER_OFFSETS, SPEED_SCALE
 

@@ -37,10 +37,11 @@ def paper_train_settings(seed: int, speed_planner: bool = True, iterations: int 
     return TrainSettings(seed=seed, iterations=iterations, speed_planner=speed_planner, **overrides)
 
 
-def smoke_train_settings(seed: int, speed_planner: bool = True):
-    """A tiny training run for smoke tests: 2 iterations of 4 platoons x 50 steps, batch 100, 1 epoch."""
+def smoke_train_settings(seed: int, speed_planner: bool = True, **overrides):
+    """A tiny training run for smoke tests: 2 iterations of 4 platoons x 50 steps, batch 100, 1 epoch;
+    ``overrides`` other training settings (e.g. ``action``)."""
     return TrainSettings(seed=seed, iterations=2, n_envs=4, n_steps=50, batch_size=100, n_epochs=1,
-                         speed_planner=speed_planner, checkpoint_every=1)
+                         speed_planner=speed_planner, checkpoint_every=1, **overrides)
 
 
 def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = True, smoke: bool = False,
@@ -61,6 +62,31 @@ def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = Tr
             "or run this notebook with -p smoke True"
         )
     return path
+
+
+def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], action: str,
+                      smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
+    """The ``model.zip`` of each seed of a policy of ACC action type ``action``
+    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`), in ``models_dir / pattern.format(seed=seed)`` (e.g.
+    ``acc/set_speed_planner/seed{seed}``, a folder of ``grids/acc.toml``). In smoke mode tiny models of that action
+    are trained there if missing (seconds); otherwise each must exist, and must have been trained with ``action``
+    (its sidecar; ValueError naming the model otherwise)."""
+    out = {}
+    for seed in seeds:
+        folder = Path(models_dir) / pattern.format(seed=seed)
+        if smoke:
+            out[seed] = train_or_load(smoke_train_settings(seed, action=action), folder, data_root, overwrite=True)
+            continue
+        path = folder / "model.zip"
+        if not path.is_file():
+            raise FileNotFoundError(f"no trained model at {path}. Train it with python -m trafficsmooth.grid train "
+                                    "grids/acc.toml (or python -m trafficsmooth.train --action "
+                                    f"{action} --seed {seed} --out {folder}), or run this notebook with -p smoke True")
+        trained = model_settings(path).get("action", "accel")
+        if trained != action:
+            raise ValueError(f"{path} was trained with action={trained!r}, not {action!r}")
+        out[seed] = path
+    return out
 
 
 def get_models(models_dir: str | os.PathLike, seeds: Sequence[int], speed_planner: bool = True, smoke: bool = False,

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -66,7 +67,8 @@ def controller_specs(models: Mapping[str, Mapping[int, str | os.PathLike]],
     order of :data:`CONTROLLERS`."""
     for name in list(models) + list(fixed):
         if name not in CONTROLLERS or (name in models) != (name in RL_CONTROLLERS):
-            raise ValueError(f"unknown controller {name!r} here; trained: {RL_CONTROLLERS}, fixed: {tuple(FIXED_SPECS)}")
+            raise ValueError(f"unknown controller {name!r} here; trained: {RL_CONTROLLERS}, "
+                             f"fixed: {tuple(FIXED_SPECS)}")
     out = []
     for name in CONTROLLERS:
         if name in models:
@@ -208,7 +210,7 @@ def set_speed_trace(model: str | os.PathLike, drive_index: int = 6, av_every: in
     speed of the vehicle ahead, its gap setting (s), and the same for the ACC alone at the planner's target
     (``acc_*`` columns, same AV)."""
     drive = load_drive(eval_drive(drive_index), data_root)
-    policy = PolicyController.load(model, data_root=data_root)
+    policy = PolicyController.load(Path(model), data_root=data_root)
     if policy.action_type == "accel":
         raise ValueError(f"{model}: set_speed_trace needs a set-speed policy; this one's action is 'accel'")
     columns: dict[str, list] = {}

@@ -168,6 +168,28 @@ def test_the_planner_gap_action_sets_both_around_the_planners_target():
         acc.decide(np.zeros(3), v, np.full(3, 20.0))
 
 
+@pytest.mark.parametrize("action", ["acc_set_speed_planner", "acc_set_speed_planner_gap"])
+def test_the_numba_acc_step_gives_the_reference_floats(action):
+    """Random states around every branch (the mode thresholds 100 and 120 m exactly, the regulation band, negative
+    gap errors, the clip): the kernel's accelerations and modes equal the numpy reference's bit for bit."""
+    rng = np.random.default_rng(3)
+    n = 400
+    ref, fast = ACCActuator(1.6, action=action), ACCActuator(1.6, action=action, fast=True)
+    assert fast.fast
+    v = rng.uniform(0.0, 35.0, n)
+    gap = np.r_[rng.uniform(-1.0, 200.0, n - 4), [100.0, 120.0, 0.0, 110.0]]
+    u = rng.uniform(-1.2, 1.2, (n, 2)) if chooses_gap(action) else rng.uniform(-1.2, 1.2, n)
+    for a in (ref, fast):
+        a.reset(v, gap)
+        a.decide(u, v, v + 1.0)
+    for k in range(6):
+        v_lead = v + rng.normal(0.0, 0.3, n) * rng.integers(0, 2, n)  # half at the leader's speed: |dv| < 0.1
+        g = np.where(rng.random(n) < 0.2, 1.1 * v + rng.normal(0, 0.1, n), gap + 20.0 * k * rng.normal(size=n))
+        np.testing.assert_array_equal(fast.accel(v, v_lead, g), ref.accel(v, v_lead, g))
+        np.testing.assert_array_equal(fast.gap_mode, ref.gap_mode)
+    assert ref.gap_mode.any() and not ref.gap_mode.all()
+
+
 def test_batched_actions_are_shaped_per_action_type_and_refuse_wrong_counts():
     assert batch_actions(np.zeros((4, 1)), 4, "acc_set_speed_planner").shape == (4,)
     assert batch_actions(np.zeros((4, 2)), 4, "acc_set_speed_gap").shape == (4, 2)

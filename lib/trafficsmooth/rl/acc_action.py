@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..controllers.acc import ACC_PARAMS, MAX_SET_SPEED, TIME_GAP_SETTINGS, ACCParams, acc_accel, check_time_gap
+from . import fast as fast_kernel
 
 ACTION_TYPES = ("accel", "acc_set_speed", "acc_set_speed_planner", "acc_set_speed_gap", "acc_set_speed_planner_gap")
 """What a policy's action is (module docstring)."""
@@ -113,9 +114,12 @@ class ACCActuator:
             (under ``acc_set_speed_gap``, the setting until the first decision).
         params: the ACC's gains and thresholds.
         action: the ACC action type (:data:`ACTION_TYPES` but ``accel``).
+        fast: run the ACC step in the numba kernel :func:`trafficsmooth.rl.fast.acc_accel` (the same floats as the
+            numpy reference :func:`trafficsmooth.controllers.acc.acc_accel`, about 50 times faster on 100 AVs).
     """
 
-    def __init__(self, time_gap: float, params: ACCParams = ACC_PARAMS, action: str = "acc_set_speed"):
+    def __init__(self, time_gap: float, params: ACCParams = ACC_PARAMS, action: str = "acc_set_speed",
+                 fast: bool = False):
         check_time_gap(time_gap, "acc_time_gap")
         if check_action_type(action) == "accel":
             raise ValueError(f"ACCActuator: action must be an ACC action type {ACTION_TYPES[1:]}, got 'accel'")
@@ -125,6 +129,8 @@ class ACCActuator:
         self.time_gap: float | np.ndarray = float(time_gap)
         self.set_speed = np.zeros(0)
         self.gap_mode = np.zeros(0, dtype=bool)
+        self.fast = bool(fast) and fast_kernel.available()
+        self._params = fast_kernel.acc_params_array(params)
 
     def reset(self, v: np.ndarray, gap: np.ndarray) -> None:
         """Start ``len(v)`` AVs: set speed = their speed (m/s), gap control where the gap (m) is below 120 m."""
@@ -156,5 +162,15 @@ class ACCActuator:
 
     def accel(self, v: np.ndarray, v_lead: np.ndarray, gap: np.ndarray) -> np.ndarray:
         """The ACC's commanded accelerations (m/s^2), (n,), toward the current set speeds; advances its mode."""
+        if self.fast:
+            n = len(v)
+            out = np.empty(n)
+            gap_mode = self.gap_mode.astype(bool)  # a copy: a snapshot of the episode may hold the old one
+            time_gap = self.time_gap if isinstance(self.time_gap, np.ndarray) else np.full(n, self.time_gap)
+            fast_kernel.acc_accel(np.asarray(v, dtype=float), np.asarray(v_lead, dtype=float),
+                                  np.asarray(gap, dtype=float), np.asarray(self.set_speed, dtype=float),
+                                  np.asarray(time_gap, dtype=float), gap_mode, self._params, out)
+            self.gap_mode = gap_mode
+            return out
         a, self.gap_mode = acc_accel(v, v_lead, gap, self.set_speed, self.time_gap, self.gap_mode, self.params)
         return a

@@ -263,7 +263,7 @@ class PlatoonBatch(EpisodeState):
         self.acc = None
         if self.config.action != "accel":
             v, _, gap, _ = self._av_state()
-            self.acc = ACCActuator(self.config.acc_time_gap, action=self.config.action)
+            self.acc = ACCActuator(self.config.acc_time_gap, action=self.config.action, fast=self.fast)
             self.acc.reset(v, gap)
         return self.observe()
 

@@ -271,3 +271,41 @@ def substep(x, v, a, is_av, leader_x, leader_v, leader_accel, k, dt, cmd, free_r
         cum_miles[e] += pairwise_sum(v_new_buf, n_f) / n_f * dt / c[C_MILE]
         cum_gallons[e] += energy_mean * dt / c[C_HOUR]
         speeds[e, j_rep] = v[r, av]
+
+
+def acc_params_array(p) -> np.ndarray:
+    """The ACC's parameters (:class:`trafficsmooth.controllers.acc.ACCParams`) packed for :func:`acc_accel`, shape
+    (11,), in the order of its fields, then the car's limits [AV_MAX_DECEL, AV_MAX_ACCEL] (13,)."""
+    return np.array([p.speed_gain, p.regulation_speed_gain, p.regulation_gap_gain, p.avoidance_speed_gain,
+                     p.avoidance_gap_gain, p.closing_speed_gain, p.closing_gap_gain, p.speed_mode_above,
+                     p.gap_mode_below, p.regulation_gap_band, p.regulation_speed_band, AV_MAX_DECEL, AV_MAX_ACCEL])
+
+
+@_njit
+def acc_accel(v, v_lead, gap, set_speed, time_gap, gap_mode, p, out):
+    """Copy of :func:`trafficsmooth.controllers.acc.acc_accel` (the reference) for (n,) AVs, one scalar loop: writes
+    the commanded accelerations (m/s^2) into ``out`` and the new modes into ``gap_mode`` (bool, in place).
+    ``time_gap`` (n,) s, ``p`` :func:`acc_params_array`. Same operations in the same order as the reference, so
+    the same floats (checked by tests/test_acc_action.py)."""
+    for i in range(v.shape[0]):
+        g = gap[i]
+        if g > p[7]:
+            mode = False
+        elif g < p[8]:
+            mode = True
+        else:
+            mode = gap_mode[i]
+        a_speed = p[0] * (set_speed[i] - v[i])
+        a = a_speed
+        if mode:
+            e = g - time_gap[i] * v[i]
+            dv = v_lead[i] - v[i]
+            if abs(e) < p[9] and abs(dv) < p[10]:
+                a_gc = p[1] * dv + p[2] * e
+            elif e < 0.0:
+                a_gc = p[3] * dv + p[4] * e
+            else:
+                a_gc = p[5] * dv + p[6] * e
+            a = min(a_gc, a_speed)
+        out[i] = min(max(a, p[11]), p[12])
+        gap_mode[i] = mode

@@ -30,6 +30,7 @@ from ..controllers.planner import ConstantPlanner, make_planner
 from ..data.drives import load_drive
 from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
+from . import fast as fast_kernel
 from .acc_action import ACCActuator, action_dim, check_action_type, chooses_gap
 from .env import ACTION_REPEAT
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
@@ -200,7 +201,7 @@ class BasePolicyController(Controller):
         self.acc = None
         if self.action_type != "accel":
             _, _, gap, _ = sim.av_view()
-            self.acc = ACCActuator(self.acc_time_gap, action=self.action_type)
+            self.acc = ACCActuator(self.acc_time_gap, action=self.action_type, fast=fast_kernel.enabled())
             self.acc.reset(v, gap)
 
     def targets(self, sim: Simulator) -> np.ndarray:

@@ -214,6 +214,9 @@ def test_evaluate_json_is_strict_and_says_why_a_value_is_missing(capsys):
     (["--eval-index", "abc"], "--eval-index", "expected an evaluation drive 1..6 or 'all', got 'abc'"),
     (["--eval-index", "1", "--seed", "-1"], "--seed", "expected an integer >= 0, got '-1'"),
     (["--eval-index", "1", "--av-every", "0"], "--av-every", "expected an integer >= 1, got '0'"),
+    (["--eval-index", "1", "--controller", "acc", "--set-speed", "40"], "--set-speed",
+     "expected 'limit', 'planner' or a speed in [0, 35.76] m/s, got '40'"),
+    (["--eval-index", "1", "--controller", "acc", "--time-gap", "1.3"], "--time-gap", "invalid choice: 1.3"),
 ])
 def test_evaluate_flag_values_name_the_flag(capsys, argv, flag, words):
     assert f"argument {flag}: {words}" in _usage_error(capsys, evaluate.main, argv)

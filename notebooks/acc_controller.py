@@ -48,7 +48,7 @@ drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
 av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
 lane_changes = [None, "paper"]  # Table I's columns: without and with lane changes (paper coefficients)
 set_speed_models = "acc/set_speed_planner/seed{seed}"  # folder of each set-speed policy under models_dir
-set_speed_seeds = [0, 1]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
+set_speed_seeds = [0, 1, 2]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
 gap_models = "acc/set_speed_planner_gap/seed{seed}"  # the gap-setting variant's folders
 gap_seeds = [0, 1]  # its seeds; empty: leave the variant out
 own_models = "acc_set_speed_seed{seed}"  # the first set-speed policy, around the AV's own speed

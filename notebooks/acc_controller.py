@@ -151,7 +151,7 @@ with plots.figure(plots.DOUBLE_COLUMN, 4.2, layout="constrained") as (fig, ax):
     ax.set_title("MPG gain per Table I cell: the set-speed policies, the ACC alone, FS and the acceleration "
                  "policy", loc="left")
     handles, names = ax.get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncol=4, frameon=False)
+    fig.legend(handles, names, loc="outside lower center", ncol=3, frameon=False)
     outputs.save_figure(fig, out_dir / "acc_table1_dots", REC)
 plt.show()
 
@@ -190,11 +190,12 @@ plt.show()
 trace = ac.set_speed_trace(MODELS["rl_set_speed"][min(MODELS["rl_set_speed"])], trace_drive, trace_av_every, 1,
                            RUN.n_vehicles, RUN.n_steps, NB.data_root)
 outputs.save_table(trace, out_dir / "acc_set_speed_trace", REC)
-with plots.figure(plots.DOUBLE_COLUMN, 2.4) as (fig, ax):
+with plots.figure(plots.DOUBLE_COLUMN, 2.8, layout="constrained") as (fig, ax):
     acc_plots.set_speed_plot(ax, trace)
     ax.set_title(f"Drive {trace_drive}, {100 / trace_av_every:.0f} % AVs: AV 1 of the set-speed policy (seed "
                  f"{min(MODELS['rl_set_speed'])})", loc="left")
-    ax.legend(loc="lower left", ncol=4, frameon=False)
+    handles, names = ax.get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncol=4, frameon=False)
     outputs.save_figure(fig, out_dir / "acc_set_speed_drive6", REC)
 plt.show()
 print(f"mean |set speed - speed| {abs(trace.set_speed_m_s - trace.speed_m_s).mean():.2f} m/s; "

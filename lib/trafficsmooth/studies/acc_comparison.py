@@ -45,7 +45,7 @@ CONTROLLERS = {
     "acc_limit": "ACC alone, 35 m/s",
     "acc_planner": "ACC alone, planner's target",
     "fs": "FollowerStopper",
-    "rl_accel": "acceleration policy (the paper's)",
+    "rl_accel": "acceleration policy (paper's)",
 }
 """The controllers of the comparison, in display order, with their legend labels."""
 RL_CONTROLLERS = ("rl_set_speed", "rl_set_speed_gap", "rl_set_speed_own", "rl_accel")

@@ -46,5 +46,7 @@ def test_committed_model_loads_and_acts_as_saved(path):
     n_obs = model.observation_space.shape[0]
     obs = np.random.default_rng(0).uniform(-1.0, 1.0, size=(100, n_obs)).astype(np.float32)
     actions, _ = model.predict(obs, deterministic=True)
-    assert actions.shape == (100, 1) and np.isfinite(actions).all()
+    # one action per observation; two where the policy chooses the ACC's gap setting too (rl.acc_action)
+    assert actions.shape == (100, model.action_space.shape[0]) and model.action_space.shape[0] in (1, 2)
+    assert np.isfinite(actions).all()
     np.testing.assert_array_equal(actions, direct_actions(path, obs, model.action_space.low, model.action_space.high))

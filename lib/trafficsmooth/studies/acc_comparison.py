@@ -81,11 +81,11 @@ def controller_specs(models: Mapping[str, Mapping[int, str | os.PathLike]],
 def acc_jobs(models: Mapping[str, Mapping[int, str | os.PathLike]], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
              av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper"),
              n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
-             fixed: Sequence[str] = tuple(FIXED_SPECS), record_hook=None) -> list[Job]:
+             fixed: Sequence[str] = tuple(FIXED_SPECS)) -> list[Job]:
     """One job per (controller run of :func:`controller_specs`, drive index, AV spacing, lane-change set), tagged
     with ``controller`` and ``index``; the lane-change seed is Table I's (0)."""
     return [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, lane_changes=lc,
-                tags=(("controller_variant", name), ("index", i)), record_hook=record_hook)
+                tags=(("controller_variant", name), ("index", i)))
             for name, spec in controller_specs(models, fixed) for i in drives for k in av_every for lc in lane_changes]
 
 
@@ -108,10 +108,6 @@ def acc_runs(models: Mapping[str, Mapping[int, str | os.PathLike]], drives: Sequ
     return pd.DataFrame(rows)
 
 
-def _cell_keys() -> list[str]:
-    return ["index", "av_every", "lane_changes", "controller"]
-
-
 def _ordered(frame: pd.DataFrame) -> pd.DataFrame:
     order = {name: i for i, name in enumerate(CONTROLLERS)}
     lc = {"none": 0, "paper": 1}
@@ -123,7 +119,7 @@ def acc_table1(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per (drive index, penetration, lane changes, controller): the MPG gain over the all-IDM platoon
     (paper's definition) as mean and std over model seeds (std NaN for one run), the number of runs and the mean
     throughput change. Columns :data:`TABLE_COLUMNS`."""
-    g = runs.groupby(_cell_keys(), sort=False)
+    g = runs.groupby(["index", "av_every", "lane_changes", "controller"], sort=False)
     out = g.agg(penetration_pct=("penetration_pct", "first"), mean_pct=("mpg_gain_pct", "mean"),
                 std_pct=("mpg_gain_pct", "std"), n_seeds=("mpg_gain_pct", "count"),
                 throughput_change_pct=("throughput_change_pct", "mean")).reset_index()

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from ..common.paths import MODELS_DIR
 from ..rl.sidecars import read_sidecar
@@ -64,29 +66,57 @@ def get_model(models_dir: str | os.PathLike, seed: int, speed_planner: bool = Tr
     return path
 
 
-def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], action: str,
-                      smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
-    """The ``model.zip`` of each seed of a policy of ACC action type ``action``
-    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`), in ``models_dir / pattern.format(seed=seed)`` (e.g.
-    ``acc/set_speed_planner/seed{seed}``, a folder of ``grids/acc.toml``). In smoke mode tiny models of that action
-    are trained there if missing (seconds); otherwise each must exist, and must have been trained with ``action``
-    (its sidecar; ValueError naming the model otherwise)."""
+def get_trained_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], settings: Mapping[str, Any],
+                       grid: str, smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
+    """The ``model.zip`` of each seed of a policy trained with ``settings`` (training settings that differ from the
+    defaults, e.g. ``{"action": "acc_set_speed_planner"}`` or ``{"agents": "multi"}``), in
+    ``models_dir / pattern.format(seed=seed)`` (a folder of the grid file ``grid``, e.g. ``grids/acc.toml``). In
+    smoke mode tiny models with those settings are trained there if missing (seconds); otherwise each must exist,
+    and its sidecar must record ``settings`` (ValueError naming the model and the setting otherwise)."""
+    defaults = asdict(TrainSettings())
     out = {}
     for seed in seeds:
         folder = Path(models_dir) / pattern.format(seed=seed)
         if smoke:
-            out[seed] = train_or_load(smoke_train_settings(seed, action=action), folder, data_root, overwrite=True)
+            out[seed] = train_or_load(smoke_train_settings(seed, **settings), folder, data_root, overwrite=True)
             continue
         path = folder / "model.zip"
         if not path.is_file():
+            flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in settings.items())
             raise FileNotFoundError(f"no trained model at {path}. Train it with python -m trafficsmooth.grid train "
-                                    "grids/acc.toml (or python -m trafficsmooth.train --action "
-                                    f"{action} --seed {seed} --out {folder}), or run this notebook with -p smoke True")
-        trained = model_settings(path).get("action", "accel")
-        if trained != action:
-            raise ValueError(f"{path} was trained with action={trained!r}, not {action!r}")
+                                    f"{grid} (or python -m trafficsmooth.train {flags} --seed {seed} --out {folder}), "
+                                    "or run this notebook with -p smoke True")
+        trained = model_settings(path)
+        for key, value in settings.items():
+            if trained.get(key, defaults.get(key)) != value:
+                raise ValueError(f"{path} was trained with {key}={trained.get(key, defaults.get(key))!r}, "
+                                 f"not {value!r}")
         out[seed] = path
     return out
+
+
+def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], action: str,
+                      smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
+    """:func:`get_trained_models` of a policy of ACC action type ``action``
+    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`), e.g. in ``acc/set_speed_planner/seed{seed}`` (a folder of
+    ``grids/acc.toml``)."""
+    return get_trained_models(models_dir, pattern, seeds, {"action": action}, "grids/acc.toml", smoke, data_root)
+
+
+def multiagent_smoke_settings(energy_scope: str) -> dict[str, Any]:
+    """The settings of a smoke multi-agent policy: platoons of 50 followers (an AV every 25 or 10) with
+    ``energy_scope``."""
+    return {"agents": "multi", "ma_n_vehicles": 50, "ma_energy_scope": energy_scope}
+
+
+def get_multiagent_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], energy_scope: str,
+                          smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
+    """:func:`get_trained_models` of a multi-agent policy (``--agents multi``) with energy scope ``energy_scope``,
+    e.g. in ``multiagent/sub_platoon/seed{seed}`` (a folder of ``grids/multiagent.toml``); in smoke mode tiny ones
+    (:func:`multiagent_smoke_settings`)."""
+    settings = multiagent_smoke_settings(energy_scope) if smoke else {"agents": "multi",
+                                                                      "ma_energy_scope": energy_scope}
+    return get_trained_models(models_dir, pattern, seeds, settings, "grids/multiagent.toml", smoke, data_root)
 
 
 def get_models(models_dir: str | os.PathLike, seeds: Sequence[int], speed_planner: bool = True, smoke: bool = False,
@@ -108,8 +138,6 @@ def warn_if_not_paper_settings(path: str | os.PathLike) -> list[str]:
         warnings.warn(f"{path}: no sidecar model.json, training settings unknown", stacklevel=2)
         return ["unknown"]
     ref = paper_train_settings(params.get("seed", 0), params.get("speed_planner", True))
-    from dataclasses import asdict
-
     ignore = {"seed", "speed_planner", "checkpoint_every", "torch_threads"}
     diffs = [f"{k}={params.get(k)!r} (paper {v!r})" for k, v in asdict(ref).items()
              if k not in ignore and params.get(k) != v]

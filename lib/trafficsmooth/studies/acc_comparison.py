@@ -13,7 +13,7 @@ state and lane-change seed of Table I):
 * ``fs`` - the FollowerStopper (:mod:`trafficsmooth.controllers.classic`);
 * ``rl_accel`` - the paper's acceleration policy.
 
-:func:`acc_runs` runs them (:func:`trafficsmooth.studies.studies.study_runs`), :func:`acc_table1` gives the table
+:func:`acc_runs` runs them (:class:`trafficsmooth.studies.comparison.Comparison`), :func:`acc_table1` gives the table
 of the issue (one row per cell and controller), :func:`acc_shares` the wrappers' shares (how often the failsafe
 and the gap closing act), :func:`per_av_smoothing` Fig. 2's measure per AV on one cell, and
 :func:`set_speed_trace` what a set-speed policy commands against what its AV drives.
@@ -31,12 +31,10 @@ import pandas as pd
 from ..controllers.acc import ACCController
 from ..data.drives import eval_drive, load_drive
 from ..evaluation.evaluate import simulate
-from ..evaluation.jobs import ControllerSpec, Job, keep_record, run_jobs
+from ..evaluation.jobs import ControllerSpec
 from ..rl.policy import BasePolicyController, PolicyController
 from ..sim.simulator import Platoon, Simulator
-from .fidelity import common_window, slot_smoothing
-from .studies import study_row
-from .table1 import lane_change_label
+from .comparison import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES, Comparison, Models
 
 CONTROLLERS = {
     "rl_set_speed": "set-speed policy (around the planner's target)",
@@ -55,148 +53,54 @@ FIXED_SPECS = {
     "acc_planner": ControllerSpec("acc", options=(("set_speed", "planner"),)),
     "fs": ControllerSpec("fs"),
 }
-TABLE_COLUMNS = ("index", "penetration_pct", "lane_changes", "controller", "mean_pct", "std_pct", "n_seeds",
-                 "throughput_change_pct")
+ACC = Comparison(CONTROLLERS, RL_CONTROLLERS, FIXED_SPECS, column="controller", desc="ACC comparison")
+"""The comparison (:class:`~trafficsmooth.studies.comparison.Comparison`); the functions below are its methods."""
+TABLE_COLUMNS = ACC.table_columns
 """The columns of :func:`acc_table1` (issue 22)."""
 
 
-def controller_specs(models: Mapping[str, Mapping[int, str | os.PathLike]],
-                     fixed: Sequence[str] = tuple(FIXED_SPECS)) -> list[tuple[str, ControllerSpec]]:
-    """(controller name, spec) of every run's controller: one per model seed of each of ``models`` (name ->
-    {seed: model.zip}, names from :data:`RL_CONTROLLERS`), then the ``fixed`` ones (:data:`FIXED_SPECS`), in the
-    order of :data:`CONTROLLERS`."""
-    for name in list(models) + list(fixed):
-        if name not in CONTROLLERS or (name in models) != (name in RL_CONTROLLERS):
-            raise ValueError(f"unknown controller {name!r} here; trained: {RL_CONTROLLERS}, "
-                             f"fixed: {tuple(FIXED_SPECS)}")
-    out = []
-    for name in CONTROLLERS:
-        if name in models:
-            out += [(name, ControllerSpec("rl", str(p), int(s))) for s, p in models[name].items()]
-        elif name in fixed:
-            out.append((name, FIXED_SPECS[name]))
-    return out
+def controller_specs(models: Models, fixed: Sequence[str] = tuple(FIXED_SPECS)) -> list[tuple[str, ControllerSpec]]:
+    """(controller name, spec) of every run's controller: :meth:`Comparison.specs`."""
+    return ACC.specs(models, fixed)
 
 
-def acc_jobs(models: Mapping[str, Mapping[int, str | os.PathLike]], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
-             av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper"),
-             n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
-             fixed: Sequence[str] = tuple(FIXED_SPECS)) -> list[Job]:
-    """One job per (controller run of :func:`controller_specs`, drive index, AV spacing, lane-change set), tagged
-    with ``controller`` and ``index``; the lane-change seed is Table I's (0)."""
-    return [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, lane_changes=lc,
-                tags=(("controller_variant", name), ("index", i)))
-            for name, spec in controller_specs(models, fixed) for i in drives for k in av_every for lc in lane_changes]
-
-
-def acc_runs(models: Mapping[str, Mapping[int, str | os.PathLike]], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
-             av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper"),
-             n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None, workers: int = 1,
-             progress: bool = True, fixed: Sequence[str] = tuple(FIXED_SPECS)) -> pd.DataFrame:
-    """Every run of :func:`acc_jobs`: :func:`~trafficsmooth.studies.studies.study_row` columns (``controller`` is
-    the comparison's name, ``controller_kind`` the registered controller), ``lane_changes`` ("none" or the
-    set), ``cut_ins``."""
-    jobs = acc_jobs(models, drives, av_every, lane_changes, n_vehicles, n_steps, data_root, fixed)
-    rows = []
-    for result in run_jobs(jobs, workers, progress, desc="ACC comparison"):
-        row = study_row(result)
-        row["controller_kind"] = row["controller"]
-        row["controller"] = row.pop("controller_variant")
-        row["lane_changes"] = result.job.lane_changes or "none"
-        row["cut_ins"] = result.metrics.get("cut_ins")
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def _ordered(frame: pd.DataFrame) -> pd.DataFrame:
-    order = {name: i for i, name in enumerate(CONTROLLERS)}
-    lc = {"none": 0, "paper": 1}
-    return (frame.assign(_c=frame["controller"].map(order), _l=frame["lane_changes"].map(lambda s: lc.get(s, 9)))
-            .sort_values(["index", "av_every", "_l", "_c"]).drop(columns=["_c", "_l"]).reset_index(drop=True))
+def acc_runs(models: Models, drives: Sequence[int] = TABLE1_DRIVES, av_every: Sequence[int] = TABLE1_AV_EVERY,
+             lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,
+             n_steps: int | None = None, data_root: str | None = None, workers: int = 1, progress: bool = True,
+             fixed: Sequence[str] = tuple(FIXED_SPECS)) -> pd.DataFrame:
+    """Every run of the comparison on Table I's cells (:meth:`Comparison.runs`; ``controller`` is the comparison's
+    name, ``controller_kind`` the registered controller)."""
+    return ACC.runs(models, drives, av_every, lane_changes, n_vehicles, n_steps, data_root, workers, progress, fixed)
 
 
 def acc_table1(runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per (drive index, penetration, lane changes, controller): the MPG gain over the all-IDM platoon
-    (paper's definition) as mean and std over model seeds (std NaN for one run), the number of runs and the mean
-    throughput change. Columns :data:`TABLE_COLUMNS`."""
-    g = runs.groupby(["index", "av_every", "lane_changes", "controller"], sort=False)
-    out = g.agg(penetration_pct=("penetration_pct", "first"), mean_pct=("mpg_gain_pct", "mean"),
-                std_pct=("mpg_gain_pct", "std"), n_seeds=("mpg_gain_pct", "count"),
-                throughput_change_pct=("throughput_change_pct", "mean")).reset_index()
-    return _ordered(out)[list(TABLE_COLUMNS)]
+    """One row per cell and controller, columns :data:`TABLE_COLUMNS` (:meth:`Comparison.table`)."""
+    return ACC.table(runs)
 
 
 def acc_shares(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per (controller, penetration, lane changes): the mean share of controlled-AV samples at the TTC failsafe
-    and at the gap closing (%), collisions (sum), runs, over drives and seeds; and the same over everything per
-    controller (``penetration_pct`` and ``lane_changes`` "all")."""
-    def agg(frame: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
-        return frame.groupby(keys, sort=False).agg(
-            failsafe_share_pct=("av_failsafe_share", lambda s: 100 * s.mean()),
-            gap_closing_share_pct=("av_gap_closing_share", lambda s: 100 * s.mean()),
-            collisions=("collisions", "sum"), n_runs=("mpg_gain_pct", "count")).reset_index()
-
-    cells = agg(runs, ["controller", "penetration_pct", "lane_changes"])
-    total = agg(runs, ["controller"]).assign(penetration_pct="all", lane_changes="all")
-    out = pd.concat([cells.astype({"penetration_pct": object}), total], ignore_index=True)
-    order = {name: i for i, name in enumerate(CONTROLLERS)}
-    return out.sort_values("controller", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
+    """How often the failsafe and the gap closing act, collisions (:meth:`Comparison.shares`)."""
+    return ACC.shares(runs)
 
 
 def beats(table: pd.DataFrame, winner: str, loser: str, drives: Sequence[int] = (2, 3, 4, 5, 6),
           lane_changes: str = "none") -> pd.DataFrame:
-    """Per (drive, penetration) of ``drives``: ``winner``'s mean gain minus ``loser``'s (pp) in :func:`acc_table1`
-    rows with ``lane_changes``, and whether it is positive."""
-    sub = table[(table["lane_changes"] == lane_changes) & table["index"].isin(drives)]
-    wide = sub.pivot_table(index=["index", "penetration_pct"], columns="controller", values="mean_pct")
-    if winner not in wide or loser not in wide:
-        return pd.DataFrame(columns=["index", "penetration_pct", "difference_pp", "beats"])
-    diff = (wide[winner] - wide[loser]).rename("difference_pp").reset_index()
-    diff["beats"] = diff["difference_pp"] > 0
-    return diff
+    """``winner``'s mean gain minus ``loser``'s per cell (:meth:`Comparison.beats`)."""
+    return ACC.beats(table, winner, loser, drives, lane_changes)
 
 
 def dot_data(runs: pd.DataFrame) -> tuple[list[str], dict, dict]:
-    """For a dot plot per cell (as ``table1_dots``): the cell labels ("6 · 4% w/o LC"), in Table I's order, and per
-    controller of :data:`CONTROLLERS` present in ``runs`` its runs' gains per cell (a list per cell, one value per
-    seed) and its mean per cell (NaN where it has no run)."""
-    keys = ["index", "av_every", "lane_changes"]
-    cells = runs[keys].drop_duplicates()
-    cells = cells.assign(_l=cells["lane_changes"].map(lambda s: {"none": 0, "paper": 1}.get(s, 9))).sort_values(
-        ["index", "av_every", "_l"])[keys]
-    labels = [f"{i} · {100 / k:.0f}% {lane_change_label(None if lc == 'none' else lc)}"
-              for i, k, lc in cells.itertuples(index=False)]
-    values: dict = {}
-    means: dict = {}
-    for name in [c for c in CONTROLLERS if c in set(runs["controller"])]:
-        values[name], means[name] = [], []
-        for i, k, lc in cells.itertuples(index=False):
-            sel = runs[(runs["controller"] == name) & (runs["index"] == i) & (runs["av_every"] == k)
-                       & (runs["lane_changes"] == lc)]["mpg_gain_pct"]
-            values[name].append(sel.tolist())
-            means[name].append(float(sel.mean()) if len(sel) else float("nan"))
-    return labels, values, means
+    """Cell labels, runs and means per controller for a dot plot (:meth:`Comparison.dot_data`)."""
+    return ACC.dot_data(runs)
 
 
 def per_av_smoothing(specs: Mapping[str, ControllerSpec], drive_index: int = 6, av_every: int = 25,
                      n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
                      workers: int = 1, progress: bool = True) -> pd.DataFrame:
-    """Fig. 2's smoothing per AV for each controller of ``specs`` (name -> spec) on one cell without lane changes:
-    every slot's speed std and acceleration RMS over one window common to all runs (from the latest time at which
-    every AV is past the warm-up line), and each vehicle's metrics over its own window shifted by its lag behind
-    the leader with the ratios to the vehicle ahead and to the AV ahead
-    (:func:`trafficsmooth.studies.fidelity.slot_smoothing`). One row per (controller, slot)."""
-    jobs = [Job(eval_drive(drive_index), spec, av_every, n_vehicles, n_steps, data_root=data_root,
-                tags=(("controller_variant", name),), record_hook=keep_record) for name, spec in specs.items()]
-    results = run_jobs(jobs, workers, progress, desc="per-AV smoothing")
-    recs = [r.extra for r in results]
-    av_slots = list(range(1, n_vehicles + 1, av_every))
-    window = common_window(recs, av_slots)
-    frames = []
-    for name, rec in zip(specs, recs, strict=True):
-        frames.append(slot_smoothing(rec, window).assign(controller=name, window_start_s=window[0],
-                                                         window_end_s=window[1]))
-    return pd.concat(frames, ignore_index=True)
+    """Fig. 2's smoothing per AV, one run per controller of ``specs`` (name -> spec)
+    (:meth:`Comparison.per_av_smoothing`)."""
+    return ACC.per_av_smoothing(list(specs.items()), drive_index, av_every, n_vehicles, n_steps, data_root,
+                                workers, progress)
 
 
 def set_speed_trace(model: str | os.PathLike, drive_index: int = 6, av_every: int = 25, av_number: int = 1,

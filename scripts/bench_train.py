@@ -3,8 +3,10 @@
 Runs a few paper-sized iterations (100 platoons x 90 steps, minibatch 3,000, 5 epochs) and projects the
 wall time of the paper's 2,500 iterations. Last line: ``bench ppo <env steps/s of the whole loop>
 <projected minutes for 2,500 iterations>``. Pass ``--no-planner`` to time the ablation, ``--action`` to time a
-set-speed policy through the ACC (:mod:`trafficsmooth.rl.acc_action`), ``--portable`` to time portable mode
-(:mod:`trafficsmooth.common.portable`: the script restarts itself with the pinned kernels).
+set-speed policy through the ACC (:mod:`trafficsmooth.rl.acc_action`), ``--agents multi`` to time the multi-agent
+training of ``grids/multiagent.toml`` (14 platoons of 100 followers, 98 agents x 90 steps, minibatch 2,940; steps are
+then agent-steps), ``--portable`` to time portable mode (:mod:`trafficsmooth.common.portable`: the script restarts
+itself with the pinned kernels).
 """
 
 import argparse
@@ -16,8 +18,10 @@ import numpy as np
 
 from trafficsmooth.common import portable
 from trafficsmooth.rl.acc_action import ACTION_TYPES, action_dim
-from trafficsmooth.rl.env import TrafficSmoothingVecEnv
-from trafficsmooth.rl.train import TrainSettings, train
+from trafficsmooth.rl.train import TrainSettings, build_env, train
+
+MULTI_AGENT = {"agents": "multi", "n_envs": 14, "batch_size": 2940}
+"""grids/multiagent.toml's overrides of the paper's settings."""
 
 
 def main():
@@ -25,21 +29,23 @@ def main():
     ap.add_argument("--iterations", type=int, default=8)
     ap.add_argument("--no-planner", action="store_true")
     ap.add_argument("--action", default="accel", choices=ACTION_TYPES, help="the policy's action type (default accel)")
+    ap.add_argument("--agents", default="single", choices=("single", "multi"),
+                    help="single (the paper's) or multi (grids/multiagent.toml's multi-agent training)")
     ap.add_argument("--portable", action="store_true", help="portable mode (pinned kernels, one thread)")
     args = ap.parse_args()
     portable.reexec_if_requested(sys.argv[1:])
     s = TrainSettings(iterations=args.iterations, speed_planner=not args.no_planner, checkpoint_every=10**6,
-                      action=args.action)
+                      action=args.action, **(MULTI_AGENT if args.agents == "multi" else {}))
 
-    env = TrafficSmoothingVecEnv(s.n_envs, s.env_config(), seed=0, per_env_info=False)  # the trainer's mode
+    env = build_env(s, seed=0)  # the trainer's mode
     env.reset()
-    actions = np.zeros((s.n_envs, action_dim(s.action)))
+    actions = np.zeros((s.n_rows, action_dim(s.action)))
     env.step(actions)  # warm-up: the first step loads (or compiles) the numba kernel
     n = 2 * s.n_steps
     t0 = time.perf_counter()
     for _ in range(n):
         env.step(actions)
-    collect = n * s.n_envs / (time.perf_counter() - t0)
+    collect = n * s.n_rows / (time.perf_counter() - t0)
 
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
@@ -52,8 +58,8 @@ def main():
     fixed = max(wall - args.iterations * per_iteration, 0.0)
     loop = s.steps_per_iteration / per_iteration
     projected_min = (2500 * per_iteration + fixed) / 60
-    print(f"collection only: {collect:,.0f} environment steps/s ({s.n_envs} platoons, speed planner "
-          f"{'on' if s.speed_planner else 'off'}, action {s.action})")
+    print(f"collection only: {collect:,.0f} environment steps/s ({s.n_envs} platoons, {s.n_rows} rows, agents "
+          f"{s.agents}, speed planner {'on' if s.speed_planner else 'off'}, action {s.action})")
     print(f"whole PPO loop: {loop:,.0f} environment steps/s, {per_iteration:.3f} s per iteration in steady state "
           f"over {args.iterations} iterations ({wall:.1f} s with {fixed:.1f} s of setup and saving)")
     mode = "on" if portable.requested() else "off"

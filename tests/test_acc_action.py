@@ -321,3 +321,44 @@ def test_a_checkpointed_actuator_of_before_the_other_acc_actions_resumes_as_acc_
     v = batch._av_state()[0].copy()
     batch.step(np.full(2, 0.2))
     np.testing.assert_allclose(batch.acc.set_speed, v + 0.2 * SET_SPEED_SPAN)
+
+
+def test_a_tanh_mean_policy_keeps_its_deterministic_action_inside_the_range_and_exports(tmp_path):
+    """--action-mean tanh: the mean passes through a tanh, so a policy whose linear head would put its mean far
+    beyond [-1, 1] gives a deterministic action strictly inside; the model saves, loads and exports with it, and
+    the ONNX output is the torch one."""
+    import torch as th
+
+    from trafficsmooth.rl.export import export_onnx
+    from trafficsmooth.rl.policy import PolicyController, load_ppo
+    from trafficsmooth.rl.sidecars import read_sidecar
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed_planner",
+                                action_mean="tanh", seed=1), tmp_path / "m")
+    assert read_sidecar(model)["parameters"]["action_mean"] == "tanh"
+    ppo = load_ppo(model)
+    head = ppo.policy.action_net
+    assert isinstance(head[-1], th.nn.Tanh)
+    with th.no_grad():
+        head[0].bias.fill_(5.0)  # a linear mean would be about 5: tanh(5) = 0.99991
+    obs = np.random.default_rng(0).uniform(-1.0, 1.0, (64, ppo.observation_space.shape[0])).astype(np.float32)
+    actions, _ = ppo.predict(obs, deterministic=True)
+    assert np.all((actions > 0.99) & (actions < 1.0))
+    ppo.save(tmp_path / "edited.zip")
+    (tmp_path / "edited.json").write_text((tmp_path / "m" / "model.json").read_text())
+    controller = PolicyController.load(tmp_path / "edited.zip")
+    np.testing.assert_allclose(controller.actions(obs), actions.reshape(controller.actions(obs).shape), atol=1e-6)
+    from trafficsmooth.rl.export import OnnxController
+
+    onnx = OnnxController(export_onnx(tmp_path / "edited.zip", tmp_path / "policy.onnx"))
+    np.testing.assert_allclose(onnx.actions(obs), controller.actions(obs), atol=1e-5)
+
+
+def test_a_tanh_mean_is_refused_for_the_acceleration_action():
+    from trafficsmooth.rl.train import SettingError, TrainSettings
+
+    with pytest.raises(SettingError, match=r"action_mean \(--action-mean\) tanh squashes"):
+        TrainSettings(action_mean="tanh").validate()
+    with pytest.raises(SettingError, match="must be one of"):
+        TrainSettings(action="acc_set_speed_planner", action_mean="beta").validate()

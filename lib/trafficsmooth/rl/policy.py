@@ -40,6 +40,9 @@ if TYPE_CHECKING:
     from gymnasium import spaces
 
 NET_ARCH = dict(pi=[64, 64, 64, 64], vf=[64, 64, 64, 64])
+ACTION_MEANS = ("linear", "tanh")
+"""The Gaussian policy's mean: ``linear`` (SB3's, unbounded: the paper's) or ``tanh`` (squashed into (-1, 1), the
+range of the ACC actions; the sampled action is still Gaussian around it, clipped to the action space)."""
 
 
 def _mlp(n_in: int, sizes: list[int], activation: type[nn.Module]) -> tuple[nn.Sequential, int]:
@@ -72,13 +75,24 @@ class AugmentedValueExtractor(nn.Module):
 
 
 class AugmentedValuePolicy(ActorCriticPolicy):
-    """Actor-critic whose actor sees only the policy observations (SB3 custom policy)."""
+    """Actor-critic whose actor sees only the policy observations (SB3 custom policy); ``action_mean``
+    (:data:`ACTION_MEANS`) "tanh" ends the action head with a tanh, so that the mean (the deterministic action)
+    stays inside (-1, 1)."""
 
-    def __init__(self, *args, n_policy_obs: int = N_POLICY_OBS, **kwargs):
+    def __init__(self, *args, n_policy_obs: int = N_POLICY_OBS, action_mean: str = "linear", **kwargs):
+        if action_mean not in ACTION_MEANS:
+            raise ValueError(f"action_mean must be one of {ACTION_MEANS}, got {action_mean!r}")
         self.n_policy_obs = n_policy_obs
+        self.action_mean = action_mean
         kwargs.setdefault("net_arch", NET_ARCH)
         kwargs.setdefault("activation_fn", nn.Tanh)
         super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        if self.action_mean == "tanh":
+            # the optimizer already holds the linear head's parameters; the tanh adds none
+            self.action_net = nn.Sequential(self.action_net, nn.Tanh())
 
     def _build_mlp_extractor(self) -> None:
         arch = self.net_arch if isinstance(self.net_arch, dict) else dict(pi=self.net_arch, vf=self.net_arch)
@@ -90,6 +104,7 @@ class AugmentedValuePolicy(ActorCriticPolicy):
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
         data["n_policy_obs"] = self.n_policy_obs
+        data["action_mean"] = self.action_mean
         return data
 
 

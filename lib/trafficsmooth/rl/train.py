@@ -61,7 +61,7 @@ from .checkpoints import TrainingEnv, latest_checkpoint, restore_checkpoint_stat
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .multiagent import ENERGY_SCOPES, MultiAgentConfig, MultiAgentVecEnv
 from .observation import N_POLICY_OBS
-from .policy import NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
+from .policy import ACTION_MEANS, NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
 from .progress_log import last_progress_row, trim_progress
 from .reward import REWARD_SETS, REWARD_TERMS
 from .sidecars import (
@@ -117,6 +117,9 @@ class TrainSettings(EpisodeSettings):
     """Save a checkpoint every N iterations (a killed run resumes from the last one)."""
     torch_threads: int = 1
     """torch threads of the PPO update (one: the networks are small)."""
+    action_mean: str = "linear"
+    """The Gaussian policy's mean: linear (unbounded, the paper's) or tanh (squashed into (-1, 1); ACC actions only,
+    whose range it is: the variant against bang-bang set speeds, rl.policy.ACTION_MEANS)."""
     agents: str = "single"
     """Training platoons: single (one AV + n_humans humans per platoon, the paper's) or multi (several AVs per
     platoon of ma_n_vehicles, each AV an agent with the one shared policy, rl.multiagent; n_envs is then the
@@ -179,6 +182,10 @@ class TrainSettings(EpisodeSettings):
             if getattr(self, f) not in allowed:
                 raise SettingError(f, f"must be one of {allowed}, got {getattr(self, f)!r}")
         self._validate_agents()
+        if self.action_mean == "tanh" and self.action == "accel":
+            raise SettingError("action_mean", "tanh squashes the mean into (-1, 1), the ACC actions' range; the "
+                                              "acceleration action spans [-3, 1.5] m/s^2: use an acc_* --action, "
+                                              "or --action-mean linear")
         if self.steps_per_iteration % self.batch_size:
             rows = "n_envs" if self.agents == "single" else f"the agents of {self.n_envs} platoons ({self.n_rows})"
             raise SettingError("batch_size", f"{self.batch_size} must divide {rows} * n_steps = "
@@ -245,7 +252,7 @@ AGENT_MODES = ("single", "multi")
 """The values of :attr:`TrainSettings.agents`."""
 
 SETTING_CHOICES = {**EPISODE_CHOICES, "reward": tuple(REWARD_SETS), "agents": AGENT_MODES,
-                   "ma_energy_scope": ENERGY_SCOPES}
+                   "ma_energy_scope": ENERGY_SCOPES, "action_mean": ACTION_MEANS}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
 
 class ProgressLogger(BaseCallback):
@@ -364,7 +371,8 @@ def build_model(settings: TrainSettings, env: TrainingEnv) -> PPO:
         batch_size=settings.batch_size, n_epochs=settings.n_epochs, gamma=settings.gamma,
         gae_lambda=settings.gae_lambda, seed=settings.seed, device="cpu", verbose=0,
         policy_kwargs=dict(net_arch=NET_ARCH, activation_fn=th.nn.Tanh, n_policy_obs=N_POLICY_OBS
-                           if settings.augmented_value else n_observations(env.observation_space)),
+                           if settings.augmented_value else n_observations(env.observation_space),
+                           action_mean=settings.action_mean),
     )
 
 

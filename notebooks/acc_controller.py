@@ -21,7 +21,9 @@
 # model identified on production cars by Milanés and Shladover 2014; `trafficsmooth.controllers.acc`), which
 # turns it into an acceleration at every 0.1 s step; the AV wrappers (gap closing, TTC failsafe) stay the last
 # layer. The set-speed policy sets it around the speed planner's target (`--action acc_set_speed_planner`, 1.1 s
-# gap setting); its variant chooses the gap setting too (`acc_set_speed_planner_gap`); the first policy, around
+# gap setting); a second version of it squashes its Gaussian mean into (-1, 1) by a tanh (`--action-mean tanh`:
+# the first one's mean sat beyond the action's range on most observations, so it drove bang-bang set speeds); its
+# variant chooses the gap setting too (`acc_set_speed_planner_gap`); the first policy, around
 # the AV's own speed (`acc_set_speed`), is shown beside them. They are compared on every cell of Table I
 # (200 vehicles, whole drives, the paper's MPG definition, Table I's start state and lane-change seed) with
 # the ACC alone (as sold: at the 35 m/s set speed, and at the planner's target), the FollowerStopper and the
@@ -49,6 +51,8 @@ av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
 lane_changes = [None, "paper"]  # Table I's columns: without and with lane changes (paper coefficients)
 set_speed_models = "acc/set_speed_planner/seed{seed}"  # folder of each set-speed policy under models_dir
 set_speed_seeds = [0, 1, 2]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
+tanh_models = "acc/set_speed_planner_tanh/seed{seed}"  # the set-speed policy with a tanh-squashed mean
+tanh_seeds = []  # its seeds; empty: leave it out
 gap_models = "acc/set_speed_planner_gap/seed{seed}"  # the gap-setting variant's folders
 gap_seeds = [0, 1]  # its seeds; empty: leave the variant out
 own_models = "acc_set_speed_seed{seed}"  # the first set-speed policy, around the AV's own speed
@@ -70,6 +74,8 @@ NB = start("acc_controller", globals(), {
     "lane_changes": spec.lane_change_list(),
     "set_speed_models": spec.text(),
     "set_speed_seeds": spec.integers(0),
+    "tanh_models": spec.text(),
+    "tanh_seeds": spec.integers(0, allow_empty=True),
     "gap_models": spec.text(),
     "gap_seeds": spec.integers(0, allow_empty=True),
     "own_models": spec.text(),
@@ -100,6 +106,8 @@ def _seeds(seeds):
 MODELS = {
     "rl_set_speed": get_action_models(NB.models_dir, set_speed_models, _seeds(set_speed_seeds),
                                       "acc_set_speed_planner", NB.smoke, NB.data_root),
+    "rl_set_speed_tanh": get_action_models(NB.models_dir, tanh_models, _seeds(tanh_seeds), "acc_set_speed_planner",
+                                           NB.smoke, NB.data_root, action_mean="tanh"),
     "rl_set_speed_gap": get_action_models(NB.models_dir, gap_models, _seeds(gap_seeds), "acc_set_speed_planner_gap",
                                           NB.smoke, NB.data_root),
     "rl_set_speed_own": get_action_models(NB.models_dir, own_models, _seeds(own_seeds), "acc_set_speed", NB.smoke,

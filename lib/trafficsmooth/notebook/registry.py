@@ -96,11 +96,14 @@ def get_trained_models(models_dir: str | os.PathLike, pattern: str, seeds: Seque
 
 
 def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], action: str,
-                      smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
+                      smoke: bool = False, data_root: str | None = None, action_mean: str = "linear"
+                      ) -> dict[int, Path]:
     """:func:`get_trained_models` of a policy of ACC action type ``action``
-    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`), e.g. in ``acc/set_speed_planner/seed{seed}`` (a folder of
+    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`) and Gaussian mean ``action_mean``
+    (:data:`trafficsmooth.rl.policy.ACTION_MEANS`), e.g. in ``acc/set_speed_planner/seed{seed}`` (a folder of
     ``grids/acc.toml``)."""
-    return get_trained_models(models_dir, pattern, seeds, {"action": action}, "grids/acc.toml", smoke, data_root)
+    return get_trained_models(models_dir, pattern, seeds, {"action": action, "action_mean": action_mean},
+                              "grids/acc.toml", smoke, data_root)
 
 
 def multiagent_smoke_settings(energy_scope: str) -> dict[str, Any]:

@@ -7,6 +7,7 @@ state and lane-change seed of Table I):
 
 * ``rl_set_speed`` - the set-speed policy (``--action acc_set_speed_planner``: the set speed around the speed
   planner's target, 1.1 s gap setting), one run per model seed;
+* ``rl_set_speed_tanh`` - the same with its Gaussian mean squashed into (-1, 1) (``--action-mean tanh``);
 * ``rl_set_speed_gap`` - its variant that chooses the gap setting too (``acc_set_speed_planner_gap``);
 * ``rl_set_speed_own`` - the first set-speed policy, around the AV's own speed (``acc_set_speed``);
 * ``acc_limit`` and ``acc_planner`` - the ACC alone at the 35 m/s set speed and at the planner's target (1.1 s);
@@ -38,6 +39,7 @@ from .comparison import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES, Com
 
 CONTROLLERS = {
     "rl_set_speed": "set-speed policy (around the planner's target)",
+    "rl_set_speed_tanh": "set-speed policy, tanh mean",
     "rl_set_speed_gap": "set-speed + gap-setting policy",
     "rl_set_speed_own": "set-speed policy (around the AV's speed)",
     "acc_limit": "ACC alone, 35 m/s",
@@ -46,7 +48,7 @@ CONTROLLERS = {
     "rl_accel": "acceleration policy (paper's)",
 }
 """The controllers of the comparison, in display order, with their legend labels."""
-RL_CONTROLLERS = ("rl_set_speed", "rl_set_speed_gap", "rl_set_speed_own", "rl_accel")
+RL_CONTROLLERS = ("rl_set_speed", "rl_set_speed_tanh", "rl_set_speed_gap", "rl_set_speed_own", "rl_accel")
 """Those that are trained policies, one run per model seed."""
 FIXED_SPECS = {
     "acc_limit": ControllerSpec("acc", options=(("set_speed", "limit"),)),

@@ -271,6 +271,10 @@ def test_an_overwrite_replaces_the_old_model_only_when_it_has_finished(finished,
     path = train(other, run, overwrite=True)
     record = read_sidecar(path)
     assert record["parameters"]["seed"] == 1 and record["resumed_from_iteration"] == 2
+    from trafficsmooth.common.outputs import git_commit
+
+    # the code the (resumed) run started with, beside the checkout's at the end (the same here)
+    assert record["git_commit_at_start"] == record["git_commit"] == git_commit()
     assert [int(r.split(",")[0]) for r in (run / "progress.csv").read_text().splitlines()[1:]] == [1, 2, 3, 4]
     assert not (run / PROGRESS_PARTIAL).exists() and cached_model(other, run) == path
     load_ppo(path)

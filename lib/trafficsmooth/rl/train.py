@@ -45,7 +45,7 @@ from tqdm.auto import tqdm
 
 from ..common import cli
 from ..common import portable as portable_mode
-from ..common.outputs import atomic_path, json_text, provenance
+from ..common.outputs import atomic_path, git_commit, json_text, provenance
 from ..data.drives import file_sha256
 from ..sim.safety import (
     AV_MAX_DECEL,
@@ -459,6 +459,7 @@ def _train(settings: TrainSettings, out_dir: Path, data_root: str | None, resume
     if diffs == []:
         resume = False  # --overwrite of a model of these very settings: train it again, from the start
     th.set_num_threads(settings.torch_threads)
+    started_at = git_commit()  # the code that trains; the sidecar's git_commit is the checkout's at the end
     out_dir.mkdir(parents=True, exist_ok=True)
     partial = out_dir / PROGRESS_PARTIAL
     ckpt = _resumable_checkpoint(settings, out_dir, resume, overwrite)
@@ -488,21 +489,23 @@ def _train(settings: TrainSettings, out_dir: Path, data_root: str | None, resume
     else:  # killed after the last checkpoint, before the model was saved: its row is the final one
         logger_cb.last_row = last_progress_row(partial)
     logger_cb.bar.close()
-    return _publish(model, settings, out_dir, data_root, logger_cb.last_row, start_it if ckpt is not None else None)
+    return _publish(model, settings, out_dir, data_root, logger_cb.last_row, start_it if ckpt is not None else None,
+                    started_at)
 
 
 def _publish(model: PPO, settings: TrainSettings, out_dir: Path, data_root: str | None, final: dict,
-             resumed_from: int | None) -> Path:
+             resumed_from: int | None, started_at: str | None = None) -> Path:
     """Write the finished model and its sidecar under temporary names, then move them and the log into place.
     The sidecar, renamed first, names the model's checksum: a kill between the renames leaves a pair that
-    :func:`model_differences` does not accept."""
+    :func:`model_differences` does not accept. ``started_at``: the commit of the checkout when this run (or its
+    resumed part) started, ``git_commit_at_start`` (``git_commit`` is the checkout's when the model is saved)."""
     model_path = out_dir / "model.zip"
     with contextlib.ExitStack() as stack:
         tmp_model = stack.enter_context(atomic_path(model_path))
         model.save(tmp_model)
         record = provenance(asdict(settings), data_checksums(data_root), seed=settings.seed)
         record.update(wall_s=final.get("wall_s"), final=final, resumed_from_iteration=resumed_from,
-                      model_sha256=file_sha256(tmp_model))
+                      git_commit_at_start=started_at, model_sha256=file_sha256(tmp_model))
         tmp_sidecar = stack.enter_context(atomic_path(model_path.with_suffix(".json")))
         tmp_sidecar.write_text(json_text(record))
     # (leaving the block renames the sidecar, then the model)

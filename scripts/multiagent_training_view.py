@@ -1,0 +1,63 @@
+"""What each AV of a multi-agent training platoon sees: the std of its leader's speed over training episodes, by the
+AV's rank in its platoon (1 = the first behind the trajectory leader), for each penetration of the training.
+
+A policy learns to act behind other AVs only if the AVs further back meet waves in training. The episodes of
+``grids/multiagent.toml`` are 50 s chunks (the paper's horizon) started at the spawn rule's gaps, so a wave has
+little time to travel down the platoon. Runs a trained model (deterministic actions) on fresh training episodes.
+Last line: ``view <av_every>:<rank>:<std m/s> ...``.
+
+    python scripts/multiagent_training_view.py models/multiagent/sub_platoon/seed1/model.zip --episodes 6
+"""
+
+import argparse
+import sys
+
+import numpy as np
+
+from trafficsmooth.rl.multiagent import MultiAgentPlatoonBatch
+from trafficsmooth.rl.policy import load_ppo
+from trafficsmooth.rl.sidecars import read_sidecar
+from trafficsmooth.rl.train import TrainSettings
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("model", help="a multi-agent model.zip (its sidecar gives the training settings)")
+    ap.add_argument("--episodes", type=int, default=6, help="training episodes to run (default 6)")
+    ap.add_argument("--seed", type=int, default=7, help="seed of the episodes' chunks and penetrations (default 7)")
+    args = ap.parse_args()
+    params = read_sidecar(args.model).get("parameters", {})
+    if params.get("agents") != "multi":
+        print(f"error: {args.model}: not a multi-agent model (its sidecar says agents={params.get('agents')!r})",
+              file=sys.stderr)
+        return 2
+    settings = TrainSettings(**{k: v for k, v in params.items() if k in TrainSettings.__dataclass_fields__})
+    config = settings.multi_agent_config()
+    ppo = load_ppo(args.model)
+    batch = MultiAgentPlatoonBatch(settings.n_envs, config, seed=args.seed)
+    stds: dict[tuple[int, int], list[float]] = {}
+    for _ in range(args.episodes):
+        obs = batch.reset()
+        rows, cols = batch.layout.rows.copy(), batch.layout.cols.copy()
+        leader_speeds = []
+        for _ in range(config.env.horizon):
+            actions, _ = ppo.predict(obs, deterministic=True)
+            obs, _, _, _ = batch.step(actions)
+            leader_speeds.append(batch.sim.av_view()[1].copy())
+        every = np.array([config.av_every[batch.choice[r]] for r in rows])
+        rank = (cols - 1) // every + 1
+        for k, r, s in zip(every, rank, np.array(leader_speeds).std(axis=0), strict=True):
+            stds.setdefault((int(k), int(r)), []).append(float(s))
+    cells = []
+    for k in sorted({k for k, _ in stds}):
+        ranks = sorted(r for kk, r in stds if kk == k)
+        print(f"AV every {k} ({100 / k:.0f} %): the leader's speed std (m/s) over {config.env.horizon} actions of "
+              f"{config.env.action_repeat * 0.1:.0f} s, by AV rank: "
+              + " ".join(f"{r}: {np.mean(stds[(k, r)]):.2f}" for r in ranks))
+        cells += [f"{k}:{r}:{np.mean(stds[(k, r)]):.2f}" for r in ranks]
+    print("view " + " ".join(cells))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

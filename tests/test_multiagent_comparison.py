@@ -90,3 +90,14 @@ def test_penetration_table_averages_each_seed_over_drives_then_over_seeds():
     assert out["mean_pct"] == pytest.approx(4.0) and out["n_seeds"] == 2
     assert out["std_pct"] == pytest.approx(np.std([3.0, 5.0], ddof=1))
     assert out["penetration_pct"] == 7.5 and out["collisions"] == 0
+
+
+def test_a_model_of_other_settings_or_none_is_refused_by_name(tmp_path):
+    from trafficsmooth.common.paths import MODELS_DIR
+    from trafficsmooth.notebook.registry import get_multiagent_models
+
+    with pytest.raises(ValueError, match=r"planner_seed0/model.zip was trained with agents='single', not 'multi'"):
+        get_multiagent_models(MODELS_DIR, "planner_seed{seed}", [0], "sub_platoon")
+    with pytest.raises(FileNotFoundError, match=r"grids/multiagent.toml.*--agents multi --ma-energy-scope "
+                                                r"whole_platoon --horizon 300 --seed 2"):
+        get_multiagent_models(tmp_path, "multi/seed{seed}", [2], "whole_platoon", horizon=300)

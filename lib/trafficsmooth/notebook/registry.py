@@ -106,20 +106,20 @@ def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequen
                               "grids/acc.toml", smoke, data_root)
 
 
-def multiagent_smoke_settings(energy_scope: str) -> dict[str, Any]:
+def multiagent_smoke_settings(energy_scope: str, **settings: Any) -> dict[str, Any]:
     """The settings of a smoke multi-agent policy: platoons of 50 followers (an AV every 25 or 10) with
-    ``energy_scope``."""
-    return {"agents": "multi", "ma_n_vehicles": 50, "ma_energy_scope": energy_scope}
+    ``energy_scope`` and ``settings``."""
+    return {"agents": "multi", "ma_n_vehicles": 50, "ma_energy_scope": energy_scope, **settings}
 
 
 def get_multiagent_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], energy_scope: str,
-                          smoke: bool = False, data_root: str | None = None) -> dict[int, Path]:
-    """:func:`get_trained_models` of a multi-agent policy (``--agents multi``) with energy scope ``energy_scope``,
-    e.g. in ``multiagent/sub_platoon/seed{seed}`` (a folder of ``grids/multiagent.toml``); in smoke mode tiny ones
-    (:func:`multiagent_smoke_settings`)."""
-    settings = multiagent_smoke_settings(energy_scope) if smoke else {"agents": "multi",
-                                                                      "ma_energy_scope": energy_scope}
-    return get_trained_models(models_dir, pattern, seeds, settings, "grids/multiagent.toml", smoke, data_root)
+                          smoke: bool = False, data_root: str | None = None, **settings: Any) -> dict[int, Path]:
+    """:func:`get_trained_models` of a multi-agent policy (``--agents multi``) with energy scope ``energy_scope``
+    and the other training ``settings`` (e.g. ``horizon=300``), e.g. in ``multiagent/sub_platoon/seed{seed}`` (a
+    folder of ``grids/multiagent.toml``); in smoke mode tiny ones (:func:`multiagent_smoke_settings`)."""
+    wanted = (multiagent_smoke_settings(energy_scope, **settings) if smoke
+              else {"agents": "multi", "ma_energy_scope": energy_scope, **settings})
+    return get_trained_models(models_dir, pattern, seeds, wanted, "grids/multiagent.toml", smoke, data_root)
 
 
 def get_models(models_dir: str | os.PathLike, seeds: Sequence[int], speed_planner: bool = True, smoke: bool = False,

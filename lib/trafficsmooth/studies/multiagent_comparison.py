@@ -6,7 +6,9 @@ Variants (:data:`VARIANTS`, the ``variant`` column), every one a trained policy 
 * ``single_agent`` - the paper's policy (one AV in front of 24 humans; ``models/planner_seed<N>``);
 * ``multi_sub_platoon`` - the multi-agent policy whose energy term is its own sub-platoon's (the AV and the
   humans behind it up to the next AV; ``grids/multiagent.toml`` config ``sub_platoon``, the default scope);
-* ``multi_whole_platoon`` - the same with the whole platoon's energy (config ``whole_platoon``).
+* ``multi_whole_platoon`` - the same with the whole platoon's energy (config ``whole_platoon``);
+* ``multi_long_horizon`` - the sub-platoon one trained on 300 s episodes instead of the paper's 50 s (config
+  ``sub_platoon_long``).
 
 All are evaluated exactly alike (:class:`~trafficsmooth.studies.comparison.Comparison`): 200 vehicles, whole
 drives, the paper's MPG definition, Table I's start state and lane-change seed. :data:`MULTIAGENT` gives Table I's
@@ -29,12 +31,14 @@ VARIANTS = {
     "single_agent": "single-agent (paper's)",
     "multi_sub_platoon": "multi-agent, own sub-platoon's energy",
     "multi_whole_platoon": "multi-agent, whole platoon's energy",
+    "multi_long_horizon": "multi-agent, 300 s episodes",
 }
 """The variants, in display order, with their legend labels."""
 MODEL_FOLDERS = {
     "single_agent": "planner_seed{seed}",
     "multi_sub_platoon": "multiagent/sub_platoon/seed{seed}",
     "multi_whole_platoon": "multiagent/whole_platoon/seed{seed}",
+    "multi_long_horizon": "multiagent/sub_platoon_long/seed{seed}",
 }
 """Each variant's model folder under models/ (``{seed}`` the model seed)."""
 MULTIAGENT = Comparison(VARIANTS, tuple(VARIANTS), column="variant", desc="multi-agent comparison")

@@ -16,6 +16,7 @@ VARIANT_STYLES = {
     "single_agent": Style(VARIANTS["single_agent"], "tab:purple", "X"),
     "multi_sub_platoon": Style(VARIANTS["multi_sub_platoon"], "tab:blue", "o"),
     "multi_whole_platoon": Style(VARIANTS["multi_whole_platoon"], "tab:green", "D"),
+    "multi_long_horizon": Style(VARIANTS["multi_long_horizon"], "tab:olive", "s"),
 }
 """One look per variant of :data:`~trafficsmooth.studies.multiagent_comparison.VARIANTS`."""
 

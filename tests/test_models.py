@@ -21,7 +21,8 @@ MODELS = sorted(MODELS_DIR.glob("**/model.zip"))
 
 
 def direct_actions(path, obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Mean actions of the actor (tanh MLP then ``action_net``) from the zip's state dict, clipped as SB3 does."""
+    """Mean actions of the actor (tanh MLP then ``action_net``, linear or linear + tanh) from the zip's state dict,
+    clipped as SB3 does."""
     with zipfile.ZipFile(path) as z:
         sd = th.load(io.BytesIO(z.read("policy.pth")), map_location="cpu", weights_only=True)
     layers = sorted({int(k.split(".")[2]) for k in sd if k.startswith("mlp_extractor.policy_net.")})
@@ -31,7 +32,10 @@ def direct_actions(path, obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> 
         for i in layers:
             x = th.tanh(th.nn.functional.linear(x, sd[f"mlp_extractor.policy_net.{i}.weight"],
                                                 sd[f"mlp_extractor.policy_net.{i}.bias"]))
-        a = th.nn.functional.linear(x, sd["action_net.weight"], sd["action_net.bias"]).numpy()
+        if "action_net.weight" in sd:  # the linear mean (the paper's)
+            a = th.nn.functional.linear(x, sd["action_net.weight"], sd["action_net.bias"]).numpy()
+        else:  # --action-mean tanh: the linear head, then a tanh
+            a = th.tanh(th.nn.functional.linear(x, sd["action_net.0.weight"], sd["action_net.0.bias"])).numpy()
     return np.clip(a, low, high)
 
 

@@ -56,6 +56,8 @@ def test_falls_every_step_counts_rises_beyond_the_combined_noise():
     assert comparison.falls_every_step([5.0, 4.0, 4.5, 3.0], 0.4) == (3, 3)
     assert comparison.falls_every_step([5.0, 4.0, 4.7, 3.0], 0.4) == (2, 3)
     assert comparison.falls_every_step([5.0]) == (0, 0)
+    assert comparison.falls_every_step([5.0, 4.0, np.nan, 3.0]) == (1, 1)  # the steps to and from NaN are unknown
+    assert comparison.falls_every_step([5.0, 5.2], [0.1, np.nan]) == (0, 1)  # one seed: no noise band
 
 
 def _smoothing() -> pd.DataFrame:
@@ -75,6 +77,7 @@ def test_per_av_trend_over_seeds():
     assert single["n_runs"] == 2 and single["steps"] == 2
     assert single["steps_not_rising"] == 1 and single["first_rise_after_av"] == 2  # 5.1 -> 5.7
     assert multi["steps_not_rising"] == 2 and pd.isna(multi["first_rise_after_av"])
+    assert str(trend["first_rise_after_av"].dtype) == "Int64"
     assert multi["first_av_value"] == pytest.approx(6.05) and multi["last_av_value"] == pytest.approx(5.1)
     means = comparison.per_av_mean(_smoothing(), "variant", "speed_std_m_s")
     assert means[means["variant"] == "single_agent"]["mean"].tolist() == pytest.approx([6.1, 5.1, 5.7])

@@ -115,8 +115,10 @@ def multiagent_smoke_settings(energy_scope: str, **settings: Any) -> dict[str, A
 def get_multiagent_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], energy_scope: str,
                           smoke: bool = False, data_root: str | None = None, **settings: Any) -> dict[int, Path]:
     """:func:`get_trained_models` of a multi-agent policy (``--agents multi``) with energy scope ``energy_scope``
-    and the other training ``settings`` (e.g. ``horizon=300``), e.g. in ``multiagent/sub_platoon/seed{seed}`` (a
+    and the other training ``settings`` (e.g. ``horizon=300``; the horizon is checked always, the paper's 50 unless
+    given), e.g. in ``multiagent/sub_platoon/seed{seed}`` (a
     folder of ``grids/multiagent.toml``); in smoke mode tiny ones (:func:`multiagent_smoke_settings`)."""
+    settings = {"horizon": TrainSettings().horizon, **settings}  # so that a 300 s model is no 50 s one
     wanted = (multiagent_smoke_settings(energy_scope, **settings) if smoke
               else {"agents": "multi", "ma_energy_scope": energy_scope, **settings})
     return get_trained_models(models_dir, pattern, seeds, wanted, "grids/multiagent.toml", smoke, data_root)

@@ -55,9 +55,9 @@ class Comparison:
                 "throughput_change_pct")
 
     def specs(self, models: Models, fixed: Sequence[str] | None = None) -> list[tuple[str, ControllerSpec]]:
-        """(entry name, spec) of every run's controller: one per model seed of each of ``models``, then the
-        ``fixed`` entries (default: all), in display order. ValueError for a name this comparison does not have,
-        or a trained entry given as fixed (and the reverse)."""
+        """(entry name, spec) of every run's controller, in display order: one per model seed of each entry of
+        ``models`` and one for each of the ``fixed`` entries (default: all). ValueError for a name this comparison
+        does not have, or a trained entry given as fixed (and the reverse)."""
         fixed = tuple(self.fixed) if fixed is None else tuple(fixed)
         for name in list(models) + list(fixed):
             if name not in self.entries or (name in models) != (name in self.trained):
@@ -86,14 +86,18 @@ class Comparison:
              n_steps: int | None = None, data_root: str | None = None, workers: int = 1, progress: bool = True,
              fixed: Sequence[str] | None = None) -> pd.DataFrame:
         """Every run of :meth:`jobs`: :func:`~trafficsmooth.studies.studies.study_row` columns, the entry's name in
-        :attr:`column` (and the registered controller in ``controller_kind``), ``lane_changes`` ("none" or the
-        set), ``cut_ins``."""
+        :attr:`column` (first; or, when that is ``controller``, in its place, the registered controller then in
+        ``controller_kind``), ``lane_changes`` ("none" or the set), ``cut_ins``."""
         jobs = self.jobs(models, drives, av_every, lane_changes, n_vehicles, n_steps, data_root, fixed)
         rows = []
         for result in run_jobs(jobs, workers, progress, desc=self.desc):
             row = study_row(result)
-            row["controller_kind"] = row.pop("controller")
-            row[self.column] = row.pop("entry")
+            entry = row.pop("entry")
+            if self.column == "controller":  # the entry's name takes the column's place
+                row["controller_kind"] = row["controller"]
+                row["controller"] = entry
+            else:
+                row = {self.column: entry, **row}
             row["lane_changes"] = result.job.lane_changes or "none"
             row["cut_ins"] = result.metrics.get("cut_ins")
             rows.append(row)
@@ -134,7 +138,7 @@ class Comparison:
     def beats(self, table: pd.DataFrame, winner: str, loser: str, drives: Sequence[int] = (2, 3, 4, 5, 6),
               lane_changes: str = "none") -> pd.DataFrame:
         """Per (drive, penetration) of ``drives``: ``winner``'s mean gain minus ``loser``'s (pp) in :meth:`table`
-        rows with ``lane_changes``, and whether it is at least 0 (``beats``; empty if either is absent)."""
+        rows with ``lane_changes``, and whether it is positive (``beats``; empty if either is absent)."""
         sub = table[(table["lane_changes"] == lane_changes) & table["index"].isin(drives)]
         wide = sub.pivot_table(index=["index", "penetration_pct"], columns=self.column, values="mean_pct")
         if winner not in wide or loser not in wide:
@@ -203,10 +207,12 @@ def falls_every_step(values: Sequence[float] | np.ndarray, tolerance: Sequence[f
                      ) -> tuple[int, int]:
     """(steps that do not rise, steps) of a per-AV sequence: step j passes when values[j + 1] <= values[j] +
     hypot(tolerance[j], tolerance[j + 1]), the two values' seed noise combined (a std per value, or one for all;
-    0: strictly no rise; NaN counts as 0)."""
+    0: strictly no rise; a NaN tolerance counts as 0, e.g. the std of one seed). A step with a NaN value is not
+    counted."""
     v = np.asarray(values, dtype=float)
     tol = np.broadcast_to(np.asarray(tolerance, dtype=float), v.shape)
     if v.size < 2:
         return 0, 0
+    known = np.isfinite(v[1:]) & np.isfinite(v[:-1])
     ok = v[1:] <= v[:-1] + np.nan_to_num(np.hypot(tol[1:], tol[:-1]))
-    return int(ok.sum()), int(ok.size)
+    return int((ok & known).sum()), int(known.sum())

@@ -79,11 +79,11 @@ def penetration_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def per_av_trend(smoothing: pd.DataFrame, metric: str = "speed_std_m_s") -> pd.DataFrame:
-    """Per variant: of the steps AV j -> AV j + 1, how many do not rise in the seed-mean ``metric`` within the two
-    AVs' seed std combined (:func:`~trafficsmooth.studies.comparison.falls_every_step`), how many strictly do not
-    rise, the first AV after which it rises, and the seed-mean ``metric`` of the first and last AV (``first_av_value``,
-    ``last_av_value``; ``metric`` names it); from
-    :meth:`~trafficsmooth.studies.comparison.Comparison.per_av_smoothing` rows."""
+    """Per variant: of the steps AV j -> AV j + 1 (those with known values), how many do not rise in the seed-mean
+    ``metric`` within the two AVs' seed std combined (:func:`~trafficsmooth.studies.comparison.falls_every_step`;
+    no band for a variant of one seed, judged strictly), how many strictly do not rise, the first AV after which it
+    rises, and the seed-mean ``metric`` of the first and last AV (``first_av_value``, ``last_av_value``; ``metric``
+    names it); from :meth:`~trafficsmooth.studies.comparison.Comparison.per_av_smoothing` rows."""
     stats = per_av_mean(smoothing, "variant", metric)
     rows = []
     for name in [n for n in VARIANTS if n in set(stats["variant"])]:
@@ -91,9 +91,11 @@ def per_av_trend(smoothing: pd.DataFrame, metric: str = "speed_std_m_s") -> pd.D
         mean, std = s["mean"].to_numpy(), s["std"].to_numpy()
         ok_noise, steps = falls_every_step(mean, std)
         ok_strict, _ = falls_every_step(mean)
-        rises = [int(a) for a, b, c in zip(s["av_number"].iloc[:-1], mean[:-1], mean[1:], strict=True) if c > b]
+        rises = [int(a) for a, b, c in zip(s["av_number"].iloc[:-1], mean[:-1], mean[1:], strict=True)
+                 if c > b]  # a comparison with NaN is False: a step with an unknown value is no rise
         rows.append({"variant": name, "n_runs": int(s["n_runs"].max()), "steps": steps,
                      "steps_not_rising_within_noise": ok_noise, "steps_not_rising": ok_strict,
                      "first_rise_after_av": rises[0] if rises else None, "metric": metric,
                      "first_av_value": float(mean[0]), "last_av_value": float(mean[-1])})
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    return out.astype({"first_rise_after_av": "Int64"}) if len(out) else out

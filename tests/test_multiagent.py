@@ -378,3 +378,59 @@ def test_the_paper_scale_multi_agent_rollout_and_the_single_agent_default():
     # a sidecar written before these settings existed reads as a single-agent run
     for k in ("agents", *MULTI_AGENT_SETTINGS):
         assert LEGACY_DEFAULTS[k] == getattr(single, k), k
+
+
+def test_the_centralised_critic_sees_the_other_avs_of_the_platoon_in_rank_order():
+    """critic="centralised": after the single-agent entries, each agent gets the other AVs of its platoon (speed,
+    gap, leader speed, rank offset; the agent skipped, absent slots at 0); the policy's entries are unchanged."""
+    from trafficsmooth.rl.multiagent import OTHER_AV_ENTRIES, other_av_entries
+    from trafficsmooth.rl.observation import GAP_SCALE, SPEED_SCALE
+
+    # two platoons: 3 AVs, then 2 AVs; 3 slots would fit 4 AVs
+    kind = np.array([[LEADER, AV, HUMAN, AV, AV], [LEADER, AV, HUMAN, HUMAN, AV]])
+    layout = agent_layout(kind)
+    v, gap, v_lead = np.array([10.0, 20, 30, 8, 16]), np.array([40.0, 60, 80, 100, 20]), np.full(5, 12.0)
+    out = other_av_entries(layout, v, gap, v_lead, 3).reshape(5, 3, len(OTHER_AV_ENTRIES))
+    # agent 1 (platoon 0, rank 1): the others are ranks 0 and 2, then an empty slot
+    np.testing.assert_allclose(out[1, 0], [10 / SPEED_SCALE, 40 / GAP_SCALE, 12 / SPEED_SCALE, -1 / 3])
+    np.testing.assert_allclose(out[1, 1], [30 / SPEED_SCALE, 80 / GAP_SCALE, 12 / SPEED_SCALE, 1 / 3])
+    np.testing.assert_array_equal(out[1, 2], 0.0)
+    # agent 4 (platoon 1, rank 1): only the front AV of its own platoon, never platoon 0's
+    np.testing.assert_allclose(out[4, 0], [8 / SPEED_SCALE, 100 / GAP_SCALE, 12 / SPEED_SCALE, -1 / 3])
+    np.testing.assert_array_equal(out[4, 1:], 0.0)
+
+    env = EnvConfig(speed_planner=False)
+    own = MultiAgentPlatoonBatch(4, MultiAgentConfig(env=env, n_vehicles=50, av_every=(25, 10)), seed=1)
+    central_config = MultiAgentConfig(env=env, n_vehicles=50, av_every=(25, 10), critic="centralised")
+    central = MultiAgentPlatoonBatch(4, central_config, seed=1)
+    assert central_config.other_av_slots == 4 and central_config.n_obs == env.n_obs + 4 * len(OTHER_AV_ENTRIES)
+    a, b = own.reset(), central.reset()
+    np.testing.assert_array_equal(b[:, : env.n_obs], a)  # the same episode, the same own entries
+    vec = MultiAgentVecEnv(4, central_config, seed=1)
+    assert vec.observation_space.shape == (central_config.n_obs,) and vec.reset().shape == (vec.num_envs,
+                                                                                           central_config.n_obs)
+
+
+def test_a_centralised_critic_trains_and_its_policy_drives_an_evaluation(tmp_path):
+    from trafficsmooth.data.drives import eval_drive, load_drive
+    from trafficsmooth.evaluation.evaluate import compare
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.rl.train import SettingError, TrainSettings, train
+
+    settings = TrainSettings(agents="multi", ma_n_vehicles=50, ma_critic="centralised", iterations=1, n_envs=2,
+                             n_steps=10, batch_size=70, seed=3)
+    model = train(settings, tmp_path / "m")
+    controller = PolicyController.load(model)
+    assert controller.n_obs == settings.multi_agent_config().n_obs  # the value-only entries are left at 0
+    result = compare(load_drive(eval_drive(6)), 40, 10, controller, n_steps=200)
+    assert result["collisions"] == 0 and np.isfinite(result["system_mpg"])
+    from trafficsmooth.rl.export import OnnxController, export_onnx
+
+    onnx = OnnxController(export_onnx(model, tmp_path / "central.onnx"))  # the actor only: the same actions
+    obs = np.random.default_rng(1).uniform(-1, 1, (16, controller.n_obs)).astype(np.float32)
+    np.testing.assert_allclose(onnx.actions(obs[:, : onnx.n_obs]), controller.actions(obs), atol=1e-5)
+    with pytest.raises(SettingError, match=r"ma_critic \(--ma-critic\) applies to --agents multi only"):
+        TrainSettings(ma_critic="centralised").validate()
+    with pytest.raises(SettingError, match="needs --augmented-value True"):
+        TrainSettings(agents="multi", n_envs=14, batch_size=2940, ma_critic="centralised",
+                      augmented_value=False).validate()

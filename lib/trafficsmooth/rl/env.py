@@ -366,8 +366,9 @@ class PlatoonBatch(EpisodeState):
         return self.observe(), reward, done, info
 
 
-def _observation_space(config: EnvConfig) -> spaces.Box:
-    return spaces.Box(-1.0, 1.0, shape=(config.n_obs,), dtype=np.float32)
+def _observation_space(config: EnvConfig, n_obs: int | None = None) -> spaces.Box:
+    """Observations in [-1, 1]: ``config``'s entries, or ``n_obs`` (a batch with value-only entries of its own)."""
+    return spaces.Box(-1.0, 1.0, shape=(config.n_obs if n_obs is None else n_obs,), dtype=np.float32)
 
 
 def _action_space(config: EnvConfig) -> spaces.Box:
@@ -423,9 +424,10 @@ class BatchVecEnv(VecEnv):
     row_name = "rows"
     """What a row is, in messages."""
 
-    def __init__(self, batch: Any, n_rows: int, config: EnvConfig, seed: int | None, per_env_info: bool):
+    def __init__(self, batch: Any, n_rows: int, config: EnvConfig, seed: int | None, per_env_info: bool,
+                 n_obs: int | None = None):
         self.batch = batch
-        super().__init__(n_rows, _observation_space(config), _action_space(config))
+        super().__init__(n_rows, _observation_space(config, n_obs), _action_space(config))
         self._actions = np.zeros(n_rows)
         self._seed = seed
         self.per_env_info = per_env_info

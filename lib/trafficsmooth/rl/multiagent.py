@@ -45,7 +45,7 @@ per sub-platoon in numpy's pairwise order over each slice (bit equality with thi
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +63,12 @@ from .reward import REWARD_TERMS, reward_terms
 
 ENERGY_SCOPES = ("sub_platoon", "whole_platoon")
 """Over which vehicles an agent's energy term averages (module docstring)."""
+CRITICS = ("own", "centralised")
+"""What the augmented value function sees: ``own`` (each agent's own value-only entries, the default) or
+``centralised`` (also the other AVs of its platoon: :data:`OTHER_AV_ENTRIES` per other AV)."""
+OTHER_AV_ENTRIES = ("speed / 40 m/s", "gap / 200 m", "leader speed / 40 m/s", "rank offset / slots")
+"""The centralised critic's entries per other AV of the agent's platoon, ordered by rank (front first), the slots
+of absent AVs (a platoon of fewer AVs) at 0; the rank offset is (its rank - the agent's) / the number of slots."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +88,8 @@ class MultiAgentConfig:
     energy_scope: str = "sub_platoon"
     """Vehicles of an agent's energy term: sub_platoon (the AV and the humans behind it up to the next AV) or
     whole_platoon (every follower of its platoon)."""
+    critic: str = "own"
+    """What the augmented value function sees (:data:`CRITICS`): own, or centralised (the other AVs too)."""
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_vehicles <= fast_kernel.PAIRWISE_MAX:
@@ -90,15 +98,39 @@ class MultiAgentConfig:
             raise ValueError(f"av_every must be a non-empty tuple of integers >= 1, got {self.av_every!r}")
         if self.energy_scope not in ENERGY_SCOPES:
             raise ValueError(f"energy_scope must be one of {ENERGY_SCOPES}, got {self.energy_scope!r}")
+        if self.critic not in CRITICS:
+            raise ValueError(f"critic must be one of {CRITICS}, got {self.critic!r}")
+        if self.critic == "centralised" and not self.env.augmented_value:
+            raise ValueError("critic='centralised' adds value-only entries: it needs the augmented value function "
+                             "(env.augmented_value=True)")
 
     def platoons(self) -> tuple[Platoon, ...]:
         """The platoon of each penetration choice, in the order of :attr:`av_every`."""
         return tuple(Platoon.build(self.n_vehicles, av_every=int(k)) for k in self.av_every)
 
+    @property
+    def other_av_slots(self) -> int:
+        """Slots of the centralised critic (:func:`other_av_slots`)."""
+        return other_av_slots(self.n_vehicles, self.av_every, self.critic)
+
+    @property
+    def n_obs(self) -> int:
+        """Entries of an agent's observation: the single-agent environment's, then the centralised critic's
+        (:data:`OTHER_AV_ENTRIES` per slot of :attr:`other_av_slots`)."""
+        return self.env.n_obs + len(OTHER_AV_ENTRIES) * self.other_av_slots
+
     def n_agents(self, n_platoons: int) -> int:
         """Agents (VecEnv rows) of ``n_platoons`` platoons, the same in every episode."""
         check_n_platoons(n_platoons, self)
         return n_platoons // len(self.av_every) * sum(p.n_avs for p in self.platoons())
+
+
+def other_av_slots(n_vehicles: int, av_every: Sequence[int], critic: str) -> int:
+    """Slots of the centralised critic: the most AVs a platoon of ``n_vehicles`` followers with an AV every k of
+    ``av_every`` has, minus the agent; 0 for critic="own"."""
+    if critic != "centralised":
+        return 0
+    return max(Platoon.build(n_vehicles, av_every=int(k)).n_avs for k in av_every) - 1
 
 
 def check_n_platoons(n_platoons: int, config: MultiAgentConfig) -> None:
@@ -144,6 +176,28 @@ def scope_mean(values: np.ndarray, layout: AgentLayout, scope: str) -> np.ndarra
     if scope == "sub_platoon":
         return np.bincount(layout.labels, weights=values.ravel(), minlength=layout.n_agents) / layout.counts
     raise ValueError(f"scope must be one of {ENERGY_SCOPES}, got {scope!r}")
+
+
+def other_av_entries(layout: AgentLayout, v: np.ndarray, gap: np.ndarray, v_lead: np.ndarray, slots: int
+                     ) -> np.ndarray:
+    """The centralised critic's entries (n_agents, len(OTHER_AV_ENTRIES) * slots): for each agent, the other AVs
+    of its platoon in rank order (front first, the agent left out), each :data:`OTHER_AV_ENTRIES` (speed, gap,
+    leader speed, rank offset), scaled and clipped to [-1, 1]; the slots beyond its platoon's AVs at 0. ``v``,
+    ``gap``, ``v_lead``: the AVs' (n_agents,) in the layout's row-major order."""
+    from .observation import GAP_SCALE, SPEED_SCALE
+
+    n = layout.n_agents
+    first = np.searchsorted(layout.rows, layout.rows)  # each agent's platoon's first agent (rows are sorted)
+    rank = np.arange(n) - first  # 0 = the platoon's front AV
+    n_avs = np.bincount(layout.rows)[layout.rows]  # AVs of each agent's platoon
+    k = np.arange(slots)[None, :]
+    other_rank = k + (k >= rank[:, None])  # the ranks of the others, the agent's own skipped
+    present = other_rank < n_avs[:, None]
+    idx = np.where(present, first[:, None] + other_rank, 0)
+    entries = np.stack([v[idx] / SPEED_SCALE, gap[idx] / GAP_SCALE, v_lead[idx] / SPEED_SCALE,
+                        (other_rank - rank[:, None]) / max(slots, 1)], axis=-1)
+    entries = np.where(present[..., None], np.clip(entries, -1.0, 1.0), 0.0)
+    return entries.reshape(n, -1)
 
 
 class MultiAgentPlatoonBatch(EpisodeState):
@@ -244,7 +298,7 @@ class MultiAgentPlatoonBatch(EpisodeState):
         """The observations (n_agents, n_obs), float32: each AV's own (module docstring)."""
         cfg, rows = self.config, self.layout.rows
         v, v_lead, gap, x = self.sim.av_view()
-        obs = np.empty((self.n_agents, cfg.n_obs))
+        obs = np.empty((self.n_agents, self.ma_config.n_obs))
         observe_av(v, v_lead, gap, self.recent[:, -2::-1], self._targets(x), out=obs[:, :N_POLICY_OBS],
                    gap_closing=self.sim.gap_closing)
         if cfg.augmented_value:
@@ -253,6 +307,8 @@ class MultiAgentPlatoonBatch(EpisodeState):
                                self.starts[rows] / self._drive_rows[self.drive_idx[rows]],
                                (x - self.x_start) / np.maximum(self.leader_span, 1.0), self.cum_miles,
                                self.cum_gallons, v_lead, v)
+        if self.ma_config.other_av_slots:
+            obs[:, cfg.n_obs:] = other_av_entries(self.layout, v, gap, v_lead, self.ma_config.other_av_slots)
         return obs.astype(np.float32)
 
     def _repeat(self, cmd: np.ndarray | Callable[[], np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -323,6 +379,6 @@ class MultiAgentVecEnv(BatchVecEnv):
     def __init__(self, n_platoons: int, config: MultiAgentConfig = MultiAgentConfig(), seed: int | None = None,
                  per_env_info: bool = True):
         batch = MultiAgentPlatoonBatch(n_platoons, config, seed)
-        super().__init__(batch, batch.n_agents, config.env, seed, per_env_info)
+        super().__init__(batch, batch.n_agents, config.env, seed, per_env_info, n_obs=config.n_obs)
 
 

@@ -33,6 +33,7 @@ from ..sim.simulator import Simulator
 from . import fast as fast_kernel
 from .acc_action import ACCActuator, action_dim, check_action_type, chooses_gap
 from .env import ACTION_REPEAT
+from .multiagent import OTHER_AV_ENTRIES, other_av_slots
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
 from .sidecars import read_sidecar
 
@@ -303,6 +304,10 @@ class PolicyController(BasePolicyController):
             params = record["parameters"]
             n_obs = n_observations(model.policy.observation_space)
             expected = N_POLICY_OBS + (N_VALUE_ONLY_OBS if params.get("augmented_value", True) else 0)
+            if params.get("agents") == "multi":  # a centralised critic's entries (rl.multiagent)
+                every = [int(k) for k in str(params.get("ma_av_every", "25,10")).split(",")]
+                expected += len(OTHER_AV_ENTRIES) * other_av_slots(int(params.get("ma_n_vehicles", 100)), every,
+                                                                   params.get("ma_critic", "own"))
             if n_obs != expected:
                 raise ValueError(f"{path.with_suffix('.json')}: the sidecar describes a model with {expected} "
                                  f"observations (augmented_value={params.get('augmented_value', True)}), but "

@@ -59,7 +59,7 @@ from ..sim.safety import (
 from . import fast as fast_kernel
 from .checkpoints import TrainingEnv, latest_checkpoint, restore_checkpoint_state, save_checkpoint
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
-from .multiagent import ENERGY_SCOPES, MultiAgentConfig, MultiAgentVecEnv
+from .multiagent import CRITICS, ENERGY_SCOPES, MultiAgentConfig, MultiAgentVecEnv
 from .observation import N_POLICY_OBS
 from .policy import ACTION_MEANS, NET_ARCH, AugmentedValuePolicy, load_ppo, n_observations
 from .progress_log import last_progress_row, trim_progress
@@ -132,6 +132,10 @@ class TrainSettings(EpisodeSettings):
     ma_energy_scope: str = "sub_platoon"
     """agents=multi: the vehicles of an agent's energy term: sub_platoon (the AV and the humans behind it up to
     the next AV) or whole_platoon (its platoon's every follower) (rl.multiagent.ENERGY_SCOPES)."""
+    ma_critic: str = "own"
+    """agents=multi: what the augmented value function sees: own (each agent's own value-only entries) or
+    centralised (also the other AVs of its platoon: speed, gap, leader speed, rank; rl.multiagent.CRITICS). The
+    policy sees neither (no communication)."""
 
     @property
     def n_rows(self) -> int:
@@ -168,7 +172,7 @@ class TrainSettings(EpisodeSettings):
         :attr:`ma_n_vehicles` with the penetrations :attr:`ma_av_every` and the energy scope
         :attr:`ma_energy_scope`."""
         return MultiAgentConfig(env=self.env_config(data_root), n_vehicles=self.ma_n_vehicles,
-                                av_every=self.av_every, energy_scope=self.ma_energy_scope)
+                                av_every=self.av_every, energy_scope=self.ma_energy_scope, critic=self.ma_critic)
 
     def validate(self) -> None:
         """Raise :class:`SettingError` naming the first setting that is out of range, and its flag."""
@@ -234,9 +238,12 @@ class TrainSettings(EpisodeSettings):
             raise SettingError("n_envs", f"with --agents multi is the number of platoons, a multiple of the "
                                          f"{len(every)} penetrations of --ma-av-every {self.ma_av_every} (each on "
                                          f"as many platoons), got {self.n_envs}")
+        if self.ma_critic == "centralised" and not self.augmented_value:
+            raise SettingError("ma_critic", "centralised adds entries only the augmented value function sees: it "
+                                            "needs --augmented-value True")
 
 
-MULTI_AGENT_SETTINGS = ("ma_n_vehicles", "ma_av_every", "ma_energy_scope")
+MULTI_AGENT_SETTINGS = ("ma_n_vehicles", "ma_av_every", "ma_energy_scope", "ma_critic")
 """The settings of agents=multi (:class:`~trafficsmooth.rl.multiagent.MultiAgentConfig`)."""
 
 
@@ -252,7 +259,7 @@ AGENT_MODES = ("single", "multi")
 """The values of :attr:`TrainSettings.agents`."""
 
 SETTING_CHOICES = {**EPISODE_CHOICES, "reward": tuple(REWARD_SETS), "agents": AGENT_MODES,
-                   "ma_energy_scope": ENERGY_SCOPES, "action_mean": ACTION_MEANS}
+                   "ma_energy_scope": ENERGY_SCOPES, "ma_critic": CRITICS, "action_mean": ACTION_MEANS}
 """The allowed values of the enumerated settings (the CLI's ``choices``)."""
 
 class ProgressLogger(BaseCallback):

@@ -83,6 +83,13 @@ FIG_MODEL := $(MODELS_DIR)/planner_seed$(MODEL_SEED)/model.zip
 # `make clean-figures` removes). `make print-VAR` shows one of them; tests/test_makefile.py checks them against
 # figures/ and notebooks/.
 output = $(eval OWN_NOTEBOOKS += $(1))$(eval FIGURE_TARGETS += $(2))$(eval GENERATED_STEMS += $(3))
+# $(call grid_output,...): the same for a notebook whose models come from a grid file at paper scale
+# (grids/acc.toml, grids/multiagent.toml) beside the planner models: an ITERATIONS variant, whose planner models are
+# its own, leaves its target out of `make figures` (it would compare models of two training lengths, and the grid's
+# are not in models/variants/), and says so on stderr.
+grid_output = $(eval OWN_NOTEBOOKS += $(1))$(eval GENERATED_STEMS += $(3))$(if $(MODEL_VARIANT),$(warning \
+  $(1) left out of the variant $(MODEL_VARIANT): its models are grid models at paper scale),$(eval \
+  FIGURE_TARGETS += $(2)))
 ALL_NOTEBOOKS := $(basename $(notdir $(wildcard $(NB)/*.ipynb)))
 SMOKE_ORDER := $(filter $(ALL_NOTEBOOKS),train lane_change_calibration) \
                $(filter-out train lane_change_calibration planner_ablation eval_drive_choice,$(ALL_NOTEBOOKS))
@@ -204,9 +211,17 @@ $(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipyn
 # ---- beyond the paper: a policy that drives through adaptive cruise control (issue 22) -------------------------
 # Its set-speed models are trained by grids/acc.toml (python -m trafficsmooth.grid train grids/acc.toml), not by make.
 ACC_MODELS := $(wildcard models/acc/*/seed*/model.zip models/acc_set_speed_seed*/model.zip)
-$(call output,acc_controller,$(FIG)/acc_table1.csv,acc_table1 acc_runs acc_shares acc_per_av acc_set_speed_trace acc_smoothing_per_av acc_set_speed_drive6)
+$(call grid_output,acc_controller,$(FIG)/acc_table1.csv,acc_table1 acc_runs acc_shares acc_per_av acc_set_speed_trace acc_smoothing_per_av acc_set_speed_drive6)
 $(FIG)/acc_table1.csv: $(PLANNER_MODELS) $(ACC_MODELS) $(NB)/acc_controller.ipynb $(call nb_lib,acc_controller) | $(STAMP)
 	$(call run_nb,acc_controller,acc_controller,-p accel_seeds "$(SEEDS)")
+
+# ---- beyond the paper: many AVs trained together (issue 23) -----------------------------------------------------
+# Its multi-agent models are trained by grids/multiagent.toml (python -m trafficsmooth.grid train grids/multiagent.toml),
+# not by make.
+MULTIAGENT_MODELS := $(wildcard models/multiagent/*/seed*/model.zip)
+$(call grid_output,multiagent,$(FIG)/multiagent_table1.csv,multiagent_table1 multiagent_runs multiagent_shares multiagent_per_av multiagent_penetration multiagent_smoothing_per_av)
+$(FIG)/multiagent_table1.csv: $(PLANNER_MODELS) $(MULTIAGENT_MODELS) $(NB)/multiagent.ipynb $(call nb_lib,multiagent) | $(STAMP)
+	$(call run_nb,multiagent,multiagent,-p single_seeds "$(SEEDS)")
 
 # ---- SUMO as a referee: one lane and a 3-lane highway -------------------------------------------------------
 # The tables it draws (figures/sumo_crosscheck*, figures/sumo_multilane*) take more than an hour on 2 cores: they are

@@ -67,11 +67,15 @@ EXPECTED: dict[str, list[str]] = {
     "acc_controller": _files("acc_table1", TAB) + _files("acc_runs", TAB) + _files("acc_shares", TAB)
     + _files("acc_per_av", TAB) + _files("acc_set_speed_trace", TAB) + _files("acc_table1_dots", FIG)
     + _files("acc_smoothing_per_av", FIG) + _files("acc_set_speed_drive6", FIG),
+    "multiagent": _files("multiagent_table1", TAB) + _files("multiagent_runs", TAB) + _files("multiagent_shares", TAB)
+    + _files("multiagent_per_av", TAB) + _files("multiagent_per_av_trend", TAB) + _files("multiagent_penetration", TAB)
+    + _files("multiagent_penetration_runs", TAB) + _files("multiagent_table1_dots", FIG)
+    + _files("multiagent_smoothing_per_av", FIG) + _files("multiagent_penetration", FIG),
     "lane_change_seeds": _files("lane_change_seeds", FIG) + _files("lane_change_seeds", TAB)
     + _files("lane_change_seeds_runs", TAB) + _files("table1_lc_percentiles", TAB),
 }
-USES_MODELS = {"train", "acc_controller", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap", "table1_mpg",
-               "smoothing",
+USES_MODELS = {"train", "acc_controller", "multiagent", "fig2_av_speeds", "fig4_time_space", "fig5_av_gap",
+               "table1_mpg", "smoothing",
                "classic_controllers", "penetration_sweep", "gap_threshold_sweep", "generalisation",
                "lane_change_seeds", "planner_ablation", "sumo_validation", "eval_drive_choice"}
 

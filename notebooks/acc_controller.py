@@ -52,7 +52,7 @@ lane_changes = [None, "paper"]  # Table I's columns: without and with lane chang
 set_speed_models = "acc/set_speed_planner/seed{seed}"  # folder of each set-speed policy under models_dir
 set_speed_seeds = [0, 1, 2]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
 tanh_models = "acc/set_speed_planner_tanh/seed{seed}"  # the set-speed policy with a tanh-squashed mean
-tanh_seeds = []  # its seeds; empty: leave it out
+tanh_seeds = [0]  # its seeds; empty: leave it out
 gap_models = "acc/set_speed_planner_gap/seed{seed}"  # the gap-setting variant's folders
 gap_seeds = [0, 1]  # its seeds; empty: leave the variant out
 own_models = "acc_set_speed_seed{seed}"  # the first set-speed policy, around the AV's own speed
@@ -136,15 +136,16 @@ display(shares.round(3))
 # changes), against the acceleration policy on drives 5-6 at 4 %, and the failsafe's share of AV samples.
 
 # %%
-for lc in lane_changes:
-    name = "none" if lc is None else lc
-    for rival in ("acc_limit", "acc_planner"):
-        d = ac.beats(table, "rl_set_speed", rival, [i for i in RUN.drives if i >= 2], name)
-        print(f"set-speed policy vs {rival} ({name} lane changes): ahead in {int(d['beats'].sum())} of {len(d)} "
-              f"cells, by {d['difference_pp'].min():+.2f} to {d['difference_pp'].max():+.2f} pp")
-d = ac.beats(table, "rl_set_speed", "rl_accel", [i for i in RUN.drives if i >= 5], "none")
-print("set-speed minus acceleration policy, drives 5-6 without lane changes (pp):",
-      d.round(2).to_dict("records"))
+for policy in [p for p in ("rl_set_speed", "rl_set_speed_tanh") if p in MODELS]:
+    for lc in lane_changes:
+        name = "none" if lc is None else lc
+        for rival in ("acc_limit", "acc_planner"):
+            d = ac.beats(table, policy, rival, [i for i in RUN.drives if i >= 2], name)
+            print(f"{policy} vs {rival} ({name} lane changes): ahead in {int(d['beats'].sum())} of {len(d)} "
+                  f"cells, by {d['difference_pp'].min():+.2f} to {d['difference_pp'].max():+.2f} pp")
+    d = ac.beats(table, policy, "rl_accel", [i for i in RUN.drives if i >= 5], "none")
+    print(f"{policy} minus the acceleration policy, drives 5-6 without lane changes (pp):",
+          d.round(2).to_dict("records"))
 print("collisions by controller:", runs.groupby("controller")["collisions"].sum().to_dict())
 
 # %% [markdown]

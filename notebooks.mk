@@ -211,7 +211,7 @@ $(FIG)/classic_controllers.png: $(PLANNER_MODELS) $(NB)/classic_controllers.ipyn
 # ---- beyond the paper: a policy that drives through adaptive cruise control (issue 22) -------------------------
 # Its set-speed models are trained by grids/acc.toml (python -m trafficsmooth.grid train grids/acc.toml), not by make.
 ACC_MODELS := $(wildcard models/acc/*/seed*/model.zip models/acc_set_speed_seed*/model.zip)
-$(call grid_output,acc_controller,$(FIG)/acc_table1.csv,acc_table1 acc_runs acc_shares acc_per_av acc_set_speed_trace acc_smoothing_per_av acc_set_speed_drive6)
+$(call grid_output,acc_controller,$(FIG)/acc_table1.csv,acc_table1 acc_runs acc_shares acc_per_av acc_set_speed_trace acc_action_summary acc_smoothing_per_av acc_set_speed_drive6)
 $(FIG)/acc_table1.csv: $(PLANNER_MODELS) $(ACC_MODELS) $(NB)/acc_controller.ipynb $(call nb_lib,acc_controller) | $(STAMP)
 	$(call run_nb,acc_controller,acc_controller,-p accel_seeds "$(SEEDS)")
 

@@ -22,8 +22,9 @@
 # turns it into an acceleration at every 0.1 s step; the AV wrappers (gap closing, TTC failsafe) stay the last
 # layer. The set-speed policy sets it around the speed planner's target (`--action acc_set_speed_planner`, 1.1 s
 # gap setting); a second version of it squashes its Gaussian mean into (-1, 1) by a tanh (`--action-mean tanh`:
-# the first one's mean sat beyond the action's range on most observations, so it drove bang-bang set speeds); its
-# variant chooses the gap setting too (`acc_set_speed_planner_gap`); the first policy, around
+# the first one's mean sat beyond the action's range on most observations, so it drove bang-bang set speeds), and a
+# third widens the set speed's span from +-5 to +-10 m/s around the target (`--acc-set-speed-span 10`, tanh mean: the
+# tanh policy's mean sat at the +5 m/s end); its variant chooses the gap setting too (`acc_set_speed_planner_gap`); the first policy, around
 # the AV's own speed (`acc_set_speed`), is shown beside them. They are compared on every cell of Table I
 # (200 vehicles, whole drives, the paper's MPG definition, Table I's start state and lane-change seed) with
 # the ACC alone (as sold: at the 35 m/s set speed, and at the planner's target), the FollowerStopper and the
@@ -32,7 +33,8 @@
 # Outputs: `acc_table1` (one row per cell and controller: `index, penetration_pct, lane_changes, controller,
 # mean_pct, std_pct, n_seeds, throughput_change_pct`), `acc_runs` (every run), `acc_shares` (how often the
 # failsafe and the gap closing act, collisions), `acc_per_av` (Fig. 2's smoothing per AV on drive 6 at 4 %),
-# `acc_set_speed_trace`, and the figures `acc_table1_dots`, `acc_smoothing_per_av` and `acc_set_speed_drive6`.
+# `acc_set_speed_trace`, `acc_action_summary` (where each set-speed policy's mean action lies on training episodes),
+# and the figures `acc_table1_dots`, `acc_smoothing_per_av` and `acc_set_speed_drive6`.
 #
 # Run it from the repository root with `make figures`, or alone with
 # `.venv/bin/python -m papermill -k python3 notebooks/acc_controller.ipynb output/notebooks/acc_controller.ipynb`
@@ -53,6 +55,9 @@ set_speed_models = "acc/set_speed_planner/seed{seed}"  # folder of each set-spee
 set_speed_seeds = [0, 1, 2]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
 tanh_models = "acc/set_speed_planner_tanh/seed{seed}"  # the set-speed policy with a tanh-squashed mean
 tanh_seeds = [0]  # its seeds; empty: leave it out
+wide_models = "acc/set_speed_planner_wide/seed{seed}"  # the tanh-mean policy with a +-10 m/s set-speed span
+wide_seeds = [0]  # its seeds; empty: leave it out
+wide_span = 10.0  # its set-speed span (m/s), which its sidecar must record
 gap_models = "acc/set_speed_planner_gap/seed{seed}"  # the gap-setting variant's folders
 gap_seeds = [0, 1]  # its seeds; empty: leave the variant out
 own_models = "acc_set_speed_seed{seed}"  # the first set-speed policy, around the AV's own speed
@@ -76,6 +81,9 @@ NB = start("acc_controller", globals(), {
     "set_speed_seeds": spec.integers(0),
     "tanh_models": spec.text(),
     "tanh_seeds": spec.integers(0, allow_empty=True),
+    "wide_models": spec.text(),
+    "wide_seeds": spec.integers(0, allow_empty=True),
+    "wide_span": spec.number(0.1, 35.76),
     "gap_models": spec.text(),
     "gap_seeds": spec.integers(0, allow_empty=True),
     "own_models": spec.text(),
@@ -87,6 +95,7 @@ NB = start("acc_controller", globals(), {
 
 # %%
 import matplotlib.pyplot as plt
+import pandas as pd
 from IPython.display import display
 
 from trafficsmooth.common import outputs
@@ -108,6 +117,8 @@ MODELS = {
                                       "acc_set_speed_planner", NB.smoke, NB.data_root),
     "rl_set_speed_tanh": get_action_models(NB.models_dir, tanh_models, _seeds(tanh_seeds), "acc_set_speed_planner",
                                            NB.smoke, NB.data_root, action_mean="tanh"),
+    "rl_set_speed_wide": get_action_models(NB.models_dir, wide_models, _seeds(wide_seeds), "acc_set_speed_planner",
+                                           NB.smoke, NB.data_root, action_mean="tanh", span=wide_span),
     "rl_set_speed_gap": get_action_models(NB.models_dir, gap_models, _seeds(gap_seeds), "acc_set_speed_planner_gap",
                                           NB.smoke, NB.data_root),
     "rl_set_speed_own": get_action_models(NB.models_dir, own_models, _seeds(own_seeds), "acc_set_speed", NB.smoke,
@@ -136,7 +147,7 @@ display(shares.round(3))
 # changes), against the acceleration policy on drives 5-6 at 4 %, and the failsafe's share of AV samples.
 
 # %%
-for policy in [p for p in ("rl_set_speed", "rl_set_speed_tanh") if p in MODELS]:
+for policy in [p for p in ("rl_set_speed", "rl_set_speed_tanh", "rl_set_speed_wide") if p in MODELS]:
     for lc in lane_changes:
         name = "none" if lc is None else lc
         for rival in ("acc_limit", "acc_planner"):
@@ -210,3 +221,17 @@ plt.show()
 print(f"mean |set speed - speed| {abs(trace.set_speed_m_s - trace.speed_m_s).mean():.2f} m/s; "
       f"set speed above the planner's target on {100 * (trace.set_speed_m_s > trace.acc_set_speed_m_s).mean():.0f} %"
       " of steps")
+
+# %% [markdown]
+# ## Where the policies' mean action lies
+#
+# Each set-speed policy (every seed) on fresh training episodes (its own training settings, chunks drawn with seed 7,
+# its deterministic actions driving): the share of decisions whose mean set-speed action u is beyond [-1, 1] (cut by
+# the action's clip), at the top or bottom end (|u| > 0.95), and the mean set-speed offset from the planner's target.
+# A policy at one end on most decisions is bound by its span.
+
+# %%
+summary = pd.DataFrame([{"controller": name, "model_seed": seed, **ac.action_summary(path, data_root=NB.data_root)}
+                        for name, paths in MODELS.items() if name != "rl_accel" for seed, path in paths.items()])
+outputs.save_table(summary, out_dir / "acc_action_summary", REC)
+display(summary.round(3))

@@ -37,6 +37,34 @@ def test_set_speeds_are_the_speed_plus_the_span_times_the_action():
         ACCActuator(1.0)
 
 
+def test_the_span_setting_scales_the_set_speed_change_and_refuses_values_outside_its_range():
+    """acc_set_speed_span = 12 m/s: u = 0.5 sets target + 6, u = -1 target - 12 (hand-computed), where the
+    default 5 m/s sets target + 2.5; 0, negative, NaN and above the 35.76 m/s cap are refused, naming the setting."""
+    target, v = np.array([28.0, 30.0, 20.0]), np.array([25.0, 25.0, 25.0])
+    wide = ACCActuator(1.1, action="acc_set_speed_planner", span=12.0)
+    wide.reset(v, np.array([50.0, 50.0, 50.0]))
+    assert list(wide.decide(np.array([0.5, -1.0, 2.0]), v, target)) == [34.0, 18.0, 32.0]  # u clipped to 1
+    default = ACCActuator(1.1, action="acc_set_speed_planner")
+    default.reset(v, np.array([50.0, 50.0, 50.0]))
+    assert default.span == SET_SPEED_SPAN == 5.0
+    assert list(default.decide(np.array([0.5, -1.0, 2.0]), v, target)) == [30.5, 25.0, 25.0]
+    for bad in (0.0, -1.0, float("nan"), 40.0):
+        with pytest.raises(ValueError, match="acc_set_speed_span must be in"):
+            ACCActuator(1.1, span=bad)
+        with pytest.raises(ValueError, match="acc_set_speed_span"):
+            EnvConfig(action="acc_set_speed_planner", acc_set_speed_span=bad)
+
+
+def test_the_span_setting_is_refused_under_the_acceleration_action():
+    from trafficsmooth.rl.train import SettingError, TrainSettings
+
+    with pytest.raises(SettingError, match="acc_set_speed_span"):
+        TrainSettings(acc_set_speed_span=8.0).validate()
+    with pytest.raises(SettingError, match="acc_set_speed_span"):
+        TrainSettings(action="acc_set_speed_planner", acc_set_speed_span=0.0).validate()
+    TrainSettings(action="acc_set_speed_planner", acc_set_speed_span=8.0).validate()
+
+
 def test_the_env_offers_the_set_speed_action_and_refuses_bad_settings():
     env = TrafficSmoothingVecEnv(2, EnvConfig(action="acc_set_speed", speed_planner=False, horizon=5), seed=0)
     assert (env.action_space.low[0], env.action_space.high[0]) == (-1.0, 1.0)
@@ -113,6 +141,48 @@ def test_an_exported_set_speed_policy_runs_through_the_same_acc(tmp_path):
     a = compare(drive, 20, 10, PolicyController.load(model), n_steps=500)
     b = compare(drive, 20, 10, onnx, n_steps=500)
     assert b["system_mpg"] == pytest.approx(a["system_mpg"], rel=1e-6)
+
+
+def test_a_policy_trained_with_a_wider_span_keeps_it_in_evaluation_and_in_its_export(tmp_path):
+    """acc_set_speed_span = 9 m/s: the sidecar records it, the SB3 controller and the ONNX one (from the export's
+    metadata) set their set speeds with it, alike."""
+    from trafficsmooth.data.drives import eval_drive, load_drive
+    from trafficsmooth.evaluation.evaluate import compare
+    from trafficsmooth.rl.export import OnnxController, export_onnx, read_metadata
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.rl.sidecars import read_sidecar
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed_planner",
+                                acc_set_speed_span=9.0, seed=4), tmp_path / "m")
+    assert read_sidecar(model)["parameters"]["acc_set_speed_span"] == 9.0
+    controller = PolicyController.load(model)
+    assert controller.acc_set_speed_span == 9.0
+    meta = read_metadata(export_onnx(model, tmp_path / "policy.onnx"))
+    assert meta["action"]["span_m_s"] == 9.0
+    onnx = OnnxController(tmp_path / "policy.onnx")
+    assert onnx.acc_set_speed_span == 9.0
+    drive = load_drive(eval_drive(5))
+    a = compare(drive, 20, 10, controller, n_steps=300)
+    b = compare(drive, 20, 10, onnx, n_steps=300)
+    assert controller.acc is not None and onnx.acc is not None and controller.acc.span == onnx.acc.span == 9.0
+    assert b["system_mpg"] == pytest.approx(a["system_mpg"], rel=1e-6)
+    np.testing.assert_allclose(onnx.acc.set_speed, controller.acc.set_speed, rtol=1e-5)
+
+
+def test_a_model_whose_sidecar_names_no_span_loads_with_the_default(tmp_path):
+    import json
+
+    from trafficsmooth.rl.policy import PolicyController
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed_planner",
+                                seed=5), tmp_path / "m")
+    sidecar = model.with_suffix(".json")
+    record = json.loads(sidecar.read_text())
+    del record["parameters"]["acc_set_speed_span"]  # a sidecar written before the setting existed
+    sidecar.write_text(json.dumps(record))
+    assert PolicyController.load(model).acc_set_speed_span == SET_SPEED_SPAN
 
 
 def test_switching_the_action_back_to_acceleration_drops_the_acc_at_the_next_reset():

@@ -60,3 +60,68 @@ def test_controller_specs_follow_the_display_order_and_refuse_unknown_names():
         ac.controller_specs({"acc_limit": {0: "a.zip"}})
     with pytest.raises(ValueError, match="unknown controller 'ppo'"):
         ac.controller_specs({}, fixed=("ppo",))
+
+
+@pytest.mark.parametrize(("bias", "span", "beyond", "top", "offset"), [(3.0, 10.0, 100.0, 100.0, 10.0),
+                                                                       (-0.5, 5.0, 0.0, 0.0, -2.5)])
+def test_the_action_summary_says_where_the_mean_action_lies(tmp_path, bias, span, beyond, top, offset):
+    """A set-speed policy whose head gives u = bias on every observation (weights zeroed): beyond [-1, 1] and at the
+    top end on all decisions for u = 3, on none for u = -0.5; the mean offset is span x clip(u, -1, 1) (hand-computed:
+    +10 and -2.5 m/s); the gap-setting shares only for a policy that chooses the gap."""
+    import torch as th
+
+    from trafficsmooth.rl.policy import load_ppo
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed_planner",
+                                acc_set_speed_span=span, seed=0, horizon=5), tmp_path / "m")
+    ppo = load_ppo(model)
+    with th.no_grad():
+        ppo.policy.action_net.weight.zero_()
+        ppo.policy.action_net.bias.fill_(bias)
+    ppo.save(tmp_path / "edited.zip")
+    (tmp_path / "edited.json").write_text((tmp_path / "m" / "model.json").read_text())
+    summary = ac.action_summary(tmp_path / "edited.zip", episodes=2, n_envs=3)
+    assert summary["decisions"] == 2 * 5 * 3
+    assert summary["beyond_range_pct"] == beyond and summary["near_top_pct"] == top
+    assert summary["near_bottom_pct"] == 0.0 and summary["mean_u"] == pytest.approx(bias)
+    assert summary["offset_m_s"] == pytest.approx(offset) and summary["span_m_s"] == span
+    assert not any(k.startswith("gap_") for k in summary)
+
+
+def test_the_action_summary_refuses_an_acceleration_policy(tmp_path):
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, seed=0, horizon=5), tmp_path / "m")
+    with pytest.raises(ValueError, match="needs a set-speed policy"):
+        ac.action_summary(model)
+
+
+def test_the_action_summary_counts_the_gap_settings_of_a_gap_choosing_policy(tmp_path):
+    import torch as th
+
+    from trafficsmooth.rl.policy import load_ppo
+    from trafficsmooth.rl.train import TrainSettings, train
+
+    model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, horizon=5, seed=0,
+                                action="acc_set_speed_planner_gap"), tmp_path / "m")
+    ppo = load_ppo(model)
+    with th.no_grad():
+        ppo.policy.action_net.weight.zero_()
+        ppo.policy.action_net.bias.copy_(th.tensor([0.2, 0.0]))  # u_gap = 0: the middle setting, 1.6 s
+    ppo.save(tmp_path / "edited.zip")
+    (tmp_path / "edited.json").write_text((tmp_path / "m" / "model.json").read_text())
+    summary = ac.action_summary(tmp_path / "edited.zip", episodes=1, n_envs=2)
+    assert (summary["gap_1.1s_pct"], summary["gap_1.6s_pct"], summary["gap_2.2s_pct"]) == (0.0, 100.0, 0.0)
+    assert summary["offset_m_s"] == pytest.approx(1.0)  # 5 m/s x 0.2
+
+
+def test_the_notebook_finds_a_set_speed_policy_by_its_span():
+    from trafficsmooth.common.paths import MODELS_DIR
+    from trafficsmooth.notebook.registry import get_action_models
+
+    pattern = "acc/set_speed_planner_tanh/seed{seed}"
+    found = get_action_models(MODELS_DIR, pattern, [0], "acc_set_speed_planner", action_mean="tanh")
+    assert found[0] == MODELS_DIR / "acc/set_speed_planner_tanh/seed0/model.zip"
+    with pytest.raises(ValueError, match=r"acc_set_speed_span=5\.0, not 10\.0"):
+        get_action_models(MODELS_DIR, pattern, [0], "acc_set_speed_planner", action_mean="tanh", span=10.0)

@@ -65,7 +65,8 @@ EXPECTED: dict[str, list[str]] = {
     + _files("generalisation_weakest", TAB),
     "speed_planner": _files("speed_planner_drives", FIG) + _files("synthetic_vs_real_inrix", FIG),
     "acc_controller": _files("acc_table1", TAB) + _files("acc_runs", TAB) + _files("acc_shares", TAB)
-    + _files("acc_per_av", TAB) + _files("acc_set_speed_trace", TAB) + _files("acc_table1_dots", FIG)
+    + _files("acc_per_av", TAB) + _files("acc_set_speed_trace", TAB) + _files("acc_action_summary", TAB)
+    + _files("acc_table1_dots", FIG)
     + _files("acc_smoothing_per_av", FIG) + _files("acc_set_speed_drive6", FIG),
     "multiagent": _files("multiagent_table1", TAB) + _files("multiagent_runs", TAB) + _files("multiagent_shares", TAB)
     + _files("multiagent_per_av", TAB) + _files("multiagent_per_av_trend", TAB) + _files("multiagent_penetration", TAB)

@@ -54,6 +54,7 @@ set_speed_planner_gap/seed0          0  models/acc/set_speed_planner_gap/seed0
 set_speed_planner_gap/seed1          1  models/acc/set_speed_planner_gap/seed1
 set_speed_planner_tanh/seed0         0  models/acc/set_speed_planner_tanh/seed0
 set_speed_planner_tanh/seed1         1  models/acc/set_speed_planner_tanh/seed1
+set_speed_planner_wide/seed0         0  models/acc/set_speed_planner_wide/seed0
 set_speed_planner/seed2              2  models/acc/set_speed_planner/seed2
 set_speed_planner/seed3              3  models/acc/set_speed_planner/seed3
 set_speed_planner_gap/seed2          2  models/acc/set_speed_planner_gap/seed2
@@ -115,6 +116,10 @@ EXPECTED_CONFIGS = {
         "set_speed_planner_gap": ({"action": "acc_set_speed_planner_gap"},) * 2,
         "set_speed_planner_tanh": ({"action": "acc_set_speed_planner", "acc_time_gap": 1.1, "action_mean": "tanh"},
                                    {"action": "acc_set_speed_planner", "action_mean": "tanh"}),
+        "set_speed_planner_wide": ({"action": "acc_set_speed_planner", "acc_time_gap": 1.1, "action_mean": "tanh",
+                                    "acc_set_speed_span": 10.0},
+                                   {"action": "acc_set_speed_planner", "action_mean": "tanh",
+                                    "acc_set_speed_span": 10.0}),
     },
     "grids/gap_threshold.toml": {
         "g60_tau3": ({"gap_closing_min": 60.0, "gap_closing_time": 3.0},) * 2,

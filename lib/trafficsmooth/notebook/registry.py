@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..common.paths import MODELS_DIR
+from ..rl.acc_action import SET_SPEED_SPAN
 from ..rl.sidecars import read_sidecar
 from ..rl.train import TrainSettings, train_or_load
 
@@ -96,14 +97,16 @@ def get_trained_models(models_dir: str | os.PathLike, pattern: str, seeds: Seque
 
 
 def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequence[int], action: str,
-                      smoke: bool = False, data_root: str | None = None, action_mean: str = "linear"
-                      ) -> dict[int, Path]:
+                      smoke: bool = False, data_root: str | None = None, action_mean: str = "linear",
+                      span: float = SET_SPEED_SPAN) -> dict[int, Path]:
     """:func:`get_trained_models` of a policy of ACC action type ``action``
-    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`) and Gaussian mean ``action_mean``
-    (:data:`trafficsmooth.rl.policy.ACTION_MEANS`), e.g. in ``acc/set_speed_planner/seed{seed}`` (a folder of
-    ``grids/acc.toml``)."""
-    return get_trained_models(models_dir, pattern, seeds, {"action": action, "action_mean": action_mean},
-                              "grids/acc.toml", smoke, data_root)
+    (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`), Gaussian mean ``action_mean``
+    (:data:`trafficsmooth.rl.policy.ACTION_MEANS`) and set-speed span ``span`` (m/s, the setting
+    ``acc_set_speed_span``), e.g. in ``acc/set_speed_planner/seed{seed}`` (a folder of ``grids/acc.toml``)."""
+    settings: dict[str, Any] = {"action": action, "action_mean": action_mean}
+    if span != SET_SPEED_SPAN:
+        settings["acc_set_speed_span"] = float(span)
+    return get_trained_models(models_dir, pattern, seeds, settings, "grids/acc.toml", smoke, data_root)
 
 
 def multiagent_smoke_settings(energy_scope: str, **settings: Any) -> dict[str, Any]:

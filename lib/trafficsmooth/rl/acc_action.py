@@ -5,11 +5,12 @@ Action types (:data:`ACTION_TYPES`), a training setting (``action``) recorded in
 
 * ``accel`` - the paper's: the action is the AV's acceleration (m/s^2), held for ``action_repeat`` steps.
 * ``acc_set_speed`` - the action u in [-1, 1] (continuous) sets the ACC's set speed to
-  ``clip(v + SET_SPEED_SPAN u, 0, MAX_SET_SPEED)`` where v is the AV's speed when it decides, so that u = 0 means
+  ``clip(v + span u, 0, MAX_SET_SPEED)`` (``span``: the setting ``acc_set_speed_span``, :data:`SET_SPEED_SPAN` =
+  5 m/s by default) where v is the AV's speed when it decides, so that u = 0 means
   "hold the current speed" (what a driver's resume button does) and PPO's first, untrained actions sit near the
   traffic's speed. The set speed is held for ``action_repeat`` steps (1 s); the gap setting is ``acc_time_gap``.
 * ``acc_set_speed_planner`` - as ``acc_set_speed``, but around the speed planner's target at the AV (the first
-  planner entry of the observation, unscaled): set speed = ``clip(target + SET_SPEED_SPAN u, 0, MAX_SET_SPEED)``.
+  planner entry of the observation, unscaled): set speed = ``clip(target + span u, 0, MAX_SET_SPEED)``.
   u = 0 means "drive at the planner's speed", which the set-speed action around v cannot say (there u = 0 leaves
   the ACC's gap law in charge at the AV's own speed, and a set speed near it never takes over from the gap law);
   the ACC's gap law still keeps the gap, so the policy only has to learn the deviations from the plan. Without
@@ -45,9 +46,19 @@ ACTION_DIMS = {"accel": 1, "acc_set_speed": 1, "acc_set_speed_planner": 1, "acc_
                "acc_set_speed_planner_gap": 2}
 """Entries of one AV's action under each action type."""
 SET_SPEED_SPAN = 5.0
-"""Set-speed change (m/s) from the base speed (the AV's own, or the planner's target) at u = -1 and +1."""
+"""Set-speed change (m/s) from the base speed (the AV's own, or the planner's target) at u = -1 and +1: the
+default of the setting ``acc_set_speed_span`` (and the span of every model whose sidecar names none)."""
 GAP_THIRDS = (-1.0 / 3.0, 1.0 / 3.0)
 """Bounds of u_gap between the gap settings under ``acc_set_speed_gap`` (:func:`gap_setting`)."""
+
+
+def check_span(span: float, name: str = "acc_set_speed_span") -> float:
+    """``span`` (m/s) as a float, or ValueError naming ``name``: the set-speed span must be in (0, MAX_SET_SPEED]."""
+    value = float(span)
+    if not 0.0 < value <= MAX_SET_SPEED:  # also refuses NaN
+        raise ValueError(f"{name} must be in (0, {MAX_SET_SPEED}] m/s (the set speed's change at u = +-1), "
+                         f"got {span!r}")
+    return value
 
 
 def check_action_type(action: str) -> str:
@@ -114,13 +125,15 @@ class ACCActuator:
             (under ``acc_set_speed_gap``, the setting until the first decision).
         params: the ACC's gains and thresholds.
         action: the ACC action type (:data:`ACTION_TYPES` but ``accel``).
+        span: the set speed's change (m/s) from its base at u = -1 and +1 (the setting ``acc_set_speed_span``).
         fast: run the ACC step in the numba kernel :func:`trafficsmooth.rl.fast.acc_accel` (the same floats as the
             numpy reference :func:`trafficsmooth.controllers.acc.acc_accel`, about 50 times faster on 100 AVs).
     """
 
     def __init__(self, time_gap: float, params: ACCParams = ACC_PARAMS, action: str = "acc_set_speed",
-                 fast: bool = False):
+                 fast: bool = False, span: float = SET_SPEED_SPAN):
         check_time_gap(time_gap, "acc_time_gap")
+        self.span = check_span(span)
         if check_action_type(action) == "accel":
             raise ValueError(f"ACCActuator: action must be an ACC action type {ACTION_TYPES[1:]}, got 'accel'")
         self.action = action
@@ -157,7 +170,7 @@ class ACCActuator:
             base = np.asarray(target, dtype=float)
         else:
             base = np.asarray(v, dtype=float)
-        self.set_speed = np.clip(base + SET_SPEED_SPAN * np.clip(u, -1.0, 1.0), 0.0, MAX_SET_SPEED)
+        self.set_speed = np.clip(base + self.span * np.clip(u, -1.0, 1.0), 0.0, MAX_SET_SPEED)
         return self.set_speed
 
     def accel(self, v: np.ndarray, v_lead: np.ndarray, gap: np.ndarray) -> np.ndarray:

@@ -46,7 +46,16 @@ from ..sim.safety import (
 )
 from ..sim.simulator import SPAWN_RULES, VEHICLE_LENGTH, LeaderSchedule, Platoon, Simulator
 from . import fast as fast_kernel
-from .acc_action import ACTION_TYPES, ACCActuator, action_dim, around_planner, batch_actions, check_action_type
+from .acc_action import (
+    ACTION_TYPES,
+    SET_SPEED_SPAN,
+    ACCActuator,
+    action_dim,
+    around_planner,
+    batch_actions,
+    check_action_type,
+    check_span,
+)
 from .observation import (
     HISTORY,
     N_POLICY_OBS,
@@ -103,6 +112,9 @@ class EpisodeSettings:
     acc_time_gap: float = TIME_GAP_SETTINGS[0]
     """The ACC's gap setting (s) under action=acc_set_speed and acc_set_speed_planner: one of
     controllers.acc.TIME_GAP_SETTINGS (the gap-choosing actions choose their own)."""
+    acc_set_speed_span: float = SET_SPEED_SPAN
+    """Under the ACC actions: the set speed's change (m/s) from its base (the AV's speed or the planner's target) at
+    u = -1 and +1, in (0, 35.76] (rl.acc_action.SET_SPEED_SPAN, 5 m/s, by default)."""
     human_accel: str = "none"
     """Bounds of every follower's acceleration, applied after the safe-speed bound: none (the paper's, the default),
     authors ([-4, 1.5] m/s^2, the authors' simulator) or LOWER,UPPER in m/s^2 (sim.safety.human_accel_bounds)."""
@@ -131,6 +143,7 @@ class EnvConfig(EpisodeSettings):
             raise ValueError(f"spawn must be one of {SPAWN_RULES}, got {self.spawn!r}")
         check_action_type(self.action)
         check_time_gap(self.acc_time_gap, "acc_time_gap")
+        check_span(self.acc_set_speed_span)
         human_accel_bounds(self.human_accel)
 
     @property
@@ -218,6 +231,8 @@ class PlatoonBatch(EpisodeState):
             self._constants = np.r_[self._constants, fast_kernel.constants_array()[self._constants.size:]]
         if self.acc is not None and "action" not in vars(self.acc):  # an actuator of before the other ACC actions
             self.acc.action = "acc_set_speed"
+        if self.acc is not None and "span" not in vars(self.acc):  # an actuator of before acc_set_speed_span
+            self.acc.span = SET_SPEED_SPAN
         if self.sim is not None and "human_safe_speed" not in vars(self.sim):
             self.sim.human_safe_speed = True
         if self.sim is not None and "human_accel" not in vars(self.sim):  # before the followers' bounds existed
@@ -263,7 +278,8 @@ class PlatoonBatch(EpisodeState):
         self.acc = None
         if self.config.action != "accel":
             v, _, gap, _ = self._av_state()
-            self.acc = ACCActuator(self.config.acc_time_gap, action=self.config.action, fast=self.fast)
+            self.acc = ACCActuator(self.config.acc_time_gap, action=self.config.action, fast=self.fast,
+                                   span=self.config.acc_set_speed_span)
             self.acc.reset(v, gap)
         return self.observe()
 

@@ -118,7 +118,7 @@ def action_metadata(controller: BasePolicyController) -> dict:
             if around_planner(action) else "v the AV's speed when it decides")
     meta = dict(entry=f"ACC set-speed action u (mean of the policy): set speed = clip(base + span u, 0, "
                       f"max_set_speed) with base {base}, held for action_repeat steps",
-                unit="1", shape=[action_dim(action)], clip=[-1.0, 1.0], span_m_s=SET_SPEED_SPAN,
+                unit="1", shape=[action_dim(action)], clip=[-1.0, 1.0], span_m_s=controller.acc_set_speed_span,
                 max_set_speed_m_s=MAX_SET_SPEED,
                 acc_model="Xiao, Wang & van Arem 2017 (TRR 2623), trafficsmooth.controllers.acc",
                 acc_time_gap_s=controller.acc_time_gap, acc_parameters=asdict(ACC_PARAMS),
@@ -173,7 +173,8 @@ class OnnxController(BasePolicyController):
             data_root=data_root,
             gap_closing=metadata_gap_closing(meta) if gap_closing is None else gap_closing,
             action=str(meta.get("action_type", "accel")),
-            acc_time_gap=float(meta.get("acc_time_gap", TIME_GAP_SETTINGS[0])))
+            acc_time_gap=float(meta.get("acc_time_gap", TIME_GAP_SETTINGS[0])),
+            acc_set_speed_span=float(meta.get("action", {}).get("span_m_s", SET_SPEED_SPAN)))
         width = self.session.get_outputs()[0].shape[-1]
         if width != action_dim(self.action_type):
             raise ValueError(f"{path}: the graph's output has {width} entries per AV, its action_type "

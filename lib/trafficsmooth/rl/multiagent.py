@@ -285,7 +285,8 @@ class MultiAgentPlatoonBatch(EpisodeState):
         self.acc = None
         if cfg.action != "accel":
             v, _, gap, _ = self.sim.av_view()
-            self.acc = ACCActuator(cfg.acc_time_gap, action=cfg.action, fast=fast_kernel.enabled())
+            self.acc = ACCActuator(cfg.acc_time_gap, action=cfg.action, fast=fast_kernel.enabled(),
+                                   span=cfg.acc_set_speed_span)
             self.acc.reset(v, gap)
         return self.observe()
 

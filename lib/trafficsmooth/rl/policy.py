@@ -31,7 +31,7 @@ from ..data.drives import load_drive
 from ..sim.safety import GapClosing
 from ..sim.simulator import Simulator
 from . import fast as fast_kernel
-from .acc_action import ACCActuator, action_dim, check_action_type, chooses_gap
+from .acc_action import SET_SPEED_SPAN, ACCActuator, action_dim, check_action_type, check_span, chooses_gap
 from .env import ACTION_REPEAT
 from .multiagent import OTHER_AV_ENTRIES, other_av_slots
 from .observation import HISTORY, N_POLICY_OBS, N_VALUE_ONLY_OBS, PLANNER_OFFSETS, observe_av
@@ -173,6 +173,8 @@ class BasePolicyController(Controller):
             or the set speed (and under ``acc_set_speed_gap`` the gap setting) of an ACC
             (:class:`~trafficsmooth.rl.acc_action.ACCActuator`) with gap setting ``acc_time_gap`` (s), which then
             drives the AV at every step.
+        acc_set_speed_span: under the ACC actions, the set speed's change (m/s) at u = -1 and +1 (the training
+            setting of the same name).
         targets_from: where a planner policy's targets come from: None, the run's drive (the paper's);
             "constant", the constant 33 m/s a policy trained without the planner sees; or another drive (a name or
             a trajectory.csv), whose planner then gives the targets (a test of whether the policy uses them).
@@ -180,7 +182,8 @@ class BasePolicyController(Controller):
 
     def __init__(self, n_obs: int, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
                  data_root: str | None = None, gap_closing: GapClosing | None = None, action: str = "accel",
-                 acc_time_gap: float = TIME_GAP_SETTINGS[0], targets_from: str | None = None):
+                 acc_time_gap: float = TIME_GAP_SETTINGS[0], targets_from: str | None = None,
+                 acc_set_speed_span: float = SET_SPEED_SPAN):
         super().__init__(gap_closing)
         self.targets_from = targets_from
         self.n_obs = n_obs
@@ -189,6 +192,7 @@ class BasePolicyController(Controller):
         self.data_root = data_root
         self.action_type = check_action_type(action)
         self.acc_time_gap = float(check_time_gap(acc_time_gap, "acc_time_gap"))
+        self.acc_set_speed_span = check_span(acc_set_speed_span)
         self.acc: ACCActuator | None = None
 
     @abstractmethod
@@ -217,7 +221,8 @@ class BasePolicyController(Controller):
         self.acc = None
         if self.action_type != "accel":
             _, _, gap, _ = sim.av_view()
-            self.acc = ACCActuator(self.acc_time_gap, action=self.action_type, fast=fast_kernel.enabled())
+            self.acc = ACCActuator(self.acc_time_gap, action=self.action_type, fast=fast_kernel.enabled(),
+                                   span=self.acc_set_speed_span)
             self.acc.reset(v, gap)
 
     def targets(self, sim: Simulator) -> np.ndarray:
@@ -267,16 +272,17 @@ class PolicyController(BasePolicyController):
 
     Args:
         policy: the trained SB3 policy.
-        speed_planner, action_repeat, data_root, gap_closing, action, acc_time_gap: as
+        speed_planner, action_repeat, data_root, gap_closing, action, acc_time_gap, acc_set_speed_span: as
             :class:`BasePolicyController`.
     """
 
     def __init__(self, policy: ActorCriticPolicy, speed_planner: bool = True, action_repeat: int = ACTION_REPEAT,
                  data_root: str | None = None, gap_closing: GapClosing | None = None, action: str = "accel",
-                 acc_time_gap: float = TIME_GAP_SETTINGS[0], targets_from: str | None = None):
+                 acc_time_gap: float = TIME_GAP_SETTINGS[0], targets_from: str | None = None,
+                 acc_set_speed_span: float = SET_SPEED_SPAN):
         self.policy = policy.eval()
         super().__init__(n_observations(policy.observation_space), speed_planner, action_repeat, data_root,
-                         gap_closing, action, acc_time_gap, targets_from)
+                         gap_closing, action, acc_time_gap, targets_from, acc_set_speed_span)
 
     @classmethod
     def make(cls, model: str | None = None, **kwargs) -> PolicyController:
@@ -316,6 +322,7 @@ class PolicyController(BasePolicyController):
             kwargs.setdefault("action_repeat", int(params.get("action_repeat", ACTION_REPEAT)))
             kwargs.setdefault("action", params["action"])
             kwargs.setdefault("acc_time_gap", float(params["acc_time_gap"]))
+            kwargs.setdefault("acc_set_speed_span", float(params["acc_set_speed_span"]))
             kwargs.setdefault("gap_closing", GapClosing.from_params(params))
         elif "speed_planner" not in kwargs:
             import warnings

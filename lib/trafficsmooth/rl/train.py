@@ -57,6 +57,7 @@ from ..sim.safety import (
     human_accel_bounds,
 )
 from . import fast as fast_kernel
+from .acc_action import SET_SPEED_SPAN, check_span
 from .checkpoints import TrainingEnv, latest_checkpoint, restore_checkpoint_state, save_checkpoint
 from .env import EPISODE_CHOICES, EnvConfig, EpisodeSettings, TrafficSmoothingVecEnv
 from .multiagent import CRITICS, ENERGY_SCOPES, MultiAgentConfig, MultiAgentVecEnv
@@ -186,10 +187,7 @@ class TrainSettings(EpisodeSettings):
             if getattr(self, f) not in allowed:
                 raise SettingError(f, f"must be one of {allowed}, got {getattr(self, f)!r}")
         self._validate_agents()
-        if self.action_mean == "tanh" and self.action == "accel":
-            raise SettingError("action_mean", "tanh squashes the mean into (-1, 1), the ACC actions' range; the "
-                                              "acceleration action spans [-3, 1.5] m/s^2: use an acc_* --action, "
-                                              "or --action-mean linear")
+        self._validate_action()
         if self.steps_per_iteration % self.batch_size:
             rows = "n_envs" if self.agents == "single" else f"the agents of {self.n_envs} platoons ({self.n_rows})"
             raise SettingError("batch_size", f"{self.batch_size} must divide {rows} * n_steps = "
@@ -209,6 +207,24 @@ class TrainSettings(EpisodeSettings):
             human_accel_bounds(self.human_accel)
         except ValueError as e:
             raise SettingError("human_accel", f"is not valid: {e}") from None
+
+    def _validate_action(self) -> None:
+        """The settings of the ACC actions: the set-speed span in range, and neither it nor the tanh mean set away
+        from its default under the acceleration action (which has no span and spans [-3, 1.5] m/s^2)."""
+        try:
+            check_span(self.acc_set_speed_span)
+        except ValueError as e:
+            raise SettingError("acc_set_speed_span", f"is not valid: {e}") from None
+        if self.action != "accel":
+            return
+        if self.action_mean == "tanh":
+            raise SettingError("action_mean", "tanh squashes the mean into (-1, 1), the ACC actions' range; the "
+                                              "acceleration action spans [-3, 1.5] m/s^2: use an acc_* --action, "
+                                              "or --action-mean linear")
+        if self.acc_set_speed_span != SET_SPEED_SPAN:
+            raise SettingError("acc_set_speed_span", f"{self.acc_set_speed_span} m/s sets the ACC actions' set-speed "
+                                                     "span; the acceleration action has none: use an acc_* --action, "
+                                                     f"or leave it at {SET_SPEED_SPAN}")
 
     def _validate_agents(self) -> None:
         """The multi-agent settings: in range under agents=multi, at their defaults under agents=single (where

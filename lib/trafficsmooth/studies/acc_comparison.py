@@ -8,6 +8,8 @@ state and lane-change seed of Table I):
 * ``rl_set_speed`` - the set-speed policy (``--action acc_set_speed_planner``: the set speed around the speed
   planner's target, 1.1 s gap setting), one run per model seed;
 * ``rl_set_speed_tanh`` - the same with its Gaussian mean squashed into (-1, 1) (``--action-mean tanh``);
+* ``rl_set_speed_wide`` - the tanh one with a set-speed span of 10 m/s (``--acc-set-speed-span 10``): the planner's
+  target - 10 to + 10 m/s, where the others span +- 5 m/s;
 * ``rl_set_speed_gap`` - its variant that chooses the gap setting too (``acc_set_speed_planner_gap``);
 * ``rl_set_speed_own`` - the first set-speed policy, around the AV's own speed (``acc_set_speed``);
 * ``acc_limit`` and ``acc_planner`` - the ACC alone at the 35 m/s set speed and at the planner's target (1.1 s);
@@ -16,8 +18,9 @@ state and lane-change seed of Table I):
 
 :func:`acc_runs` runs them (:class:`trafficsmooth.studies.comparison.Comparison`), :func:`acc_table1` gives the table
 of the issue (one row per cell and controller), :func:`acc_shares` the wrappers' shares (how often the failsafe
-and the gap closing act), :func:`per_av_smoothing` Fig. 2's measure per AV on one cell, and
-:func:`set_speed_trace` what a set-speed policy commands against what its AV drives.
+and the gap closing act), :func:`per_av_smoothing` Fig. 2's measure per AV on one cell,
+:func:`set_speed_trace` what a set-speed policy commands against what its AV drives, and :func:`action_summary`
+where a policy's mean action lies on training episodes (whether the action's range binds it).
 """
 
 from __future__ import annotations
@@ -28,18 +31,24 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import torch as th
 
 from ..controllers.acc import ACCController
 from ..data.drives import eval_drive, load_drive
 from ..evaluation.evaluate import simulate
 from ..evaluation.jobs import ControllerSpec
-from ..rl.policy import BasePolicyController, PolicyController
+from ..rl.acc_action import chooses_gap, gap_setting
+from ..rl.env import TrafficSmoothingVecEnv
+from ..rl.policy import BasePolicyController, PolicyController, load_ppo
+from ..rl.sidecars import read_sidecar
+from ..rl.train import TrainSettings
 from ..sim.simulator import Platoon, Simulator
 from .comparison import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES, Comparison, Models
 
 CONTROLLERS = {
     "rl_set_speed": "set-speed policy (around the planner's target)",
     "rl_set_speed_tanh": "set-speed policy, tanh mean",
+    "rl_set_speed_wide": "set-speed policy, tanh mean, ±10 m/s",
     "rl_set_speed_gap": "set-speed + gap-setting policy",
     "rl_set_speed_own": "set-speed policy (around the AV's speed)",
     "acc_limit": "ACC alone, 35 m/s",
@@ -48,7 +57,8 @@ CONTROLLERS = {
     "rl_accel": "acceleration policy (paper's)",
 }
 """The controllers of the comparison, in display order, with their legend labels."""
-RL_CONTROLLERS = ("rl_set_speed", "rl_set_speed_tanh", "rl_set_speed_gap", "rl_set_speed_own", "rl_accel")
+RL_CONTROLLERS = ("rl_set_speed", "rl_set_speed_tanh", "rl_set_speed_wide", "rl_set_speed_gap", "rl_set_speed_own",
+                  "rl_accel")
 """Those that are trained policies, one run per model seed."""
 FIXED_SPECS = {
     "acc_limit": ControllerSpec("acc", options=(("set_speed", "limit"),)),
@@ -141,3 +151,41 @@ def set_speed_trace(model: str | os.PathLike, drive_index: int = 6, av_every: in
     simulate(drive, platoon, ACCController(set_speed="planner", data_root=data_root), n_steps=n_steps,
              on_step=record("acc_"))
     return pd.DataFrame(columns)
+
+
+def action_summary(model: str | os.PathLike, episodes: int = 4, n_envs: int = 8, seed: int = 7,
+                   data_root: str | None = None) -> dict[str, float]:
+    """Where the mean action of a set-speed policy (``model``, an ACC action type) lies on fresh training episodes
+    (its sidecar's settings, ``episodes`` episodes of ``n_envs`` platoons, chunks drawn with ``seed``, the policy's
+    deterministic actions driving): ``decisions`` (observations seen), the shares (%) of decisions whose set-speed
+    mean u is beyond [-1, 1] (``beyond_range_pct``: a linear mean the action's clip cuts), above 0.95 and below
+    -0.95 (``near_top_pct``, ``near_bottom_pct``: at the span's ends, for a tanh mean too), the mean of u, and the
+    mean set-speed offset from its base in m/s (``offset_m_s``: span x clip(u, -1, 1)); for a gap-choosing policy also
+    the share of each gap setting (``gap_<s>s_pct``). A policy whose u sits at an end on most decisions is bound by
+    its span."""
+    params = read_sidecar(model).get("parameters", {})
+    settings = TrainSettings(**{k: v for k, v in params.items() if k in TrainSettings.__dataclass_fields__})
+    if settings.action == "accel":
+        raise ValueError(f"{model}: action_summary needs a set-speed policy; this one's action is 'accel'")
+    if episodes < 1 or n_envs < 1:
+        raise ValueError(f"episodes and n_envs must be integers >= 1, got {episodes} and {n_envs}")
+    ppo = load_ppo(Path(model))
+    env = TrafficSmoothingVecEnv(n_envs, settings.env_config(data_root), seed=seed)
+    obs = np.asarray(env.reset())
+    means = []
+    for _ in range(episodes * settings.horizon):
+        with th.no_grad():
+            mean = ppo.policy._predict(th.as_tensor(obs), deterministic=True).numpy().reshape(n_envs, -1)
+        means.append(mean)
+        obs = np.asarray(env.step(mean)[0])
+    u_all = np.concatenate(means)
+    u = u_all[:, 0]
+    out = {"decisions": float(len(u)), "beyond_range_pct": 100 * float(np.mean(np.abs(u) > 1.0)),
+           "near_top_pct": 100 * float(np.mean(u > 0.95)), "near_bottom_pct": 100 * float(np.mean(u < -0.95)),
+           "mean_u": float(u.mean()), "offset_m_s": settings.acc_set_speed_span * float(np.clip(u, -1, 1).mean()),
+           "span_m_s": settings.acc_set_speed_span}
+    if chooses_gap(settings.action):
+        gaps = gap_setting(u_all[:, 1])
+        for g in np.unique(gap_setting(np.array([-1.0, 0.0, 1.0]))):
+            out[f"gap_{g:g}s_pct"] = 100 * float(np.mean(gaps == g))
+    return out

@@ -11,11 +11,13 @@ from ..studies.acc_comparison import CONTROLLERS
 from . import comparison_plots
 from .comparison_plots import Style
 
-ACC_COLORS = {"rl_set_speed": "tab:blue", "rl_set_speed_tanh": "tab:brown", "rl_set_speed_gap": "tab:cyan",
+ACC_COLORS = {"rl_set_speed": "tab:blue", "rl_set_speed_tanh": "tab:brown", "rl_set_speed_wide": "tab:pink",
+              "rl_set_speed_gap": "tab:cyan",
               "rl_set_speed_own": "tab:purple", "acc_limit": "0.45", "acc_planner": "tab:olive", "fs": "tab:orange",
               "rl_accel": "tab:red"}
 """One colour per controller of :data:`~trafficsmooth.studies.acc_comparison.CONTROLLERS`."""
-ACC_MARKERS = {"rl_set_speed": "o", "rl_set_speed_tanh": "*", "rl_set_speed_gap": "D", "rl_set_speed_own": "v",
+ACC_MARKERS = {"rl_set_speed": "o", "rl_set_speed_tanh": "*", "rl_set_speed_wide": "p",
+               "rl_set_speed_gap": "D", "rl_set_speed_own": "v",
                "acc_limit": "s", "acc_planner": "P", "fs": "^", "rl_accel": "X"}
 ACC_STYLES = {name: Style(label, ACC_COLORS[name], ACC_MARKERS[name]) for name, label in CONTROLLERS.items()}
 

@@ -5,7 +5,8 @@ A policy learns to act behind other AVs only if the AVs further back meet waves 
 consecutive windows of ``--window`` actions (default 50) and averaged, so that episodes of other lengths
 (``--horizon``) compare on one time scale. The episodes of
 ``grids/multiagent.toml`` are 50 s chunks (the paper's horizon) started at the spawn rule's gaps, so a wave has
-little time to travel down the platoon. Runs a trained model (deterministic actions) on fresh training episodes.
+little time to travel down the platoon; ``--chained-episodes k`` shows what k episodes per spawn (the setting
+``ma_chained_episodes``) would give them. Runs a trained model (deterministic actions) on fresh training episodes.
 Last line: ``view <av_every>:<rank>:<std m/s> ...``.
 
     python scripts/multiagent_training_view.py models/multiagent/sub_platoon/seed1/model.zip --episodes 6
@@ -31,6 +32,9 @@ def main() -> int:
     ap.add_argument("--horizon", type=int, default=None,
                     help="episodes of this many actions instead of the model's training horizon (what longer "
                          "episodes would show its AVs)")
+    ap.add_argument("--chained-episodes", type=int, default=None,
+                    help="chain this many episodes per spawn instead of the model's ma_chained_episodes (what chained "
+                         "episodes would show its AVs; the std is then averaged over every episode of each chain)")
     ap.add_argument("--window", type=int, default=50,
                     help="the std is taken over consecutive windows of this many actions and averaged (default 50, "
                          "the paper's horizon: longer episodes are then compared on the same time scale)")
@@ -43,6 +47,8 @@ def main() -> int:
     settings = TrainSettings(**{k: v for k, v in params.items() if k in TrainSettings.__dataclass_fields__})
     if args.horizon is not None:
         settings = replace(settings, horizon=args.horizon)
+    if args.chained_episodes is not None:
+        settings = replace(settings, ma_chained_episodes=args.chained_episodes)
     if args.window < 1 or args.episodes < 1:
         print(f"error: --window and --episodes must be integers >= 1, got {args.window} and {args.episodes}",
               file=sys.stderr)
@@ -75,7 +81,8 @@ def main() -> int:
     for k in sorted({k for k, _ in stds}):
         ranks = sorted(r for kk, r in stds if kk == k)
         print(f"AV every {k} ({100 / k:.0f} %), episodes of {config.env.horizon} actions of "
-              f"{config.env.action_repeat * 0.1:.0f} s: the leader's speed std (m/s) over {args.window}-action "
+              f"{config.env.action_repeat * 0.1:.0f} s, {config.chained_episodes} per spawn: the leader's speed std "
+              f"(m/s) over {args.window}-action "
               "windows, by AV rank: "
               + " ".join(f"{r}: {np.mean(stds[(k, r)]):.2f}" for r in ranks))
         cells += [f"{k}:{r}:{np.mean(stds[(k, r)]):.2f}" for r in ranks]

@@ -346,6 +346,9 @@ def test_a_multi_agent_model_drives_the_evaluation_and_exports_to_onnx(multi_run
     (dict(agents="multi", ma_energy_scope="platoon"), "ma_energy_scope (--ma-energy-scope) must be one of "
                                                       "('sub_platoon', 'whole_platoon'), got 'platoon'"),
     (dict(agents="multi", n_humans=10), "n_humans (--n-humans) is the single-agent platoon's"),
+    (dict(agents="multi", ma_chained_episodes=0), "ma_chained_episodes (--ma-chained-episodes) must be an integer "
+                                                  ">= 1, got 0"),
+    (dict(ma_chained_episodes=3), "ma_chained_episodes (--ma-chained-episodes) applies to --agents multi only"),
     # 14 platoons: 7 x 4 + 7 x 10 = 98 agents, 8,820 steps per iteration, which 3,000 does not divide
     (dict(agents="multi", n_envs=14), "batch_size (--batch-size) 3000 must divide the agents of 14 platoons (98) "
                                       "* n_steps = 8820"),
@@ -434,3 +437,64 @@ def test_a_centralised_critic_trains_and_its_policy_drives_an_evaluation(tmp_pat
     with pytest.raises(SettingError, match="needs --augmented-value True"):
         TrainSettings(agents="multi", n_envs=14, batch_size=2940, ma_critic="centralised",
                       augmented_value=False).validate()
+
+
+def test_chained_episodes_continue_the_platoon_and_start_the_accounting_over():
+    """chained_episodes = 3, horizon 4: the second and third resets keep the simulator (same state, the clock at
+    40 then 80 steps, the same penetrations) and start the episode's count, energy and progress reference over; the
+    fourth spawns anew on a new chunk. The chunk drawn is 3 episodes long."""
+    cfg = MultiAgentConfig(env=EnvConfig(speed_planner=False, horizon=4), n_vehicles=20, av_every=(10, 5),
+                           chained_episodes=3)
+    batch = MultiAgentPlatoonBatch(2, cfg, seed=0)
+    batch.reset()
+    sim, choice = batch.sim, batch.choice.copy()
+    assert batch.sim.leader.n_steps == 3 * 40
+    for episode in (1, 2):
+        for _ in range(4):
+            _, _, done, _ = batch.step(np.zeros(batch.n_agents))
+        assert done
+        x_end = sim.state.x.copy()
+        obs = batch.reset()
+        assert batch.sim is sim and sim.k == 40 * episode and batch.t_action == 0
+        np.testing.assert_array_equal(sim.state.x, x_end)
+        np.testing.assert_array_equal(batch.choice, choice)
+        assert not batch.cum_miles.any() and not batch.platoon_gallons.any()
+        np.testing.assert_array_equal(batch.x_start, sim.av_view()[3])
+        k = sim.k
+        want_span = (sim.leader.x[:, k + 40] - sim.leader.x[:, k])[batch.layout.rows]
+        np.testing.assert_array_equal(batch.leader_span, want_span)
+        assert obs.shape == (batch.n_agents, cfg.n_obs)
+    for _ in range(4):
+        batch.step(np.zeros(batch.n_agents))
+    batch.reset()
+    assert batch.sim is not sim and batch.sim.k == 0
+
+
+def test_one_chained_episode_is_the_default_spawn_every_episode():
+    cfg = MultiAgentConfig(env=EnvConfig(speed_planner=False, horizon=4), n_vehicles=20, av_every=(10, 5))
+    batch = MultiAgentPlatoonBatch(2, cfg, seed=0)
+    batch.reset()
+    sim = batch.sim
+    for _ in range(4):
+        batch.step(np.zeros(batch.n_agents))
+    batch.reset()
+    assert batch.sim is not sim and batch.sim.k == 0 and batch.sim.leader.n_steps == 40
+    with pytest.raises(ValueError, match="chained_episodes must be an integer >= 1, got 0"):
+        MultiAgentConfig(chained_episodes=0)
+
+
+def test_a_batch_restored_mid_chain_continues_the_chain():
+    cfg = MultiAgentConfig(env=EnvConfig(speed_planner=False, horizon=3), n_vehicles=20, av_every=(10, 5),
+                           chained_episodes=2)
+    original = MultiAgentPlatoonBatch(2, cfg, seed=3)
+    original.reset()
+    actions = np.random.default_rng(2).uniform(-3.0, 1.5, (6, original.n_agents))
+    original.step(actions[0])
+    resumed = MultiAgentPlatoonBatch(2, cfg, seed=42)
+    resumed.restore_episode_state(original.episode_state())
+    for a in actions[1:3]:
+        np.testing.assert_array_equal(resumed.step(a)[1], original.step(a)[1])
+    np.testing.assert_array_equal(resumed.reset(), original.reset())  # the chained episode, not a new spawn
+    assert resumed.sim.k == original.sim.k == 30
+    for a in actions[3:]:
+        np.testing.assert_array_equal(resumed.step(a)[1], original.step(a)[1])

@@ -70,6 +70,7 @@ sub_platoon/seed1                    1  models/multiagent/sub_platoon/seed1
 whole_platoon/seed0                  0  models/multiagent/whole_platoon/seed0
 whole_platoon/seed1                  1  models/multiagent/whole_platoon/seed1
 sub_platoon_long/seed0               0  models/multiagent/sub_platoon_long/seed0
+sub_platoon_chained/seed0            0  models/multiagent/sub_platoon_chained/seed0
 sub_platoon_central/seed0            0  models/multiagent/sub_platoon_central/seed0
 sub_platoon/seed2                    2  models/multiagent/sub_platoon/seed2
 sub_platoon/seed3                    3  models/multiagent/sub_platoon/seed3
@@ -133,6 +134,9 @@ EXPECTED_CONFIGS = {
                           {"agents": "multi", "n_envs": 14, "batch_size": 2940, "ma_energy_scope": "whole_platoon"}),
         "sub_platoon_long": ({"agents": "multi", "n_envs": 14, "batch_size": 2940, "iterations": 2500, "horizon": 300},
                              {"agents": "multi", "n_envs": 14, "batch_size": 2940, "horizon": 300}),
+        "sub_platoon_chained": ({"agents": "multi", "n_envs": 14, "batch_size": 2940, "iterations": 2500,
+                                 "ma_chained_episodes": 6},
+                                {"agents": "multi", "n_envs": 14, "batch_size": 2940, "ma_chained_episodes": 6}),
         "sub_platoon_central": ({"agents": "multi", "n_envs": 14, "batch_size": 2940, "iterations": 2500,
                                  "ma_critic": "centralised"},
                                 {"agents": "multi", "n_envs": 14, "batch_size": 2940, "ma_critic": "centralised"}),

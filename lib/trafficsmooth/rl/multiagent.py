@@ -90,6 +90,11 @@ class MultiAgentConfig:
     whole_platoon (every follower of its platoon)."""
     critic: str = "own"
     """What the augmented value function sees (:data:`CRITICS`): own, or centralised (the other AVs too)."""
+    chained_episodes: int = 1
+    """Episodes a platoon drives in a row before it is spawned anew on a new chunk: 1, every episode (the authors'
+    spawn rule); k > 1, k episodes on one continuous chunk of k x horizon (:meth:`MultiAgentPlatoonBatch.reset`):
+    each is an episode to the learner (its end, reward accounting and value-only entries start over), but the
+    platoon, its waves and the ACC's state carry over, so that the AVs further back meet waves in training."""
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_vehicles <= fast_kernel.PAIRWISE_MAX:
@@ -100,6 +105,8 @@ class MultiAgentConfig:
             raise ValueError(f"energy_scope must be one of {ENERGY_SCOPES}, got {self.energy_scope!r}")
         if self.critic not in CRITICS:
             raise ValueError(f"critic must be one of {CRITICS}, got {self.critic!r}")
+        if int(self.chained_episodes) != self.chained_episodes or self.chained_episodes < 1:
+            raise ValueError(f"chained_episodes must be an integer >= 1, got {self.chained_episodes!r}")
         if self.critic == "centralised" and not self.env.augmented_value:
             raise ValueError("critic='centralised' adds value-only entries: it needs the augmented value function "
                              "(env.augmented_value=True)")
@@ -217,7 +224,8 @@ class MultiAgentPlatoonBatch(EpisodeState):
         self.drives = [load_drive(n, config.env.data_root) for n in config.env.drive_names()]
         self.planner = make_planner_stack(self.drives, config.env.speed_planner, config.env.data_root)
         self.platoons = config.platoons()
-        self.chunk_steps = config.env.horizon * config.env.action_repeat
+        self.episode_steps = config.env.horizon * config.env.action_repeat
+        self.chunk_steps = self.episode_steps * config.chained_episodes  # a spawn's chunk: its chained episodes
         for d in self.drives:
             if d.n_steps <= self.chunk_steps + 1:
                 raise ValueError(f"drive {d.name} ({d.n_steps} rows) is shorter than a chunk of {self.chunk_steps}")
@@ -227,12 +235,13 @@ class MultiAgentPlatoonBatch(EpisodeState):
         self.layout: AgentLayout = None  # type: ignore[assignment]  # likewise
         self.acc: ACCActuator | None = None
         self.t_action = 0
+        self.episodes_left = 0  # chained episodes still to drive on the current spawn (reset)
 
     def seed(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
 
     _FIXED = frozenset({"n_agents", "n_platoons", "ma_config", "config", "drives", "planner", "platoons",
-                        "chunk_steps", "fuel", "_drive_rows"})
+                        "chunk_steps", "episode_steps", "fuel", "_drive_rows"})
     """Attributes set once by ``__init__`` from the config and the data; everything else is episode state."""
 
     def _draw_chunks(self) -> LeaderSchedule:
@@ -258,8 +267,14 @@ class MultiAgentPlatoonBatch(EpisodeState):
         return self.rng.permutation(np.arange(self.n_platoons) % n_choices)
 
     def reset(self) -> np.ndarray:
-        """New chunks and penetrations for every platoon; returns the observations (n_agents, n_obs)."""
+        """New chunks and penetrations for every platoon, spawned by the spawn rule; returns the observations
+        (n_agents, n_obs). Under ``chained_episodes`` k > 1, only every k-th reset spawns: the others start the next
+        episode where the last one ended, on the same chunk (:meth:`_start_episode`)."""
+        if self.sim is not None and self.episodes_left > 0:
+            self.episodes_left -= 1
+            return self._start_episode(continued=True)
         cfg = self.config
+        self.episodes_left = self.ma_config.chained_episodes - 1
         leader = self._draw_chunks()
         self.choice = self._draw_penetrations()
         self.sim = Simulator(self.platoons[0], leader, idm=cfg.idm, spawn=cfg.spawn, gap_closing=cfg.gap_closing,
@@ -273,15 +288,26 @@ class MultiAgentPlatoonBatch(EpisodeState):
         self.layout = agent_layout(s.kind)
         if self.layout.n_agents != self.n_agents:  # guards the fixed row count the VecEnv relies on
             raise RuntimeError(f"{self.layout.n_agents} AVs, expected {self.n_agents}")
-        self.t_action = 0
-        v0, _, _, x0 = self.sim.av_view()
+        v0 = self.sim.av_view()[0]
         self.recent = np.repeat(v0[:, None], HISTORY + 1, axis=1)  # each AV's speeds, oldest first, current last
+        return self._start_episode(continued=False)
+
+    def _start_episode(self, continued: bool) -> np.ndarray:
+        """Start an episode at the simulator's current state: the action count, the reward accounting and the
+        progress reference start over; a new spawn (``continued`` False) also gets a new ACC actuator, a continued
+        episode keeps the AVs' recent speeds and the ACC's set speeds and modes (the car does not restart)."""
+        cfg, leader = self.config, self.sim.leader
+        self.t_action = 0
+        x0 = self.sim.av_view()[3]
         self.cum_miles = np.zeros(self.n_agents)  # over each agent's energy scope
         self.cum_gallons = np.zeros(self.n_agents)
         self.platoon_miles = np.zeros(self.n_platoons)
         self.platoon_gallons = np.zeros(self.n_platoons)
         self.x_start = x0.copy()
-        self.leader_span = (leader.x[:, -1] - leader.x[:, 0])[self.layout.rows]
+        k = self.sim.k  # the leader's travel over this episode: the progress entry's scale
+        self.leader_span = (leader.x[:, k + self.episode_steps] - leader.x[:, k])[self.layout.rows]
+        if continued:
+            return self.observe()
         self.acc = None
         if cfg.action != "accel":
             v, _, gap, _ = self.sim.av_view()

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", **PAPER_GAP_CLOSING.to_params(), "action": "accel",
                    "acc_time_gap": TIME_GAP_SETTINGS[0], "human_accel": "none", "agents": "single",
                    "ma_n_vehicles": 100, "ma_av_every": "25,10", "ma_energy_scope": "sub_platoon",
-                   "ma_critic": "own", "action_mean": "linear", "acc_set_speed_span": 5.0}
+                   "ma_critic": "own", "ma_chained_episodes": 1, "action_mean": "linear", "acc_set_speed_span": 5.0}
 """Settings a sidecar may lack (one written by a version of the package without them), with the value a model
 whose sidecar lacks them was trained with."""
 

@@ -137,6 +137,11 @@ class TrainSettings(EpisodeSettings):
     """agents=multi: what the augmented value function sees: own (each agent's own value-only entries) or
     centralised (also the other AVs of its platoon: speed, gap, leader speed, rank; rl.multiagent.CRITICS). The
     policy sees neither (no communication)."""
+    ma_chained_episodes: int = 1
+    """agents=multi: episodes a platoon drives in a row on one chunk before it is spawned anew: 1, every episode
+    spawns (the authors' rule, the default); k > 1 chains k episodes on one continuous chunk of k x horizon, each
+    still an episode to the learner, so that later episodes start inside the waves the platoon has built
+    (rl.multiagent.MultiAgentConfig.chained_episodes)."""
 
     @property
     def n_rows(self) -> int:
@@ -173,7 +178,8 @@ class TrainSettings(EpisodeSettings):
         :attr:`ma_n_vehicles` with the penetrations :attr:`ma_av_every` and the energy scope
         :attr:`ma_energy_scope`."""
         return MultiAgentConfig(env=self.env_config(data_root), n_vehicles=self.ma_n_vehicles,
-                                av_every=self.av_every, energy_scope=self.ma_energy_scope, critic=self.ma_critic)
+                                av_every=self.av_every, energy_scope=self.ma_energy_scope, critic=self.ma_critic,
+                                chained_episodes=self.ma_chained_episodes)
 
     def validate(self) -> None:
         """Raise :class:`SettingError` naming the first setting that is out of range, and its flag."""
@@ -254,12 +260,14 @@ class TrainSettings(EpisodeSettings):
             raise SettingError("n_envs", f"with --agents multi is the number of platoons, a multiple of the "
                                          f"{len(every)} penetrations of --ma-av-every {self.ma_av_every} (each on "
                                          f"as many platoons), got {self.n_envs}")
+        if self.ma_chained_episodes < 1:
+            raise SettingError("ma_chained_episodes", f"must be an integer >= 1, got {self.ma_chained_episodes}")
         if self.ma_critic == "centralised" and not self.augmented_value:
             raise SettingError("ma_critic", "centralised adds entries only the augmented value function sees: it "
                                             "needs --augmented-value True")
 
 
-MULTI_AGENT_SETTINGS = ("ma_n_vehicles", "ma_av_every", "ma_energy_scope", "ma_critic")
+MULTI_AGENT_SETTINGS = ("ma_n_vehicles", "ma_av_every", "ma_energy_scope", "ma_critic", "ma_chained_episodes")
 """The settings of agents=multi (:class:`~trafficsmooth.rl.multiagent.MultiAgentConfig`)."""
 
 

@@ -26,7 +26,9 @@
 # MPG definition, Table I's start state and lane-change seed), on penetrations no policy was trained on, and per
 # AV as in Fig. 2. A third multi-agent policy was trained on 300 s episodes instead of the paper's 50 s: in 50 s
 # chunks started at the spawn rule's gaps the AVs behind the second meet almost no waves
-# (`scripts/multiagent_training_view.py`).
+# (`scripts/multiagent_training_view.py`). A fourth keeps the 50 s episodes but chains 6 of them per spawn
+# (`--ma-chained-episodes 6`): the platoon drives on from one episode to the next, so later episodes start inside
+# its waves.
 #
 # Outputs: `multiagent_table1` (one row per cell and variant: `index, penetration_pct, lane_changes, variant,
 # mean_pct, std_pct, n_seeds, throughput_change_pct`), `multiagent_runs` (every run), `multiagent_shares`
@@ -56,6 +58,8 @@ whole_platoon_models = "multiagent/whole_platoon/seed{seed}"  # the whole-platoo
 whole_platoon_seeds = [0]  # its seeds; empty: leave the variant out
 long_models = "multiagent/sub_platoon_long/seed{seed}"  # the sub-platoon policy trained on 300 s episodes
 long_seeds = [0]  # its seeds; empty: leave the variant out
+chained_models = "multiagent/sub_platoon_chained/seed{seed}"  # the sub-platoon policy with 6 episodes per spawn
+chained_seeds = [0]  # its seeds; empty: leave the variant out
 penetrations = [1, 2, 7, 15, 20]  # penetrations (%) no policy trained on, drives without lane changes (smoke: 1)
 trace_drive = 6  # the drive of the per-AV smoothing
 trace_av_every = 25  # and its AV spacing (25 = 4 %)
@@ -78,6 +82,8 @@ NB = start("multiagent", globals(), {
     "whole_platoon_seeds": spec.integers(0, allow_empty=True),
     "long_models": spec.text(),
     "long_seeds": spec.integers(0, allow_empty=True),
+    "chained_models": spec.text(),
+    "chained_seeds": spec.integers(0, allow_empty=True),
     "penetrations": spec.integers(1, 100),
     "trace_drive": spec.integer(1, 6),
     "trace_av_every": spec.integer(1, "n_vehicles"),
@@ -111,6 +117,8 @@ MODELS = {
                                                  "whole_platoon", NB.smoke, NB.data_root),
     "multi_long_horizon": get_multiagent_models(NB.models_dir, long_models, _seeds(long_seeds), "sub_platoon",
                                                 NB.smoke, NB.data_root, horizon=300),
+    "multi_chained": get_multiagent_models(NB.models_dir, chained_models, _seeds(chained_seeds), "sub_platoon",
+                                           NB.smoke, NB.data_root, ma_chained_episodes=6),
 }
 MODELS = {name: paths for name, paths in MODELS.items() if paths}
 PENETRATIONS = penetrations[:1] if NB.smoke else penetrations

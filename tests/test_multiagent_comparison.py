@@ -102,5 +102,10 @@ def test_a_model_of_other_settings_or_none_is_refused_by_name(tmp_path):
     with pytest.raises(ValueError, match=r"planner_seed0/model.zip was trained with agents='single', not 'multi'"):
         get_multiagent_models(MODELS_DIR, "planner_seed{seed}", [0], "sub_platoon")
     with pytest.raises(FileNotFoundError, match=r"grids/multiagent.toml.*--agents multi --ma-energy-scope "
-                                                r"whole_platoon --horizon 300 --seed 2"):
+                                                r"whole_platoon --horizon 300 --ma-chained-episodes 1 --seed 2"):
         get_multiagent_models(tmp_path, "multi/seed{seed}", [2], "whole_platoon", horizon=300)
+    with pytest.raises(ValueError, match=r"sub_platoon/seed0/model.zip was trained with ma_chained_episodes=1, not 6"):
+        get_multiagent_models(MODELS_DIR, "multiagent/sub_platoon/seed{seed}", [0], "sub_platoon",
+                              ma_chained_episodes=6)
+    with pytest.raises(ValueError, match=r"sub_platoon_long/seed0/model.zip was trained with horizon=300, not 50"):
+        get_multiagent_models(MODELS_DIR, "multiagent/sub_platoon_long/seed{seed}", [0], "sub_platoon")

@@ -121,7 +121,8 @@ def get_multiagent_models(models_dir: str | os.PathLike, pattern: str, seeds: Se
     and the other training ``settings`` (e.g. ``horizon=300``; the horizon is checked always, the paper's 50 unless
     given), e.g. in ``multiagent/sub_platoon/seed{seed}`` (a
     folder of ``grids/multiagent.toml``); in smoke mode tiny ones (:func:`multiagent_smoke_settings`)."""
-    settings = {"horizon": TrainSettings().horizon, **settings}  # so that a 300 s model is no 50 s one
+    defaults = TrainSettings()  # checked always, so that a 300 s or a chained model is no default one
+    settings = {"horizon": defaults.horizon, "ma_chained_episodes": defaults.ma_chained_episodes, **settings}
     wanted = (multiagent_smoke_settings(energy_scope, **settings) if smoke
               else {"agents": "multi", "ma_energy_scope": energy_scope, **settings})
     return get_trained_models(models_dir, pattern, seeds, wanted, "grids/multiagent.toml", smoke, data_root)

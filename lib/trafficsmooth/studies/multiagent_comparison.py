@@ -8,7 +8,9 @@ Variants (:data:`VARIANTS`, the ``variant`` column), every one a trained policy 
   humans behind it up to the next AV; ``grids/multiagent.toml`` config ``sub_platoon``, the default scope);
 * ``multi_whole_platoon`` - the same with the whole platoon's energy (config ``whole_platoon``);
 * ``multi_long_horizon`` - the sub-platoon one trained on 300 s episodes instead of the paper's 50 s (config
-  ``sub_platoon_long``).
+  ``sub_platoon_long``);
+* ``multi_chained`` - the sub-platoon one trained on 50 s episodes chained 6 per spawn (config
+  ``sub_platoon_chained``, ``--ma-chained-episodes 6``), so that later episodes start inside the platoon's waves.
 
 All are evaluated exactly alike (:class:`~trafficsmooth.studies.comparison.Comparison`): 200 vehicles, whole
 drives, the paper's MPG definition, Table I's start state and lane-change seed. :data:`MULTIAGENT` gives Table I's
@@ -32,6 +34,7 @@ VARIANTS = {
     "multi_sub_platoon": "multi-agent, own sub-platoon's energy",
     "multi_whole_platoon": "multi-agent, whole platoon's energy",
     "multi_long_horizon": "multi-agent, 300 s episodes",
+    "multi_chained": "multi-agent, 6 episodes per spawn",
 }
 """The variants, in display order, with their legend labels."""
 MODEL_FOLDERS = {
@@ -39,6 +42,7 @@ MODEL_FOLDERS = {
     "multi_sub_platoon": "multiagent/sub_platoon/seed{seed}",
     "multi_whole_platoon": "multiagent/whole_platoon/seed{seed}",
     "multi_long_horizon": "multiagent/sub_platoon_long/seed{seed}",
+    "multi_chained": "multiagent/sub_platoon_chained/seed{seed}",
 }
 """Each variant's model folder under models/ (``{seed}`` the model seed)."""
 MULTIAGENT = Comparison(VARIANTS, tuple(VARIANTS), column="variant", desc="multi-agent comparison")

@@ -17,6 +17,7 @@ VARIANT_STYLES = {
     "multi_sub_platoon": Style(VARIANTS["multi_sub_platoon"], "tab:blue", "o"),
     "multi_whole_platoon": Style(VARIANTS["multi_whole_platoon"], "tab:green", "D"),
     "multi_long_horizon": Style(VARIANTS["multi_long_horizon"], "tab:olive", "s"),
+    "multi_chained": Style(VARIANTS["multi_chained"], "tab:red", "P"),
 }
 """One look per variant of :data:`~trafficsmooth.studies.multiagent_comparison.VARIANTS`."""
 

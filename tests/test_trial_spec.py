@@ -374,3 +374,29 @@ def test_grid_train_with_the_ray_runner_and_the_sweeps_status(tmp_path, monkeypa
 def test_a_trial_built_by_hand_has_the_default_name(tmp_path):
     t = trial_spec.Trial("a", 3, TrainSettings(seed=3), tmp_path)
     assert t.label == "a/seed3" and t.axes == {}
+
+
+def test_the_local_runner_goes_on_with_the_last_readable_grid_when_an_edit_breaks_it(monkeypatch, tmp_path, capsys):
+    """The file is edited into one this version cannot read (an unknown setting) after the first start: the
+    runner says so once on stderr and starts the remaining trials of the file as last read."""
+    path = _two_configs(tmp_path)
+    good, n_trials = path.read_text(), len(load_grid(path).trials())
+    started = []
+
+    class BreaksTheFile:
+        returncode = 1
+
+        def __init__(self, cmd, **kw):
+            started.append(Path(cmd[cmd.index("--out") + 1]))
+            path.write_text(good.replace('name = "a"', 'name = "a"\noverrides = { warp_drive = 9 }'))
+            self.pid = 999_999_999
+
+        def poll(self):
+            return self.returncode
+
+    monkeypatch.setattr(grid.subprocess, "Popen", BreaksTheFile)
+    monkeypatch.setattr(grid.time, "sleep", lambda s: None)
+    grid.train_grid(load_grid(path), jobs=1)
+    assert len(started) == n_trials == 6 and len(set(started)) == 6
+    err = capsys.readouterr().err
+    assert err.count("unknown setting 'warp_drive'") == 1 and "going on with the grid file as last read" in err

@@ -68,24 +68,45 @@ def _running_elsewhere(trial: Trial) -> bool:
     return True
 
 
+class _GridReader:
+    """The grid file as last read: each call reads it again; a file that cannot be read is reported once per error
+    (stderr) and the last readable one stands (:func:`train_grid`)."""
+
+    def __init__(self, grid: Grid):
+        self.grid = grid
+        self.reported: set[str] = set()
+
+    def __call__(self) -> Grid:
+        try:
+            self.grid = load_grid(self.grid.path)
+        except (SpecError, FileNotFoundError) as e:
+            if str(e) not in self.reported:
+                self.reported.add(str(e))
+                print(f"warning: {e}; going on with the grid file as last read", file=sys.stderr, flush=True)
+        return self.grid
+
+
 def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: list[str] | None = None,
                overwrite: bool = False) -> None:
     """Run every unfinished trial, ``jobs`` processes at a time; each writes ``train.log`` in its folder.
 
     The grid file is read again before each start, so it can be edited (reordered, extended) while this
-    runs; trials held by another live process (``running.pid``) are skipped.
+    runs; an edit this runner cannot read (a TOML error, or a setting of a newer version of the package) is
+    reported once on stderr and the runner goes on with the last file it could read, so that the trainings it
+    runs and queues are not lost. Trials held by another live process (``running.pid``) are skipped.
     """
     running: list[tuple[Trial, subprocess.Popen, float]] = []
     failed: set[Path] = set()
+    current = _GridReader(grid)
 
     def todo() -> list[Trial]:
         busy = {t.out_dir for t, _, _ in running} | failed
-        return [t for t in pending(load_grid(grid.path), data_root, only)
+        return [t for t in pending(current(), data_root, only)
                 if t.out_dir not in busy and not _running_elsewhere(t)]
 
     def elsewhere() -> int:
         mine = {t.out_dir for t, _, _ in running}
-        return sum(_running_elsewhere(t) for t in load_grid(grid.path).trials() if t.out_dir not in mine)
+        return sum(_running_elsewhere(t) for t in current().trials() if t.out_dir not in mine)
 
     print(f"grid {grid.name}: {len(todo())} trial(s) to train, {jobs} at a time", flush=True)
     try:

@@ -52,14 +52,14 @@ drives = [1, 2, 3, 4, 5, 6]  # evaluation drive indices
 av_every = [10, 25]  # AV spacings: 10 = 10 %, 25 = 4 %
 lane_changes = [None, "paper"]  # Table I's columns: without and with lane changes (paper coefficients)
 set_speed_models = "acc/set_speed_planner/seed{seed}"  # folder of each set-speed policy under models_dir
-set_speed_seeds = [0, 1, 2]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
+set_speed_seeds = [0, 1, 2, 3]  # its seeds (a list, one integer, or "0 1"); smoke: first 2
 tanh_models = "acc/set_speed_planner_tanh/seed{seed}"  # the set-speed policy with a tanh-squashed mean
 tanh_seeds = [0]  # its seeds; empty: leave it out
 wide_models = "acc/set_speed_planner_wide/seed{seed}"  # the tanh-mean policy with a +-10 m/s set-speed span
 wide_seeds = [0]  # its seeds; empty: leave it out
 wide_span = 10.0  # its set-speed span (m/s), which its sidecar must record
 gap_models = "acc/set_speed_planner_gap/seed{seed}"  # the gap-setting variant's folders
-gap_seeds = [0, 1]  # its seeds; empty: leave the variant out
+gap_seeds = [0, 1, 2, 3]  # its seeds; empty: leave the variant out
 own_models = "acc_set_speed_seed{seed}"  # the first set-speed policy, around the AV's own speed
 own_seeds = [0]  # its seeds; empty: leave it out
 accel_seeds = [0, 1, 2, 3]  # the acceleration policy's seeds (models_dir/planner_seed<N>)

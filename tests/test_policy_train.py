@@ -78,7 +78,7 @@ def test_every_setting_is_documented_once_and_the_environment_gets_it():
     s = TrainSettings(n_humans=7, horizon=11, action_repeat=3, speed_planner=False, augmented_value=False,
                       episode_end="continuing", idm="itsc", spawn="equilibrium", reward="authors_itsc",
                       gap_closing_accel=1.0, gap_closing_min=60.0, gap_closing_time=3.0, action="acc_set_speed",
-                      acc_time_gap=2.2, failsafe_decel=-4.0, human_accel="authors")
+                      acc_time_gap=2.2, failsafe_decel=-4.0, human_accel="authors", acc_set_speed_span=8.0)
     assert all(getattr(s, k) != getattr(TrainSettings(), k) for k in episode | set(GAP_CLOSING_PARAMS)), \
         "a setting is left at its default"
     cfg = s.env_config("/some/data")

@@ -20,7 +20,6 @@ import numpy as np
 
 from trafficsmooth.rl.multiagent import MultiAgentPlatoonBatch
 from trafficsmooth.rl.policy import load_ppo
-from trafficsmooth.rl.sidecars import read_sidecar
 from trafficsmooth.rl.train import TrainSettings
 
 
@@ -39,12 +38,11 @@ def main() -> int:
                     help="the std is taken over consecutive windows of this many actions and averaged (default 50, "
                          "the paper's horizon: longer episodes are then compared on the same time scale)")
     args = ap.parse_args()
-    params = read_sidecar(args.model).get("parameters", {})
-    if params.get("agents") != "multi":
-        print(f"error: {args.model}: not a multi-agent model (its sidecar says agents={params.get('agents')!r})",
+    settings = TrainSettings.of_model(args.model)
+    if settings.agents != "multi":
+        print(f"error: {args.model}: not a multi-agent model (its sidecar says agents={settings.agents!r})",
               file=sys.stderr)
         return 2
-    settings = TrainSettings(**{k: v for k, v in params.items() if k in TrainSettings.__dataclass_fields__})
     if args.horizon is not None:
         settings = replace(settings, horizon=args.horizon)
     if args.chained_episodes is not None:

@@ -156,6 +156,9 @@ def test_a_policy_trained_with_a_wider_span_keeps_it_in_evaluation_and_in_its_ex
     model = train(TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20, action="acc_set_speed_planner",
                                 acc_set_speed_span=9.0, seed=4), tmp_path / "m")
     assert read_sidecar(model)["parameters"]["acc_set_speed_span"] == 9.0
+    assert TrainSettings.of_model(model) == TrainSettings(iterations=1, n_envs=4, n_steps=10, batch_size=20,
+                                                          action="acc_set_speed_planner", acc_set_speed_span=9.0,
+                                                          seed=4)
     controller = PolicyController.load(model)
     assert controller.acc_set_speed_span == 9.0
     meta = read_metadata(export_onnx(model, tmp_path / "policy.onnx"))
@@ -183,6 +186,7 @@ def test_a_model_whose_sidecar_names_no_span_loads_with_the_default(tmp_path):
     del record["parameters"]["acc_set_speed_span"]  # a sidecar written before the setting existed
     sidecar.write_text(json.dumps(record))
     assert PolicyController.load(model).acc_set_speed_span == SET_SPEED_SPAN
+    assert TrainSettings.of_model(model).acc_set_speed_span == SET_SPEED_SPAN
 
 
 def test_switching_the_action_back_to_acceleration_drops_the_acc_at_the_next_reset():

@@ -125,3 +125,7 @@ def test_the_notebook_finds_a_set_speed_policy_by_its_span():
     assert found[0] == MODELS_DIR / "acc/set_speed_planner_tanh/seed0/model.zip"
     with pytest.raises(ValueError, match=r"acc_set_speed_span=5\.0, not 10\.0"):
         get_action_models(MODELS_DIR, pattern, [0], "acc_set_speed_planner", action_mean="tanh", span=10.0)
+    with pytest.raises(ValueError, match=r"set_speed_planner_wide/seed0/model.zip was trained with "
+                                         r"acc_set_speed_span=10\.0, not 5\.0"):  # the default span is checked too
+        get_action_models(MODELS_DIR, "acc/set_speed_planner_wide/seed{seed}", [0], "acc_set_speed_planner",
+                          action_mean="tanh")

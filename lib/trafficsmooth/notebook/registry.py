@@ -103,9 +103,8 @@ def get_action_models(models_dir: str | os.PathLike, pattern: str, seeds: Sequen
     (:data:`trafficsmooth.rl.acc_action.ACTION_TYPES`), Gaussian mean ``action_mean``
     (:data:`trafficsmooth.rl.policy.ACTION_MEANS`) and set-speed span ``span`` (m/s, the setting
     ``acc_set_speed_span``), e.g. in ``acc/set_speed_planner/seed{seed}`` (a folder of ``grids/acc.toml``)."""
-    settings: dict[str, Any] = {"action": action, "action_mean": action_mean}
-    if span != SET_SPEED_SPAN:
-        settings["acc_set_speed_span"] = float(span)
+    settings = {"action": action, "action_mean": action_mean, "acc_set_speed_span": float(span)}  # span always: a
+    # 10 m/s policy is no 5 m/s one
     return get_trained_models(models_dir, pattern, seeds, settings, "grids/acc.toml", smoke, data_root)
 
 

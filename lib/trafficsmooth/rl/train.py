@@ -70,6 +70,7 @@ from .sidecars import (
     data_checksums,
     mode_differences,
     model_differences,
+    read_sidecar,
     setting_differences,
     upgrade_parameters,
 )
@@ -166,6 +167,14 @@ class TrainSettings(EpisodeSettings):
     def gap_closing(self) -> GapClosing:
         """The gap-closing settings as one value (ValueError where g or τ is not > 0: see :meth:`validate`)."""
         return GapClosing.from_params(asdict(self))
+
+    @classmethod
+    def of_model(cls, model_path: str | os.PathLike) -> TrainSettings:
+        """The settings a model (``model.zip``) was trained with, from its sidecar (upgraded: a setting it lacks
+        gets the value such a model was trained with, :data:`~trafficsmooth.rl.sidecars.LEGACY_DEFAULTS`); its
+        entries that are no setting (seed bookkeeping of older versions) are left out."""
+        params = read_sidecar(model_path).get("parameters", {})
+        return cls(**{f.name: params[f.name] for f in fields(cls) if f.name in params})
 
     def env_config(self, data_root: str | None = None) -> EnvConfig:
         """The environment of this run: its episode settings, its gap closing, the weights of its reward set and

@@ -33,14 +33,13 @@ import numpy as np
 import pandas as pd
 import torch as th
 
-from ..controllers.acc import ACCController
+from ..controllers.acc import TIME_GAP_SETTINGS, ACCController
 from ..data.drives import eval_drive, load_drive
 from ..evaluation.evaluate import simulate
 from ..evaluation.jobs import ControllerSpec
 from ..rl.acc_action import chooses_gap, gap_setting
 from ..rl.env import TrafficSmoothingVecEnv
 from ..rl.policy import BasePolicyController, PolicyController, load_ppo
-from ..rl.sidecars import read_sidecar
 from ..rl.train import TrainSettings
 from ..sim.simulator import Platoon, Simulator
 from .comparison import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES, Comparison, Models
@@ -163,8 +162,7 @@ def action_summary(model: str | os.PathLike, episodes: int = 4, n_envs: int = 8,
     mean set-speed offset from its base in m/s (``offset_m_s``: span x clip(u, -1, 1)); for a gap-choosing policy also
     the share of each gap setting (``gap_<s>s_pct``). A policy whose u sits at an end on most decisions is bound by
     its span."""
-    params = read_sidecar(model).get("parameters", {})
-    settings = TrainSettings(**{k: v for k, v in params.items() if k in TrainSettings.__dataclass_fields__})
+    settings = TrainSettings.of_model(model)
     if settings.action == "accel":
         raise ValueError(f"{model}: action_summary needs a set-speed policy; this one's action is 'accel'")
     if episodes < 1 or n_envs < 1:
@@ -186,6 +184,6 @@ def action_summary(model: str | os.PathLike, episodes: int = 4, n_envs: int = 8,
            "span_m_s": settings.acc_set_speed_span}
     if chooses_gap(settings.action):
         gaps = gap_setting(u_all[:, 1])
-        for g in np.unique(gap_setting(np.array([-1.0, 0.0, 1.0]))):
+        for g in TIME_GAP_SETTINGS:
             out[f"gap_{g:g}s_pct"] = 100 * float(np.mean(gaps == g))
     return out

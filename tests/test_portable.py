@@ -90,19 +90,55 @@ def test_a_portable_evaluation_without_the_pinned_environment_is_one_error_line(
     assert err.startswith("error: portable mode") and len(err.splitlines()) == 1
 
 
-def test_libraries_loaded_before_the_environment_was_set_are_caught(clean_env):
-    """The variables set now, after numba loaded: numba still compiles for the host, and check says so."""
+def _numpy_avx512_on() -> bool:
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    return any(__cpu_features__.get(f) for f in PORTABLE_ENV["NPY_DISABLE_CPU_FEATURES"].split())
+
+
+def test_libraries_loaded_before_the_environment_was_set_are_caught(clean_env, record_property):
+    """The variables set now, after numba (and, in the full suite, torch) loaded: numba still compiles for the host,
+    and check says so; it also names torch and numpy exactly when they chose kernels above AVX2, which depends on
+    the host (AVX2 or AVX-512) and on whether an earlier test loaded torch. The host's choices are recorded."""
     import numba
 
     for name, value in PORTABLE_ENV.items():
         clean_env.setenv(name, value)
     if numba.config.CPU_NAME == PORTABLE_ENV["NUMBA_CPU_NAME"]:
         pytest.skip("this process was started portable")
-    with pytest.raises(PortableError, match="numba compiles for the host CPU, not x86-64-v3"):
+    torch = sys.modules.get("torch")
+    capability = torch.backends.cpu.get_cpu_capability() if torch is not None else "torch not loaded"
+    record_property("host_torch_capability", capability)
+    record_property("host_numpy_avx512", _numpy_avx512_on())
+    with pytest.raises(PortableError) as caught:
         portable.check()
+    message = str(caught.value)
+    assert message.startswith("portable mode: ")
+    assert "numba compiles for the host CPU, not x86-64-v3" in message
+    assert ("torch's CPU capability is" in message) == (torch is not None and capability != "AVX2"), (capability,
+                                                                                                      message)
+    assert ("numpy dispatches to" in message) == _numpy_avx512_on(), message
     with pytest.raises(PortableError, match="one thread; --torch-threads is 2"):
         clean_env.setattr(sys, "modules", {k: v for k, v in sys.modules.items() if k not in ("numba", "torch")})
         portable.check(torch_threads=2)
+
+
+@pytest.mark.parametrize("capability", ["AVX2", "AVX512"])
+def test_every_library_that_chose_its_kernels_for_the_host_is_named_on_either_host(clean_env, capability):
+    """As on an AVX2 host (torch picks AVX2 by itself: only numba and numpy are named) and on an AVX-512 host (torch
+    is named too), whatever this host is: torch and numba stand-ins in sys.modules, numpy's features as found."""
+    from types import SimpleNamespace
+
+    fake_torch = SimpleNamespace(backends=SimpleNamespace(cpu=SimpleNamespace(get_cpu_capability=lambda: capability)))
+    fake_numba = SimpleNamespace(config=SimpleNamespace(CPU_NAME="", CPU_FEATURES=""))
+    clean_env.setattr(sys, "modules", {**sys.modules, "torch": fake_torch, "numba": fake_numba})
+    problems = portable.library_problems()
+    assert any("numba compiles for the host CPU" in p for p in problems)
+    assert any(p.startswith("torch's CPU capability is AVX512") for p in problems) == (capability == "AVX512")
+    assert any(p.startswith("numpy dispatches to") for p in problems) == _numpy_avx512_on()
+    fake_numba.config = SimpleNamespace(CPU_NAME=PORTABLE_ENV["NUMBA_CPU_NAME"],
+                                        CPU_FEATURES=PORTABLE_ENV["NUMBA_CPU_FEATURES"])
+    assert not any("numba" in p for p in portable.library_problems())
 
 
 def test_a_session_runs_torch_deterministic_on_one_thread_and_restores_both(clean_env):

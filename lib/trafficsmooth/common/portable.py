@@ -140,23 +140,35 @@ def check(torch_threads: int = 1) -> None:
         raise PortableError(problem)
     if torch_threads != 1:
         raise PortableError(f"portable mode runs torch on one thread; --torch-threads is {torch_threads}")
+    problems = library_problems()
+    if problems:
+        raise PortableError("portable mode: " + "; ".join(problems))
+
+
+def library_problems() -> list[str]:
+    """What the libraries already loaded in this process chose that portable mode does not allow, one line each (an
+    empty list where every loaded one reports the pinned choice): torch's CPU capability, numba's target, numpy's
+    AVX-512 targets. Each is checked on its own, so a process that loaded several too early hears of all of them;
+    which appear depends on the host (torch picks ``AVX2`` by itself on a CPU without AVX-512)."""
+    problems = []
     torch = sys.modules.get("torch")
     if torch is not None and torch.backends.cpu.get_cpu_capability() != TORCH_CAPABILITY:
-        raise PortableError(f"portable mode: torch's CPU capability is {torch.backends.cpu.get_cpu_capability()}, "
-                            f"not {TORCH_CAPABILITY} (ATEN_CPU_CAPABILITY was set after torch loaded?)")
+        problems.append(f"torch's CPU capability is {torch.backends.cpu.get_cpu_capability()}, not "
+                        f"{TORCH_CAPABILITY} (ATEN_CPU_CAPABILITY was set after torch loaded?)")
     numba = sys.modules.get("numba")
     if numba is not None and (numba.config.CPU_NAME, numba.config.CPU_FEATURES) != (
             PORTABLE_ENV["NUMBA_CPU_NAME"], PORTABLE_ENV["NUMBA_CPU_FEATURES"]):
-        raise PortableError(f"portable mode: numba compiles for {numba.config.CPU_NAME or 'the host CPU'}, not "
-                            f"{PORTABLE_ENV['NUMBA_CPU_NAME']} (NUMBA_CPU_NAME was set after numba loaded?)")
+        problems.append(f"numba compiles for {numba.config.CPU_NAME or 'the host CPU'}, not "
+                        f"{PORTABLE_ENV['NUMBA_CPU_NAME']} (NUMBA_CPU_NAME was set after numba loaded?)")
     try:
         from numpy._core._multiarray_umath import __cpu_features__
     except ImportError:  # pragma: no cover - numpy's private module moved: the environment check stands
-        return
+        return problems
     on = [f for f in PORTABLE_ENV["NPY_DISABLE_CPU_FEATURES"].split() if __cpu_features__.get(f)]
     if on:
-        raise PortableError(f"portable mode: numpy dispatches to {', '.join(on)} (NPY_DISABLE_CPU_FEATURES was set "
-                            "after numpy loaded?)")
+        problems.append(f"numpy dispatches to {', '.join(on)} (NPY_DISABLE_CPU_FEATURES was set after numpy "
+                        "loaded?)")
+    return problems
 
 
 @contextlib.contextmanager

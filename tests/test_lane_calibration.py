@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
@@ -299,3 +300,54 @@ def test_check_positive_names_the_parameter():
     for bad in (0, -1.0, "5", True, float("inf")):
         with pytest.raises(ValueError, match="jump_min"):
             check_positive("jump_min", bad)
+
+
+BOOTSTRAP_PROBE = """
+import json, sys
+import numpy as np
+from trafficsmooth.studies import lane_calibration as lc
+from trafficsmooth.studies.lane_calibration import report
+from trafficsmooth.sim.lanes import load_lane_change_params
+dets, _ = lc.detect_drives("east", limit=8)
+cal = lc.calibrate(dets, "east", lc.DetectorConfig(), breakpoint_method="ml", min_events=2)
+boot = lc.bootstrap_coefficients(dets, cal.cut_in.breakpoint, 40, np.random.default_rng(0))
+from numpy._core._multiarray_umath import __cpu_features__ as features
+print(json.dumps({"ci": {c: report.bootstrap_ci(boot, c) for c in boot.columns},
+                  "points": report.operating_points(cal, load_lane_change_params("paper"), boot).to_dict("list"),
+                  "raw": boot.to_dict("list"), "avx512": bool(features.get("AVX512_SKX"))}))
+"""
+
+
+@pytest.mark.slow
+def test_the_bootstrap_statistics_are_the_same_bytes_on_the_hosts_kernels_and_on_avx2_and_baseline_ones(
+        tmp_path, record_property):
+    """The calibration's bootstrap on 8 real drives, run three times: numpy's kernels for this host, with its
+    AVX-512 targets off (what an AVX2 host runs) and with everything above the baseline off. The interval ends it
+    writes (to BOOTSTRAP_DIGITS digits) are the same in all three, even where the raw draws' last bits differ."""
+    import json
+    import subprocess
+    import sys
+
+    from trafficsmooth.data.drives import data_root
+
+    if not (data_root() / "east").is_dir():
+        pytest.skip("I-24 data not available (set I24_DATA)")
+    runs = {}
+    for label, disabled in (("host", None), ("avx2", "X86_V4 AVX512_ICL AVX512_SPR"),
+                            ("baseline", "X86_V3 X86_V4 AVX512_ICL AVX512_SPR")):
+        env = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
+        if disabled:
+            env["NPY_DISABLE_CPU_FEATURES"] = disabled
+        done = subprocess.run([sys.executable, "-c", BOOTSTRAP_PROBE], env=env, capture_output=True, text=True,
+                              cwd=tmp_path, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        runs[label] = json.loads(done.stdout.splitlines()[-1])
+    assert runs["avx2"]["avx512"] is False and runs["baseline"]["avx512"] is False
+    for label in ("avx2", "baseline"):
+        assert json.dumps(runs[label]["ci"]) == json.dumps(runs["host"]["ci"]), label
+        assert json.dumps(runs[label]["points"]) == json.dumps(runs["host"]["points"]), label
+    raw_host, raw_avx2 = runs["host"]["raw"], runs["avx2"]["raw"]
+    record_property("raw_draw_values_differing_host_vs_avx2", sum(  # 24 of 440 on an AVX-512 host, 0 on AVX2
+        a != b and not (np.isnan(a) and np.isnan(b)) for k in raw_host for a, b in zip(raw_host[k], raw_avx2[k])))
+    finite = [v for vs in runs["host"]["ci"].values() for v in vs if np.isfinite(v)]
+    assert finite and all(v == float(f"{v:.6g}") for v in finite)

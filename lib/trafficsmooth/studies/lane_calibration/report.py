@@ -13,12 +13,26 @@ from .calibration import Calibration
 OPERATING_POINTS = ((20.0, 10.0), (40.0, 15.0), (60.0, 20.0), (40.0, 28.0), (60.0, 30.0), (100.0, 30.0))
 """(space gap h in m, leader speed in m/s) at which the probabilities are reported."""
 
+BOOTSTRAP_DIGITS = 6
+"""Significant digits kept of every statistic derived from the bootstrap draws (interval ends). The draws' fits
+sum and exponentiate in numpy, whose kernels follow the CPU's SIMD width, so their last bits differ between AVX2
+and AVX-512 hosts (seen: 5e-11 relative in the gap ratio's fitted mean); 200 draws place a 2.5 % percentile no
+better than about a fifth of the spread, so 6 digits keep far more than the bootstrap supports and give the same
+bytes on either host. The point estimates are not rounded: they were found identical on both."""
+
+
+def significant(x: float, digits: int = BOOTSTRAP_DIGITS) -> float:
+    """``x`` rounded to ``digits`` significant digits (NaN and infinities as they are)."""
+    return float(f"{x:.{digits}g}") if np.isfinite(x) else float(x)
+
 
 def bootstrap_ci(boot: pd.DataFrame, column: str) -> tuple[float, float]:
-    """95 % interval (2.5 and 97.5 percentiles) of a bootstrap column; NaNs with fewer than 2 values."""
+    """95 % interval (2.5 and 97.5 percentiles) of a bootstrap column, each end to :data:`BOOTSTRAP_DIGITS`
+    significant digits; NaNs with fewer than 2 values."""
     if boot.empty or column not in boot or boot[column].notna().sum() < 2:
         return (np.nan, np.nan)
-    return tuple(np.nanpercentile(boot[column], [2.5, 97.5]))
+    lo, hi = np.nanpercentile(boot[column], [2.5, 97.5])
+    return significant(lo), significant(hi)
 
 
 def coefficient_table(cal: Calibration, paper: LaneChangeParams, boot: pd.DataFrame) -> pd.DataFrame:
@@ -56,7 +70,7 @@ def operating_points(cal: Calibration, paper: LaneChangeParams, boot: pd.DataFra
                      points: tuple[tuple[float, float], ...] = OPERATING_POINTS) -> pd.DataFrame:
     """P_in and P_out, ours and the authors', at each (h, v_lead) point; with 95 % intervals of ours from the
     bootstrap draws when there are any (the coefficients are correlated, the probabilities better
-    determined)."""
+    determined), their ends to :data:`BOOTSTRAP_DIGITS` significant digits."""
     out = pd.DataFrame({"h (m)": [h for h, _ in points], "v_lead (m/s)": [v for _, v in points]})
     h, v = out["h (m)"].to_numpy(), out["v_lead (m/s)"].to_numpy()
     out["P_in ours"] = cal.cut_in(h, v)
@@ -70,8 +84,9 @@ def operating_points(cal: Calibration, paper: LaneChangeParams, boot: pd.DataFra
         draws_in = np.where(v[None, :] <= cal.cut_in.breakpoint, _clipped_poly(*draws("in_low"), h),
                             _clipped_poly(*draws("in_high"), h))
         draws_out = _clipped_poly(*draws("out"), v)
-        out["P_in ours 2.5%"], out["P_in ours 97.5%"] = np.nanpercentile(draws_in, [2.5, 97.5], axis=0)
-        out["P_out ours 2.5%"], out["P_out ours 97.5%"] = np.nanpercentile(draws_out, [2.5, 97.5], axis=0)
+        rounded = np.vectorize(significant, otypes=[float])
+        out["P_in ours 2.5%"], out["P_in ours 97.5%"] = rounded(np.nanpercentile(draws_in, [2.5, 97.5], axis=0))
+        out["P_out ours 2.5%"], out["P_out ours 97.5%"] = rounded(np.nanpercentile(draws_out, [2.5, 97.5], axis=0))
     return out
 
 

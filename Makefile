@@ -11,7 +11,7 @@ export I24_DATA
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-sumo sumo-tables bench-train train lock stress check-reproduction
+.PHONY: figures-check venv test test-fast lint typecheck notebooks notebooks-check data-check catalogue baseline bench bench-sumo sumo-tables bench-train train lock stress check-reproduction
 
 venv: $(STAMP)
 $(STAMP): environment.lock pyproject.toml
@@ -71,6 +71,9 @@ bench-train: $(STAMP)     ## PPO speed: environment steps per second, projected 
 
 check-reproduction: $(STAMP) ## retrain the golden run's 5 iterations (portable seed 0), compare with tests/golden (N=...: fewer)
 	$(PY) scripts/check_reproduction.py $(if $(N),--iterations $(N))
+
+figures-check: $(STAMP)   ## rerun every notebook in a scratch checkout of HEAD; per output: identical or what differs (exit 1 if any)
+	$(PY) scripts/figures_check.py --jobs $(or $(JOBS),2)
 
 stress: $(STAMP)          ## 10,000 fuzzed leader profiles; last line: stress <profiles> <collisions> <min gap> <min accel>
 	$(PY) -m trafficsmooth.stress --profiles $(PROFILES)

@@ -18,3 +18,6 @@ def write_csv(tmp_path):
         return path
 
     return _write
+
+
+from tests.require_all import pytest_runtest_makereport, pytest_terminal_summary  # noqa: E402, F401  (hooks)

@@ -347,7 +347,8 @@ def test_the_bootstrap_statistics_are_the_same_bytes_on_the_hosts_kernels_and_on
         assert json.dumps(runs[label]["ci"]) == json.dumps(runs["host"]["ci"]), label
         assert json.dumps(runs[label]["points"]) == json.dumps(runs["host"]["points"]), label
     raw_host, raw_avx2 = runs["host"]["raw"], runs["avx2"]["raw"]
-    record_property("raw_draw_values_differing_host_vs_avx2", sum(  # 24 of 440 on an AVX-512 host, 0 on AVX2
-        a != b and not (np.isnan(a) and np.isnan(b)) for k in raw_host for a, b in zip(raw_host[k], raw_avx2[k], strict=True)))
+    differing = sum(a != b and not (np.isnan(a) and np.isnan(b))
+                    for k in raw_host for a, b in zip(raw_host[k], raw_avx2[k], strict=True))
+    record_property("raw_draw_values_differing_host_vs_avx2", differing)  # 24 of 440 on an AVX-512 host, 0 on AVX2
     finite = [v for vs in runs["host"]["ci"].values() for v in vs if np.isfinite(v)]
     assert finite and all(v == float(f"{v:.6g}") for v in finite)

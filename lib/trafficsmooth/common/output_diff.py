@@ -97,7 +97,8 @@ def diff_csv(old: bytes, new: bytes) -> list[str]:
         if not len(rows):
             continue
         first = int(rows[0])
-        what = f"column {column}: {len(rows)} of {n} rows differ (first row {first}: {_short(x[first])} -> {_short(y[first])}"
+        what = (f"column {column}: {len(rows)} of {n} rows differ "
+                f"(first row {first}: {_short(x[first])} -> {_short(y[first])}")
         xn, yn = pd.to_numeric(x, errors="coerce"), pd.to_numeric(y, errors="coerce")
         delta = (yn - xn).abs().iloc[rows]
         if delta.notna().any():

@@ -40,8 +40,10 @@ def test_help_lists_every_subcommand_with_one_line(capsys):
     listed = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ") and not
               line.lstrip().startswith("-")}
     assert list(listed) == ENTRY_MODULES
+    controllers = ", ".join(command.controller_names())
     for name, (_, text) in command.COMMANDS.items():
-        assert text in listed[name]
+        assert text.format(controllers=controllers) in listed[name]
+    assert "acc" in command.controller_names() and f"({controllers})" in listed["evaluate"]  # from the registry
 
 
 def test_no_command_shows_the_help_and_status_2(capsys):
@@ -148,8 +150,8 @@ def test_the_readmes_trafficsmooth_examples_parse(monkeypatch):
     import re
     import shlex
 
-    readme = (ROOT / "README.md").read_text()
-    lines = [shlex.split(m) for m in re.findall(r"\.venv/bin/trafficsmooth ([^`\n]+)", readme)]
+    readme = re.sub(r"\\\n\s*", " ", (ROOT / "README.md").read_text())  # continuation lines joined
+    lines = [shlex.split(m, comments=True) for m in re.findall(r"\.venv/bin/trafficsmooth ([^`\n]+)", readme)]
     assert {argv[0] for argv in lines} >= {"evaluate", "train"}
     original = argparse.ArgumentParser.parse_args
 

@@ -30,7 +30,15 @@ def _commands(prefix: str) -> list[list[str]]:
     return out
 
 
-MODULE_COMMANDS = [c for c in _commands(".venv/bin/python -m ") if c[0].startswith("trafficsmooth.")]
+def _console_commands() -> list[list[str]]:
+    """The README's ``.venv/bin/trafficsmooth <command> ARGS`` lines as ``[entry module, ARGS...]``."""
+    from trafficsmooth.__main__ import COMMANDS
+
+    return [[COMMANDS[c[0]][0], *c[1:]] for c in _commands(".venv/bin/trafficsmooth ") if c and c[0] in COMMANDS]
+
+
+MODULE_COMMANDS = ([c for c in _commands(".venv/bin/python -m ") if c[0].startswith("trafficsmooth.")]
+                   + _console_commands())
 PAPERMILL_COMMANDS = _commands(".venv/bin/python -m papermill ")
 
 

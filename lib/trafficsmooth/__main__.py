@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from .common import cli
 
 COMMANDS: dict[str, tuple[str, str]] = {
-    "evaluate": ("trafficsmooth.evaluate", "whole-drive evaluation of a controller (idm, rl, fs, pi, onnx)"),
+    "evaluate": ("trafficsmooth.evaluate", "whole-drive evaluation of a controller ({controllers})"),
     "train": ("trafficsmooth.train", "PPO training of the policy, resumable"),
     "export": ("trafficsmooth.export", "ONNX export of a trained policy"),
     "grid": ("trafficsmooth.grid", "training grids (TOML): train (local processes or Ray Tune), status, evaluate"),
@@ -26,7 +26,17 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "data": ("trafficsmooth.data.__main__", "I-24 data utilities: check, catalogue"),
     "sumo": ("trafficsmooth.sumo.__main__", "SUMO as a referee: the one-lane cross-check (needs the sumo extra)"),
 }
-"""Each subcommand: the entry module whose ``main(argv)`` it calls, and its line in ``--help``."""
+"""Each subcommand: the entry module whose ``main(argv)`` it calls, and its line in ``--help`` (``{controllers}``:
+the registered controllers, :func:`controller_names`)."""
+
+
+def controller_names() -> tuple[str, ...]:
+    """Every registered controller (:func:`trafficsmooth.controllers.base.names`), once the modules that register
+    them are imported (``--help`` alone does so: it loads torch, about 2 s)."""
+    from .controllers import base
+    from .evaluation import evaluate  # noqa: F401 (imports every controller module, each registers itself)
+
+    return base.names()
 
 PROG = "trafficsmooth"
 """The console script's name; ``python -m trafficsmooth`` passes its own to :func:`main`."""
@@ -49,7 +59,8 @@ def help_text(prog: str = PROG) -> str:
     lines = [f"usage: {prog} [--version] [--help] <command> [<args>]", "",
              "Traffic-smoothing controllers learned with deep RL on I-24 trajectories.", "",
              "commands:"]
-    lines += [f"  {name:<{width}}  {line}" for name, (_, line) in COMMANDS.items()]
+    controllers = ", ".join(controller_names())
+    lines += [f"  {name:<{width}}  {line.format(controllers=controllers)}" for name, (_, line) in COMMANDS.items()]
     lines += ["", "options:",
               "  -h, --help  show this message and exit",
               "  --version   show the package version and exit", "",

@@ -1,9 +1,9 @@
-"""SUMO as a referee of the one-lane simulator: ``python -m trafficsmooth.sumo crosscheck`` (also ``trafficsmooth sumo
-crosscheck``).
+"""SUMO as a referee of the one-lane simulator and on a 3-lane highway: ``trafficsmooth sumo <subcommand>``.
 
-Example (all-IDM, pure IDM humans in both engines, the six evaluation drives)::
+Subcommands crosscheck, table, multilane and calibrate-lc (``python -m trafficsmooth.sumo`` is the same). Example (all-IDM, pure IDM humans in both engines, the six
+evaluation drives)::
 
-    python -m trafficsmooth.sumo crosscheck --eval-index all --controller idm --human-safe-speed off --json
+    trafficsmooth sumo crosscheck --eval-index all --controller idm --human-safe-speed off --json
 """
 
 from __future__ import annotations

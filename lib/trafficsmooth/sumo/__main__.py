@@ -1,7 +1,7 @@
 """SUMO as a referee of the one-lane simulator and on a 3-lane highway: ``trafficsmooth sumo <subcommand>``.
 
-Subcommands crosscheck, table, multilane and calibrate-lc (``python -m trafficsmooth.sumo`` is the same). Example (all-IDM, pure IDM humans in both engines, the six
-evaluation drives)::
+Subcommands crosscheck, table, multilane and calibrate-lc (``python -m trafficsmooth.sumo`` is the same). Example
+(all-IDM, pure IDM humans in both engines, the six evaluation drives)::
 
     trafficsmooth sumo crosscheck --eval-index all --controller idm --human-safe-speed off --json
 """

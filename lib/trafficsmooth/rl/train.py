@@ -43,7 +43,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
-from ..common import cli
+from ..common import cli, locks
 from ..common import portable as portable_mode
 from ..common.outputs import atomic_path, git_commit, json_text, provenance
 from ..data.drives import file_sha256
@@ -477,12 +477,18 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     ``overwrite``. The run logs into ``progress.partial.csv`` and checkpoints; ``model.zip``, ``model.json``
     and ``progress.csv`` are replaced only when it has finished. A checkpoint carries every random state and
     the platoons mid-episode, so a killed and resumed run gives the same model and log as an uninterrupted one.
-    ``portable`` (default: whether ``TRAFFICSMOOTH_PORTABLE`` asks for it) runs in portable mode
-    (:mod:`trafficsmooth.common.portable`: its pinned kernels checked first, torch deterministic on one thread).
+    The run holds ``out_dir/train.lock`` (:mod:`trafficsmooth.common.locks`): a second training into the same
+    folder raises :class:`~trafficsmooth.common.locks.FolderBusy` at once. ``portable`` (default: whether
+    ``TRAFFICSMOOTH_PORTABLE`` asks for it) runs in portable mode (:mod:`trafficsmooth.common.portable`: its pinned
+    kernels checked first, torch deterministic on one thread).
     """
     settings.validate()
+    out = Path(out_dir)
     with portable_mode.pinned(portable_mode.requested() if portable is None else portable, settings.torch_threads):
-        return _train(settings, Path(out_dir), data_root, resume, report, overwrite)
+        if out.exists() and not out.is_dir():
+            raise OutputConflict(f"{out} is a file; --out must be a folder (it gets model.zip, model.json, ...)")
+        with locks.holding(out):  # a second training into the same folder stops at once (FolderBusy)
+            return _train(settings, out, data_root, resume, report, overwrite)
 
 
 def _train(settings: TrainSettings, out_dir: Path, data_root: str | None, resume: bool,

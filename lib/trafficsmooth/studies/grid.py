@@ -16,14 +16,14 @@ on Table I and the smoothing metrics (:func:`trafficsmooth.studies.fidelity.eval
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import time
 from dataclasses import fields
 from pathlib import Path
+from typing import Any
 
-from ..common import cli
+from ..common import cli, locks
 from ..common.outputs import portable_path
 from ..common.paths import FIGURES_DIR, REPO_ROOT  # noqa: F401  (REPO_ROOT: read as grid.REPO_ROOT)
 from ..rl.sidecars import model_differences
@@ -51,21 +51,21 @@ def _command(trial: Trial, data_root: str | None, overwrite: bool = False) -> li
     return cmd
 
 
-PID_FILE = "running.pid"
-"""Written into a trial's folder while a process trains it, so that a second runner leaves it alone."""
-
-
 def _running_elsewhere(trial: Trial) -> bool:
-    """True while another live process holds ``trial`` (its folder has a ``running.pid`` of a live process)."""
-    pid_file = trial.out_dir / PID_FILE
-    try:
-        pid = int(pid_file.read_text().strip())
-        os.kill(pid, 0)
-    except (FileNotFoundError, ValueError, ProcessLookupError):
-        return False
-    except PermissionError:
-        return True
-    return True
+    """True while another process holds ``trial``: another grid runner's claim on it, or a training into its
+    folder (:mod:`trafficsmooth.common.locks`; such a training may have outlived the runner that started it)."""
+    return locks.is_held(trial.out_dir / locks.CLAIM_LOCK) or locks.is_held(trial.out_dir / locks.TRAIN_LOCK)
+
+
+def _claim(trial: Trial):
+    """This runner's claim on ``trial`` (a held lock, released when its training ends), or None if another process
+    holds the trial. Taking the claim is atomic, so two runners never start the same trial."""
+    trial.out_dir.mkdir(parents=True, exist_ok=True)
+    claim = locks.try_hold(trial.out_dir / locks.CLAIM_LOCK)
+    if claim is not None and locks.is_held(trial.out_dir / locks.TRAIN_LOCK):
+        claim.release()
+        return None
+    return claim
 
 
 class _GridReader:
@@ -93,19 +93,20 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
     The grid file is read again before each start, so it can be edited (reordered, extended) while this
     runs; an edit this runner cannot read (a TOML error, or a setting of a newer version of the package) is
     reported once on stderr and the runner goes on with the last file it could read, so that the trainings it
-    runs and queues are not lost. Trials held by another live process (``running.pid``) are skipped.
+    runs and queues are not lost. Trials held by another process (another runner's claim, or a training into the
+    trial's folder: :mod:`trafficsmooth.common.locks`) are skipped.
     """
-    running: list[tuple[Trial, subprocess.Popen, float]] = []
+    running: list[tuple[Trial, subprocess.Popen, float, Any]] = []
     failed: set[Path] = set()
     current = _GridReader(grid)
 
     def todo() -> list[Trial]:
-        busy = {t.out_dir for t, _, _ in running} | failed
+        busy = {t.out_dir for t, *_ in running} | failed
         return [t for t in pending(current(), data_root, only)
                 if t.out_dir not in busy and not _running_elsewhere(t)]
 
     def elsewhere() -> int:
-        mine = {t.out_dir for t, _, _ in running}
+        mine = {t.out_dir for t, *_ in running}
         return sum(_running_elsewhere(t) for t in current().trials() if t.out_dir not in mine)
 
     print(f"grid {grid.name}: {len(todo())} trial(s) to train, {jobs} at a time", flush=True)
@@ -116,30 +117,31 @@ def train_grid(grid: Grid, jobs: int = 2, data_root: str | None = None, only: li
                 if not queue:
                     break
                 t = queue[0]
-                t.out_dir.mkdir(parents=True, exist_ok=True)
+                claim = _claim(t)
+                if claim is None:  # another runner took it between the look and the claim
+                    continue
                 log = open(t.out_dir / "train.log", "a")
                 p = subprocess.Popen(_command(t, data_root, overwrite), stdout=log, stderr=subprocess.STDOUT)
-                (t.out_dir / PID_FILE).write_text(f"{p.pid}\n")
-                running.append((t, p, time.time()))
+                running.append((t, p, time.time(), claim))
                 print(f"started {t.label}", flush=True)
             if not running and not elsewhere() and not todo():
                 break
             time.sleep(5)
             for item in list(running):
-                t, p, t0 = item
+                t, p, t0, claim = item
                 if p.poll() is not None:
                     running.remove(item)
-                    (t.out_dir / PID_FILE).unlink(missing_ok=True)
+                    claim.release()
                     state = "done" if p.returncode == 0 else f"FAILED (exit {p.returncode}, see {t.out_dir}/train.log)"
                     if p.returncode != 0:
                         failed.add(t.out_dir)
                     print(f"{t.label}: {state} after {time.time() - t0:.0f} s", flush=True)
     except KeyboardInterrupt:
-        for _, p, _ in running:
+        for _, p, _, _ in running:
             p.terminate()
-        for t, p, _ in running:
+        for _, p, _, claim in running:
             p.wait()
-            (t.out_dir / PID_FILE).unlink(missing_ok=True)
+            claim.release()
         print("stopped; run the same command again to resume from the last checkpoints", flush=True)
         raise
 

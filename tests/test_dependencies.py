@@ -213,3 +213,14 @@ def test_nothing_declared_is_unused():
             for module, _ in imports(name, top_level_only=False) if (top := third_party(module))}
     unused = set().union(*declared().values()) - used - tools
     assert not unused, f"declared in pyproject.toml but imported nowhere in lib/: {sorted(unused)}"
+
+
+def test_the_settings_checkpoints_sidecars_and_policy_do_not_import_the_training_loop():
+    """Issue 37: TrainSettings lives in rl/settings.py, so no cycle checkpoints/sidecars/policy <-> train, and the CPU
+    description in common/cpu.py, so none outputs <-> portable (type-checking imports left out)."""
+    import grimp
+
+    graph = grimp.build_graph("trafficsmooth", exclude_type_checking_imports=True)
+    for low in ("rl.settings", "rl.checkpoints", "rl.sidecars", "rl.policy"):
+        assert not graph.chain_exists(importer=f"trafficsmooth.{low}", imported="trafficsmooth.rl.train"), low
+    assert not graph.chain_exists(importer="trafficsmooth.common.portable", imported="trafficsmooth.common.outputs")

@@ -55,10 +55,10 @@ def test_the_command_line_restarts_itself_with_the_pinned_environment(clean_env)
 
 
 def test_a_cpu_without_avx2_is_refused_before_any_restart(clean_env):
-    from trafficsmooth.common import outputs
+    from trafficsmooth.common import cpu
 
     clean_env.setattr(os, "execve", lambda *a: pytest.fail("restarted"))
-    clean_env.setattr(outputs, "cpu_model", lambda: {"model": "Old CPU", "avx2": False, "fma": False})
+    clean_env.setattr(cpu, "cpu_model", lambda: {"model": "Old CPU", "avx2": False, "fma": False})
     with pytest.raises(PortableError, match="needs a CPU with AVX2 and FMA; Old CPU lacks them"):
         portable.reexec_if_requested(["--portable"])
 

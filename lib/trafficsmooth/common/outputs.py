@@ -21,6 +21,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from . import portable
+from .cpu import SIMD_FLAG_PREFIXES, cpu_model
 from .paths import DEFAULT_DATA_ROOT, REPO_ROOT
 
 if TYPE_CHECKING:
@@ -155,10 +157,6 @@ KERNEL_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUM
 """Environment variables that choose thread counts or the kernels numpy, torch, MKL, OpenBLAS and numba run, and
 the portable mode (:mod:`trafficsmooth.common.portable`) that sets them."""
 
-SIMD_FLAG_PREFIXES = ("sse", "ssse", "avx", "fma", "f16c", "amx")
-"""The /proc/cpuinfo flags (and LLVM target features) that name vector instruction sets, recorded in full."""
-
-
 def platform_info() -> dict[str, Any]:
     """The machine's part in a result: Python, the CPU (vendor, model, whether it has AVX2, FMA and AVX-512, its
     vector instruction sets), the SIMD levels numpy dispatches to, the BLAS behind numpy and torch (and torch's
@@ -168,8 +166,6 @@ def platform_info() -> dict[str, Any]:
     the last bits between kernels (e.g. AVX2 and AVX-512), which can flip a discrete count such as a throughput
     line crossing: outputs are bit-identical only where the kernels are the same. Never raises: what cannot be
     read is ``"unknown"``."""
-    from .portable import record as portable_record
-
     info: dict[str, Any] = {"python": platform.python_version(), "machine": platform.machine()}
     try:
         from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
@@ -179,7 +175,7 @@ def platform_info() -> dict[str, Any]:
         info["numpy_simd"] = "unknown"
     info["cpu"] = cpu_model()
     info.update(_library_kernels())
-    info["portable"] = _never_fails(portable_record)
+    info["portable"] = _never_fails(portable.record)
     info["kernel_env"] = {k: os.environ[k] for k in KERNEL_ENV if k in os.environ}
     return info
 
@@ -190,24 +186,6 @@ def _never_fails(read: Any) -> Any:
         return read()
     except Exception:
         return "unknown"
-
-
-def cpu_model(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> dict[str, Any]:
-    """Vendor and model of the first CPU, whether it has AVX2, FMA and AVX-512F, and every vector instruction-set
-    flag it lists (:data:`SIMD_FLAG_PREFIXES`, sorted) (Linux's /proc/cpuinfo; only the processor name
-    elsewhere)."""
-    try:
-        text = Path(cpuinfo).read_text(errors="replace")
-    except OSError:
-        return {"vendor": "unknown", "model": platform.processor() or "unknown"}
-    fields: dict[str, str] = {}
-    for line in text.split("\n\n")[0].splitlines():
-        key, _, value = line.partition(":")
-        fields[key.strip()] = value.strip()
-    flags = set(fields.get("flags", "").split())
-    return {"vendor": fields.get("vendor_id", "unknown"), "model": fields.get("model name", "unknown"),
-            "avx2": "avx2" in flags, "fma": "fma" in flags, "avx512f": "avx512f" in flags,
-            "simd_flags": sorted(f for f in flags if f.startswith(SIMD_FLAG_PREFIXES))}
 
 
 def _library_kernels() -> dict[str, Any]:

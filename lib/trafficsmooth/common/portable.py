@@ -99,11 +99,11 @@ def cpu_problem() -> str | None:
     """Why this CPU cannot run the portable kernels (no x86-64, no AVX2 or FMA), or None."""
     import platform
 
-    from .outputs import cpu_model
+    from . import cpu as cpu_info
 
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return f"portable mode pins x86-64 kernels (AVX2); this machine is {platform.machine() or 'unknown'}"
-    cpu = cpu_model()
+    cpu = cpu_info.cpu_model()
     if cpu.get("avx2") is False or cpu.get("fma") is False:
         return f"portable mode needs a CPU with AVX2 and FMA; {cpu.get('model', 'this CPU')} lacks them"
     return None

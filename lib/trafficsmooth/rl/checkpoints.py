@@ -24,7 +24,7 @@ from .env import TrafficSmoothingVecEnv
 from .multiagent import MultiAgentVecEnv
 
 if TYPE_CHECKING:
-    from .train import TrainSettings
+    from .settings import TrainSettings
 
 
 CHECKPOINT_STATE = "state.pkl"

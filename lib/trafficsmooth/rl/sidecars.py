@@ -19,7 +19,7 @@ from ..data.drives import file_sha256, load_drive, load_splits
 from ..sim.safety import PAPER_GAP_CLOSING
 
 if TYPE_CHECKING:
-    from .train import TrainSettings
+    from .settings import TrainSettings
 
 LEGACY_DEFAULTS = {"spawn": "equilibrium", "reward": "paper", **PAPER_GAP_CLOSING.to_params(), "action": "accel",
                    "acc_time_gap": TIME_GAP_SETTINGS[0], "human_accel": "none", "agents": "single",

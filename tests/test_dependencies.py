@@ -224,3 +224,10 @@ def test_the_settings_checkpoints_sidecars_and_policy_do_not_import_the_training
     for low in ("rl.settings", "rl.checkpoints", "rl.sidecars", "rl.policy"):
         assert not graph.chain_exists(importer=f"trafficsmooth.{low}", imported="trafficsmooth.rl.train"), low
     assert not graph.chain_exists(importer="trafficsmooth.common.portable", imported="trafficsmooth.common.outputs")
+
+
+def test_no_module_of_the_package_is_over_500_lines():
+    """Small modules with one job (issue 37): a module past 500 lines is split."""
+    root = Path(__file__).resolve().parents[1] / "lib" / "trafficsmooth"
+    long = {str(p.relative_to(root)): n for p in root.rglob("*.py") if (n := len(p.read_text().splitlines())) > 500}
+    assert not long, f"modules over 500 lines: {long}"

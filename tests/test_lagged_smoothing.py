@@ -91,3 +91,17 @@ def test_a_run_too_short_for_every_av_to_be_controlled_gives_empty_smoothing():
     runs, smoothing = fidelity.evaluate_models({0: model}, drives=[1], av_every=[25], lane_changes=[None],
                                                n_vehicles=100, n_steps=200, progress=False)
     assert len(runs) == 1 and smoothing.empty  # before, the lags of an infinite window raised OverflowError
+
+
+def test_evaluate_models_gives_the_same_rows_in_worker_processes():
+    """Issue 37: evaluate_models takes workers like every other study; two processes give the rows of one."""
+    from trafficsmooth.common.paths import REPO_ROOT
+    from trafficsmooth.studies import fidelity
+
+    model = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
+    kw = dict(drives=[1, 2], av_every=[25], lane_changes=[None, "paper"], n_vehicles=30, n_steps=600, progress=False)
+    one, smooth_one = fidelity.evaluate_models({0: model}, **kw)
+    two, smooth_two = fidelity.evaluate_models({0: model}, workers=2, **kw)
+    assert len(one) == 4
+    pd.testing.assert_frame_equal(one, two)
+    pd.testing.assert_frame_equal(smooth_one, smooth_two)

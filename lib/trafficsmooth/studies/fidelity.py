@@ -126,8 +126,10 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
                     lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,
                     n_steps: int | None = None, lc_seed: int = 0, idm: str | None = None,
                     data_root: str | None = None, progress: bool = True,
-                    spawn: str | None = None, human_accel: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Table I runs and per-slot smoothing of the models ``{seed: model.zip}`` of one configuration.
+                    spawn: str | None = None, human_accel: str | None = None,
+                    workers: int = 1) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Table I runs and per-slot smoothing of the models ``{seed: model.zip}`` of one configuration, in ``workers``
+    processes (:func:`~trafficsmooth.evaluation.jobs.run_jobs`; the same rows in the same order for any number).
 
     Returns ``(runs, smoothing)``: ``runs`` has the columns of :data:`trafficsmooth.studies.table1.RUN_COLUMNS`
     (``spawn`` is the start-gap rule used); ``smoothing`` one row per (controller, model seed, drive, AV
@@ -149,7 +151,7 @@ def evaluate_models(models: Mapping[int, str | os.PathLike], drives: Sequence[in
                 for job in table1_jobs(models, [i], [k], [lc], n_vehicles, n_steps, lc_seed, idm, spawn, data_root,
                                        human_accel=human_accel)]
         rl_recs: dict[tuple[int, int], Recorder] = {}
-        for r in run_jobs(jobs, progress=False):
+        for r in run_jobs(jobs, workers, progress=False):
             # these runs tables count the distinct followers scored (cut-ins included) in n_vehicles
             rows.append(table1_row(r.job, r.drive, r.n_steps, r.metrics) | {"n_vehicles": r.metrics["n_vehicles"]})
             if r.extra is not None:
@@ -296,7 +298,8 @@ def _model_sha(paths: Mapping[int, os.PathLike]) -> dict[str, str]:
 def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None, n_vehicles: int = 200,
                   n_steps: int | None = None, configs: Sequence[str] | None = None, lc_seed: int = 0,
                   progress: bool = True, eval_spawn_authors: Sequence[str] = (),
-                  eval_idm: Mapping[str, str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+                  eval_idm: Mapping[str, str] | None = None,
+                  workers: int = 1) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Evaluate every configuration of ``grid`` (a :class:`trafficsmooth.studies.grid.Grid`) whose models exist.
 
     Per configuration, ``out_dir/<config>/runs.csv`` and ``smoothing.csv`` are written, with ``result.json``
@@ -309,7 +312,7 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
     gaps in the evaluation platoon too (an evaluation convention the paper does not state), reported as
     ``<configuration> [eval spawn: authors]``. A configuration named in ``eval_idm`` (``{configuration: IDM
     set}``) is also evaluated with humans of that IDM set (not the one its models were trained with), reported as
-    ``<configuration> [eval idm: <set>]``.
+    ``<configuration> [eval idm: <set>]``. The runs of a configuration not read back go in ``workers`` processes.
     """
     import json
     from pathlib import Path
@@ -347,7 +350,7 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
         else:
             runs, smoothing = evaluate_models(models, n_vehicles=n_vehicles, n_steps=n_steps, lc_seed=lc_seed,
                                               idm=idm, data_root=data_root, progress=progress, spawn=spawn,
-                                              human_accel=human_accel)
+                                              human_accel=human_accel, workers=workers)
             folder.mkdir(parents=True, exist_ok=True)
             for frame, fname in ((runs, "runs.csv"), (smoothing, "smoothing.csv")):
                 with atomic_path(folder / fname) as tmp:

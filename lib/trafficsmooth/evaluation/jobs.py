@@ -136,19 +136,81 @@ def _init_worker() -> None:
     torch.set_num_threads(1)
 
 
-def run_jobs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc: str = "runs") -> list[JobResult]:
+BACKEND_VAR = "TRAFFICSMOOTH_JOBS_BACKEND"
+"""Where :func:`run_jobs` runs its jobs when its caller does not say: ``process`` (the default: a local process
+pool of ``workers``) or ``ray`` (a Ray cluster: ``RAY_ADDRESS``, else a local Ray of ``workers`` CPUs). Set in the
+environment, it reaches every study and notebook (``make figures JOBS_BACKEND=ray RAY_ADDRESS=host:port``)."""
+BACKENDS = ("process", "ray")
+
+
+def _chunks(jobs: Sequence[Job], workers: int) -> list[list[Job]]:
+    """``jobs`` cut into consecutive chunks (about 4 per worker), so that a worker runs the jobs of one drive
+    together and reuses their baseline."""
+    size = max(1, len(jobs) // (4 * workers))
+    return [list(jobs[i:i + size]) for i in range(0, len(jobs), size)]
+
+
+def _run_chunk(jobs: list[Job]) -> list[JobResult]:
+    """One worker's chunk, on one torch thread (the Ray task; a worker process keeps its caches between tasks)."""
+    _init_worker()
+    return [run_job(job) for job in jobs]
+
+
+def _run_on_ray(jobs: Sequence[Job], workers: int, address: str | None, bar: Any) -> list[JobResult]:
+    """The chunks of ``jobs`` as Ray tasks of one CPU each, on the cluster at ``address`` (or ``RAY_ADDRESS``), else
+    on a local Ray of ``workers`` CPUs started and stopped here; the results in the order of ``jobs``."""
+    try:
+        import ray
+    except ImportError as e:
+        raise ValueError(f"{BACKEND_VAR}=ray needs Ray (pip install -e .[sweep])") from e
+    from ..common.ray_local import init_local_ray
+
+    started = not ray.is_initialized()
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if started and address:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    elif started:
+        init_local_ray(workers, verbose=0)
+    try:
+        task = ray.remote(num_cpus=1)(_run_chunk)
+        chunks = _chunks(jobs, workers)
+        refs = [task.remote(chunk) for chunk in chunks]
+        order = {ref: i for i, ref in enumerate(refs)}
+        done: list[list[JobResult] | None] = [None] * len(refs)
+        waiting = list(refs)
+        while waiting:
+            ready, waiting = ray.wait(waiting, num_returns=1)
+            for ref in ready:
+                done[order[ref]] = ray.get(ref)
+                bar.update(len(chunks[order[ref]]))
+    finally:
+        if started:
+            ray.shutdown()
+    return [result for chunk in done if chunk is not None for result in chunk]
+
+
+def run_jobs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc: str = "runs",
+             backend: str | None = None, address: str | None = None) -> list[JobResult]:
     """Run ``jobs`` (in ``workers`` processes when > 1, one torch thread each) and return their results in the
     order of ``jobs``.
 
-    The processes are started with "spawn": a script that calls this with ``workers > 1`` needs the usual
-    ``if __name__ == "__main__":`` guard (notebooks do not). List the jobs of one drive together: each process
-    then reuses its all-IDM baselines.
+    ``backend`` (default :data:`BACKEND_VAR` in the environment, else ``process``): ``process``, a local pool of
+    ``workers`` processes, started with "spawn" (a script that calls this with ``workers > 1`` needs the usual
+    ``if __name__ == "__main__":`` guard; notebooks do not); or ``ray``, Ray tasks on the cluster at ``address``
+    (default ``RAY_ADDRESS``; its machines need this package and the data at the jobs' ``data_root``), else on a
+    local Ray of ``workers`` CPUs. Either way list the jobs of one drive together: each worker then reuses its
+    all-IDM baselines.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    backend = backend or os.environ.get(BACKEND_VAR) or "process"
+    if backend not in BACKENDS:
+        raise ValueError(f"the jobs' backend must be one of {BACKENDS} ({BACKEND_VAR}), got {backend!r}")
     bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress)
     results: list[JobResult] = []
-    if workers == 1 or len(jobs) < 2:
+    if backend == "ray" and jobs:
+        results = _run_on_ray(jobs, workers, address, bar)
+    elif workers == 1 or len(jobs) < 2:
         for job in jobs:
             results.append(run_job(job))
             bar.update()

@@ -24,7 +24,6 @@ Command line (``sweep FILE`` is ``grid train --runner ray FILE`` followed by the
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
@@ -37,6 +36,7 @@ import pandas as pd
 from ..common import cli
 from ..common.outputs import portable_path, provenance, save_table
 from ..common.paths import OUTPUT_DIR
+from ..common.ray_local import LOCAL_RAY_ENV, init_local_ray, local_ray_env  # noqa: F401  (read from here too)
 from ..rl.sidecars import cached_model, read_sidecar
 from ..rl.train import TrainSettings, train
 from . import fidelity
@@ -69,39 +69,6 @@ def _train_trial(config: dict) -> None:
     settings = TrainSettings(**config["settings"])
     train(settings, config["out_dir"], config["data_root"], resume=True, overwrite=config.get("overwrite", False),
           report=lambda row: tune.report({k: v for k, v in row.items() if isinstance(v, int | float)}))
-
-
-LOCAL_RAY_ENV = {"RAY_memory_monitor_refresh_ms": "0"}
-"""Environment of the local Ray that :func:`train_sweep` starts (a value already set wins). Ray's memory monitor
-kills a trial's worker, an OutOfMemoryError deep in Ray, as soon as the machine's memory use passes its
-threshold (95 %), whichever process uses the memory; a refresh period of 0 switches the monitor off (Ray's
-documented switch), so a memory spike of another process does not stop the sweep. A real shortage is then
-the kernel's to handle, and a killed trial fails the sweep with its message (:func:`train_sweep`)."""
-
-
-@contextlib.contextmanager
-def local_ray_env():
-    """Set :data:`LOCAL_RAY_ENV` (where not already set) while the block starts a local Ray; restore after. The
-    raylet, the process that monitors memory, inherits the environment when it starts."""
-    saved = {k: os.environ.get(k) for k in LOCAL_RAY_ENV}
-    for key, value in LOCAL_RAY_ENV.items():
-        os.environ.setdefault(key, value)
-    try:
-        yield
-    finally:
-        for key, old in saved.items():
-            if old is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = old
-
-
-def init_local_ray(cpus: int | None = None, verbose: int = 1) -> None:
-    """Start a local Ray with ``cpus`` CPUs (default: all) and :data:`LOCAL_RAY_ENV`."""
-    import ray
-
-    with local_ray_env():
-        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=verbose > 1, configure_logging=False)
 
 
 def train_sweep(grid: Grid, cpus: int | None = None, address: str | None = None,

@@ -7,6 +7,14 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 I24_DATA ?= $(abspath ../shared/data/i24)
 export I24_DATA
+# make figures JOBS_BACKEND=ray [RAY_ADDRESS=host:port]: every study's runs on Ray (trafficsmooth.evaluation.jobs:
+# the cluster at RAY_ADDRESS, else a local Ray); the default is a local process pool
+ifdef JOBS_BACKEND
+export TRAFFICSMOOTH_JOBS_BACKEND := $(JOBS_BACKEND)
+endif
+ifdef RAY_ADDRESS
+export RAY_ADDRESS
+endif
 # One BLAS/torch thread per process: the simulator is array code on small arrays.
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1

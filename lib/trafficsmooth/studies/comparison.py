@@ -20,13 +20,11 @@ import pandas as pd
 
 from ..data.drives import eval_drive
 from ..evaluation.jobs import ControllerSpec, Job, keep_record, run_jobs
+from .cells import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES, cell_jobs, table1_cells
 from .fidelity import common_window, slot_smoothing
 from .studies import study_row
 from .table1 import lane_change_label
 
-TABLE1_DRIVES = (1, 2, 3, 4, 5, 6)
-TABLE1_AV_EVERY = (10, 25)
-TABLE1_LANE_CHANGES: tuple[str | None, ...] = (None, "paper")
 _LANE_ORDER = {"none": 0, "paper": 1}
 
 Models = Mapping[str, Mapping[int, "str | os.PathLike"]]
@@ -77,9 +75,9 @@ class Comparison:
              fixed: Sequence[str] | None = None) -> list[Job]:
         """One job per (run of :meth:`specs`, drive index, AV spacing, lane-change set), tagged with the entry's
         name and ``index``; the lane-change seed is Table I's (0)."""
-        return [Job(eval_drive(i), spec, k, n_vehicles, n_steps, data_root=data_root, lane_changes=lc,
-                    tags=(("entry", name), ("index", i)))
-                for name, spec in self.specs(models, fixed) for i in drives for k in av_every for lc in lane_changes]
+        runs = [((("entry", name),), spec) for name, spec in self.specs(models, fixed)]
+        return cell_jobs(runs, table1_cells(drives, av_every, lane_changes), index_tag="index", n_vehicles=n_vehicles,
+                         n_steps=n_steps, data_root=data_root)
 
     def runs(self, models: Models, drives: Sequence[int] = TABLE1_DRIVES, av_every: Sequence[int] = TABLE1_AV_EVERY,
              lane_changes: Sequence[str | None] = TABLE1_LANE_CHANGES, n_vehicles: int = 200,

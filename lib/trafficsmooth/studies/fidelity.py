@@ -35,13 +35,13 @@ from ..evaluation.metrics import MPG_DEFINITIONS, Recorder
 from ..evaluation.smoothing import LAGGED_COLUMNS, common_span, lagged_smoothing, run_lags
 from ..sim.idm import idm_params
 from ..sim.simulator import AV, Platoon
+from .cells import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES
 from .table1 import PAPER_TABLE1, RUN_COLUMNS, table1_jobs, table1_row
 
 WAVE_TREND_S = 120.0
 """Length (s) of the moving average removed from a speed trace before its wave amplitude is measured."""
-TABLE1_INDICES = (1, 2, 3, 4, 5, 6)
-TABLE1_AV_EVERY = (10, 25)
-TABLE1_LANE_CHANGES: tuple[str | None, ...] = (None, "paper")
+TABLE1_INDICES = TABLE1_DRIVES
+"""The evaluation drives (:data:`~trafficsmooth.studies.cells.TABLE1_DRIVES`, by this module's older name)."""
 CELL_COLUMNS = ("index", "penetration_pct", "lane_changes", "mpg_definition", "mean_pct", "std_pct", "n_seeds",
                 "paper_pct")
 SMOOTHING_METRICS = ("speed_std_m_s", "accel_rms_m_s2", "wave_std_m_s")

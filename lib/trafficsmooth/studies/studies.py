@@ -32,6 +32,7 @@ import pandas as pd
 from ..data.drives import catalogue, eval_drive, load_drive
 from ..evaluation.bounds import captured_share, physical_bound
 from ..evaluation.jobs import ControllerSpec, Job, JobResult, controller_of, rl_specs, run_jobs
+from .cells import TABLE1_AV_EVERY, TABLE1_DRIVES
 from .grid import load_grid
 
 PENETRATIONS_PCT = (1, 2, 4, 7, 10, 15, 20, 100)
@@ -76,8 +77,8 @@ def study_runs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, des
 # Studies
 
 
-def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
-                    av_every: Sequence[int] = (10, 25), classic: Sequence[str] = ("fs", "pi"),
+def controller_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = TABLE1_DRIVES,
+                    av_every: Sequence[int] = TABLE1_AV_EVERY, classic: Sequence[str] = ("fs", "pi"),
                     n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
                     workers: int = 1, progress: bool = True) -> pd.DataFrame:
     """Every controller on every (evaluation drive, AV spacing): the RL seeds of ``models`` and ``classic``.
@@ -130,7 +131,7 @@ def planner_use_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[i
 
 
 def planner_pair_runs(with_planner: Mapping[int, str | os.PathLike], without_planner: Mapping[int, str | os.PathLike],
-                      drives: Sequence[int] = (1, 2, 3, 4, 5, 6), av_every: Sequence[int] = (25,),
+                      drives: Sequence[int] = TABLE1_DRIVES, av_every: Sequence[int] = (25,),
                       n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
                       workers: int = 1, progress: bool = True) -> pd.DataFrame:
     """The planner ablation's runs for its confidence intervals: every model seed of both arms (``{seed:
@@ -193,9 +194,9 @@ def candidate_drives(data_root: str | None = None) -> pd.DataFrame:
     return cand.sort_values("waviness_m_s_per_s")[cols].reset_index(drop=True)
 
 
-def drive_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[str], av_every: Sequence[int] = (10, 25),
-               n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None, workers: int = 1,
-               progress: bool = True) -> pd.DataFrame:
+def drive_runs(models: Mapping[int, str | os.PathLike], drives: Sequence[str],
+               av_every: Sequence[int] = TABLE1_AV_EVERY, n_vehicles: int = 200, n_steps: int | None = None,
+               data_root: str | None = None, workers: int = 1, progress: bool = True) -> pd.DataFrame:
     """The RL seeds of ``models`` on drives given by name (Table I's cells without lane changes, any drive)."""
     jobs = [Job(d, spec, k, n_vehicles, n_steps, data_root=data_root) for d in drives for k in av_every
             for spec in rl_specs(models)]
@@ -235,7 +236,7 @@ def controller_layout(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 def penetration_runs(models: Mapping[int, str | os.PathLike], penetrations: Sequence[float] = PENETRATIONS_PCT,
-                     drives: Sequence[int] = (1, 2, 3, 4, 5, 6), classic: Sequence[str] = ("fs",),
+                     drives: Sequence[int] = TABLE1_DRIVES, classic: Sequence[str] = ("fs",),
                      n_vehicles: int = 200, n_steps: int | None = None, data_root: str | None = None,
                      workers: int = 1, progress: bool = True) -> pd.DataFrame:
     """The controllers at every penetration rate on every evaluation drive (column ``target_pct``)."""
@@ -248,7 +249,7 @@ def penetration_runs(models: Mapping[int, str | os.PathLike], penetrations: Sequ
 
 def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
                        thresholds: Sequence[tuple[float, float]] = GAP_THRESHOLDS,
-                       drives: Sequence[int] = (1, 2, 3, 4, 5, 6), av_every: int = 25, n_vehicles: int = 200,
+                       drives: Sequence[int] = TABLE1_DRIVES, av_every: int = 25, n_vehicles: int = 200,
                        n_steps: int | None = None, data_root: str | None = None, workers: int = 1,
                        progress: bool = True) -> pd.DataFrame:
     """The policies under each h_max = max(g, τ v) of ``thresholds`` (applied by the wrapper and shown to the
@@ -265,7 +266,7 @@ def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
     return study_runs(jobs, workers, progress, desc="gap thresholds")
 
 
-def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
+def retrained_threshold_runs(grid_file: str | os.PathLike, drives: Sequence[int] = TABLE1_DRIVES,
                              av_every: int = 25, n_vehicles: int = 200, n_steps: int | None = None,
                              data_root: str | None = None, workers: int = 1, progress: bool = True) -> pd.DataFrame:
     """The finished models of a grid file of h_max retrainings (``grids/gap_threshold.toml``), each evaluated

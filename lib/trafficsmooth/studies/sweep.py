@@ -40,6 +40,7 @@ from ..common.ray_local import LOCAL_RAY_ENV, init_local_ray, local_ray_env  # n
 from ..rl.sidecars import cached_model, read_sidecar
 from ..rl.train import TrainSettings, train
 from . import fidelity
+from .cells import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_LANE_CHANGES
 from .trial_spec import Grid, Trial, load_grid, pending
 
 RAY_MISSING = ("the Ray runner needs Ray Tune, which is not installed: pip install 'trafficsmooth[sweep]' "
@@ -148,10 +149,10 @@ def evaluate_sweep(grid: Grid, data_root: str | None = None, progress: bool = Tr
         row["final_reward_per_step"] = read_sidecar(model).get("final", {}).get("reward_per_step", math.nan)
         if grid.evaluation is not None:
             runs, _ = fidelity.evaluate_models(
-                {t.seed: model}, drives=ev.get("drives", fidelity.TABLE1_INDICES),
-                av_every=ev.get("av_every", fidelity.TABLE1_AV_EVERY),
+                {t.seed: model}, drives=ev.get("drives", TABLE1_DRIVES),
+                av_every=ev.get("av_every", TABLE1_AV_EVERY),
                 lane_changes=[None if lc in (None, "none") else lc
-                              for lc in ev.get("lane_changes", fidelity.TABLE1_LANE_CHANGES)],
+                              for lc in ev.get("lane_changes", TABLE1_LANE_CHANGES)],
                 n_vehicles=int(ev.get("n_vehicles", 200)), n_steps=ev.get("n_steps"), data_root=data_root,
                 progress=progress)
             cells = fidelity.table1_cells(runs)

@@ -16,10 +16,11 @@ from typing import Any, cast
 import numpy as np
 import pandas as pd
 
-from ..data.drives import eval_drive, load_drive
+from ..data.drives import load_drive
 from ..evaluation.jobs import ControllerSpec, Job, models_idm_set, run_jobs
 from ..sim.idm import DEFAULT_IDM
 from ..sim.lanes import load_lane_change_params
+from .cells import TABLE1_AV_EVERY, TABLE1_DRIVES, TABLE1_ROBUSTNESS_LANE_CHANGES, cell_jobs, table1_cells
 
 PAPER_TABLE1: dict[str, tuple[float, ...]] = {
     "10% w/o LC": (7.33, 10.87, 14.65, 15.02, 22.58, 28.98),
@@ -84,11 +85,12 @@ def table1_jobs(models: Mapping[int, str | os.PathLike], drives: Sequence[int], 
                 lc_seed: int = 0, idm: str = DEFAULT_IDM, spawn: str = "equilibrium", data_root: str | None = None,
                 record_hook=None, human_accel: str | None = None) -> list[Job]:
     """One :class:`~trafficsmooth.evaluation.jobs.Job` per (model seed, drive index, AV spacing, lane-change set),
-    in that order; the drive index is the job's tag ``drive_index``."""
-    return [Job(eval_drive(i), ControllerSpec("rl", str(p), int(s)), k, n_vehicles, n_steps, data_root=data_root,
-                tags=(("drive_index", i),), lane_changes=lc, lc_seed=lc_seed, idm=idm, spawn=spawn,
-                record_hook=record_hook, human_accel=human_accel)
-            for s, p in models.items() for i in drives for k in av_every for lc in lane_changes]
+    in that order (:func:`~trafficsmooth.studies.cells.cell_jobs`); the drive index is the job's tag
+    ``drive_index``."""
+    runs = [((), ControllerSpec("rl", str(p), int(s))) for s, p in models.items()]
+    return cell_jobs(runs, table1_cells(drives, av_every, lane_changes), n_vehicles=n_vehicles, n_steps=n_steps,
+                     data_root=data_root, lc_seed=lc_seed, idm=idm, spawn=spawn, record_hook=record_hook,
+                     human_accel=human_accel)
 
 
 def table1_row(job: Job, drive: str, n_steps: int, metrics: Mapping[str, Any] | None = None, note: str = "") -> dict:
@@ -120,8 +122,9 @@ def unavailable_lane_changes(lane_changes: Sequence[str | None]) -> dict[str | N
     return out
 
 
-def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = (1, 2, 3, 4, 5, 6),
-           av_every: Sequence[int] = (10, 25), lane_changes: Sequence[str | None] = (None, "paper", "calibrated"),
+def table1(models: Mapping[int, str | os.PathLike], drives: Sequence[int] = TABLE1_DRIVES,
+           av_every: Sequence[int] = TABLE1_AV_EVERY,
+           lane_changes: Sequence[str | None] = TABLE1_ROBUSTNESS_LANE_CHANGES,
            n_vehicles: int = 200, n_steps: int | None = None, seed: int = 0, data_root: str | None = None,
            progress: bool = True, idm: str | None = None, spawn: str = "equilibrium",
            workers: int = 1, human_accel: str | None = None) -> pd.DataFrame:

@@ -21,7 +21,7 @@ from trafficsmooth.controllers.acc import (
     gap_control_accel,
     linear_law_stability,
 )
-from trafficsmooth.evaluation import evaluate
+from trafficsmooth.evaluation import command
 from trafficsmooth.evaluation.evaluate import simulate
 from trafficsmooth.sim.simulator import Platoon
 
@@ -130,12 +130,12 @@ def test_bad_settings_are_named():
 
 
 def test_the_evaluate_cli_runs_the_acc_and_refuses_its_flags_elsewhere(capsys):
-    assert cli.run(evaluate.main, ["--eval-index", "6", "--controller", "acc", "--set-speed", "30", "--time-gap",
+    assert cli.run(command.main, ["--eval-index", "6", "--controller", "acc", "--set-speed", "30", "--time-gap",
                                    "2.2", "--vehicles", "30", "--steps", "600", "--json"]) == 0
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert row["controller"] == "acc" and row["collisions"] == 0 and math.isfinite(row["mpg_gain_pct"])
     for argv, message in ((["--controller", "acc", "--set-speed", "50"], "argument --set-speed: expected"),
                           (["--controller", "fs", "--time-gap", "1.1"], "setting of --controller acc")):
         with pytest.raises(SystemExit) as stop:  # argparse's usage error
-            cli.run(evaluate.main, ["--eval-index", "6", *argv])
+            cli.run(command.main, ["--eval-index", "6", *argv])
         assert stop.value.code == 2 and message in capsys.readouterr().err

@@ -102,9 +102,9 @@ def test_numpy_and_numba_paths_agree_under_the_set_speed_action():
 
 
 def test_a_trained_set_speed_policy_reads_its_action_type_back(tmp_path):
+    from tests.helpers import compare
     from trafficsmooth.controllers.classic import FollowerStopperController  # noqa: F401 (registry)
     from trafficsmooth.data.drives import eval_drive, load_drive
-    from trafficsmooth.evaluation.evaluate import compare
     from trafficsmooth.rl.policy import PolicyController
     from trafficsmooth.rl.sidecars import read_sidecar
     from trafficsmooth.rl.train import TrainSettings, train
@@ -123,8 +123,8 @@ def test_a_trained_set_speed_policy_reads_its_action_type_back(tmp_path):
 
 
 def test_an_exported_set_speed_policy_runs_through_the_same_acc(tmp_path):
+    from tests.helpers import compare
     from trafficsmooth.data.drives import eval_drive, load_drive
-    from trafficsmooth.evaluation.evaluate import compare
     from trafficsmooth.rl.export import OnnxController, export_onnx, read_metadata
     from trafficsmooth.rl.policy import PolicyController
     from trafficsmooth.rl.train import TrainSettings, train
@@ -146,8 +146,8 @@ def test_an_exported_set_speed_policy_runs_through_the_same_acc(tmp_path):
 def test_a_policy_trained_with_a_wider_span_keeps_it_in_evaluation_and_in_its_export(tmp_path):
     """acc_set_speed_span = 9 m/s: the sidecar records it, the SB3 controller and the ONNX one (from the export's
     metadata) set their set speeds with it, alike."""
+    from tests.helpers import compare
     from trafficsmooth.data.drives import eval_drive, load_drive
-    from trafficsmooth.evaluation.evaluate import compare
     from trafficsmooth.rl.export import OnnxController, export_onnx, read_metadata
     from trafficsmooth.rl.policy import PolicyController
     from trafficsmooth.rl.sidecars import read_sidecar
@@ -348,8 +348,8 @@ def test_the_multiagent_env_takes_the_new_acc_actions():
 def test_a_tiny_training_of_each_new_action_evaluates_and_exports(tmp_path, action, planner):
     """Two PPO iterations train; the SB3 controller reads the action type back and drives 300 steps; the ONNX
     export says what its output is and drives the same run."""
+    from tests.helpers import compare
     from trafficsmooth.data.drives import eval_drive, load_drive
-    from trafficsmooth.evaluation.evaluate import compare
     from trafficsmooth.rl.export import OnnxController, export_onnx, read_metadata
     from trafficsmooth.rl.policy import PolicyController
     from trafficsmooth.rl.sidecars import read_sidecar

@@ -13,7 +13,7 @@ from trafficsmooth.common import cli
 from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.controllers.base import IDMController
 from trafficsmooth.data.drives import DataNotFoundError, DriveFormatError, load_drive
-from trafficsmooth.evaluation import evaluate
+from trafficsmooth.evaluation import command, evaluate
 from trafficsmooth.rl.policy import PolicyController
 
 MODEL = REPO_ROOT / "models" / "planner_seed0" / "model.zip"
@@ -58,7 +58,7 @@ def test_the_evaluation_cli_reports_the_defect_and_writes_nothing(tmp_path, caps
     path = tmp_path / f"{name}.csv"
     path.write_bytes(content)
     out = tmp_path / "emissions.csv"
-    assert cli.run(evaluate.main, ["--drive", str(path), "--emissions", str(out)]) == 2
+    assert cli.run(command.main, ["--drive", str(path), "--emissions", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and str(path) in err[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
@@ -140,7 +140,7 @@ def test_evaluate_bounds_the_platoon_size(capsys, monkeypatch, vehicles):
     vehicles = str(evaluate.MAX_VEHICLES + 1) if vehicles == "MAX+1" else vehicles
     monkeypatch.setattr(evaluate, "simulate", _fail_if_run)
     monkeypatch.setattr(evaluate.Platoon, "build", _fail_if_run)
-    err = _usage_error(capsys, evaluate.main, ["--eval-index", "1", "--vehicles", vehicles])
+    err = _usage_error(capsys, command.main, ["--eval-index", "1", "--vehicles", vehicles])
     assert "argument --vehicles" in err and f"1..{evaluate.MAX_VEHICLES}" in err and repr(vehicles) in err
 
 
@@ -148,7 +148,7 @@ def test_evaluate_refuses_a_run_that_does_not_fit_in_memory(tmp_path, capsys, mo
     monkeypatch.setattr(evaluate, "available_memory_bytes", lambda: 10**6)
     monkeypatch.setattr(evaluate, "Recorder", _fail_if_run)
     out = tmp_path / "emissions.csv"
-    assert cli.run(evaluate.main, ["--eval-index", "6", "--vehicles", "200", "--emissions", str(out)]) == 2
+    assert cli.run(command.main, ["--eval-index", "6", "--vehicles", "200", "--emissions", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     need = evaluate.run_memory_bytes(200, load_drive(evaluate.eval_drive(6)).n_steps - 1, emissions=True)
     assert len(err) == 1 and err[0].startswith("error: a run of 200 vehicles over ")
@@ -178,7 +178,7 @@ def test_the_memory_estimate_covers_what_a_run_allocates():
 
 @pytest.mark.parametrize("steps", ["-1", "0", "x"])
 def test_evaluate_steps_must_be_at_least_one(capsys, steps):
-    err = _usage_error(capsys, evaluate.main, ["--eval-index", "1", "--steps", steps])
+    err = _usage_error(capsys, command.main, ["--eval-index", "1", "--steps", steps])
     allowed = f"expected an integer >= {evaluate.MIN_STEPS}"
     assert (f"argument --steps: {allowed}, got {steps!r}" in err if steps != "x"
             else f"argument --steps: invalid int value: 'x'; {allowed}" in err)
@@ -186,7 +186,7 @@ def test_evaluate_steps_must_be_at_least_one(capsys, steps):
 
 def test_evaluate_steps_beyond_the_drive(capsys):
     n_steps = load_drive(evaluate.eval_drive(1)).n_steps - 1
-    assert cli.run(evaluate.main, ["--eval-index", "1", "--steps", str(n_steps + 1)]) == 2
+    assert cli.run(command.main, ["--eval-index", "1", "--steps", str(n_steps + 1)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"error: --steps {n_steps + 1}: ") and f"{n_steps} steps" in err[0]
 
@@ -199,7 +199,7 @@ def _strict(text: str) -> dict:
 
 
 def test_evaluate_json_is_strict_and_says_why_a_value_is_missing(capsys):
-    assert cli.run(evaluate.main, ["--eval-index", "1", "--steps", "5", "--json"]) == 0
+    assert cli.run(command.main, ["--eval-index", "1", "--steps", "5", "--json"]) == 0
     record = _strict(capsys.readouterr().out.strip().splitlines()[-1])
     missing = [k for k, v in record.items() if v is None or (isinstance(v, dict) and None in v.values())]
     assert "throughput_veh_per_h" in missing and sorted(missing) == sorted(record["missing"])
@@ -219,11 +219,11 @@ def test_evaluate_json_is_strict_and_says_why_a_value_is_missing(capsys):
     (["--eval-index", "1", "--controller", "acc", "--time-gap", "1.3"], "--time-gap", "invalid choice: 1.3"),
 ])
 def test_evaluate_flag_values_name_the_flag(capsys, argv, flag, words):
-    assert f"argument {flag}: {words}" in _usage_error(capsys, evaluate.main, argv)
+    assert f"argument {flag}: {words}" in _usage_error(capsys, command.main, argv)
 
 
 def test_an_eval_index_out_of_range_names_the_flag(capsys):
-    assert cli.run(evaluate.main, ["--eval-index", "0"]) == 2
+    assert cli.run(command.main, ["--eval-index", "0"]) == 2
     assert capsys.readouterr().err.startswith("error: --eval-index: evaluation drive index must be in 1..6")
 
 
@@ -242,10 +242,10 @@ def test_integer_flags_of_the_other_commands_name_the_flag(capsys, module, argv,
 def test_a_model_file_that_is_not_a_model(tmp_path, capsys):
     bad = tmp_path / "model.zip"
     bad.write_bytes(b"PK\x03\x04 truncated")
-    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", str(bad)]) == 2
+    assert cli.run(command.main, ["--eval-index", "1", "--controller", "rl", "--model", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"error: {bad}: not a readable trained model") and "Error:" not in err
-    assert "saved by python -m trafficsmooth.train" in err
+    assert "saved by trafficsmooth train" in err
 
 
 @pytest.mark.skipif(not MODEL.is_file(), reason="the committed default model is missing")
@@ -277,14 +277,14 @@ def test_evaluate_has_the_spawn_rule_its_advice_names(tmp_path, capsys):
 
     drive = _fast_drive(tmp_path)  # 36.1 m/s: above the itsc set's v0, so no IDM equilibrium gap
     argv = ["--drive", str(drive), "--idm", "itsc", "--vehicles", "5", "--json"]
-    assert cli.run(evaluate.main, argv) == 2
+    assert cli.run(command.main, argv) == 2
     assert "--spawn authors" in capsys.readouterr().err
-    assert cli.run(evaluate.main, [*argv, "--spawn", "authors"]) == 0
+    assert cli.run(command.main, [*argv, "--spawn", "authors"]) == 0
     assert _strict(capsys.readouterr().out.strip().splitlines()[-1])["spawn"] == "authors"
     default = inspect.signature(evaluate.simulate).parameters["spawn"].default
-    assert cli.run(evaluate.main, ["--drive", str(drive), "--vehicles", "5", "--json"]) == 0
+    assert cli.run(command.main, ["--drive", str(drive), "--vehicles", "5", "--json"]) == 0
     assert _strict(capsys.readouterr().out.strip().splitlines()[-1])["spawn"] == default
-    assert f"{{{','.join(SPAWN_RULES)}}}" in _usage_error(capsys, evaluate.main, [*argv, "--spawn", "nowhere"])
+    assert f"{{{','.join(SPAWN_RULES)}}}" in _usage_error(capsys, command.main, [*argv, "--spawn", "nowhere"])
 
 
 def test_interpolated_speeds_are_reported_by_file_and_row(tmp_path, capsys):
@@ -292,7 +292,7 @@ def test_interpolated_speeds_are_reported_by_file_and_row(tmp_path, capsys):
     body[5], body[20], body[21] = "0.5,", "2.0,", "2.1,"  # speeds missing in row 5 and rows 20-21
     path = tmp_path / "holes.csv"
     path.write_text("\n".join(["Time,Velocity", *body]) + "\n")
-    assert cli.run(evaluate.main, ["--drive", str(path), "--vehicles", "5", "--json"]) == 0
+    assert cli.run(command.main, ["--drive", str(path), "--vehicles", "5", "--json"]) == 0
     captured = capsys.readouterr()
     warnings = [line for line in captured.err.splitlines() if line.startswith("warning: ")]
     assert len(warnings) == 1 and str(path) in warnings[0]

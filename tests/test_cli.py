@@ -8,15 +8,15 @@ import pytest
 
 from trafficsmooth.common import cli
 from trafficsmooth.data import drives as data
-from trafficsmooth.evaluation import evaluate
+from trafficsmooth.evaluation import command
 from trafficsmooth.rl import train
 from trafficsmooth.studies import grid
 
 BAD_CALLS = [
-    (evaluate.main, ["--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),
-    (evaluate.main, ["--drive", "/abs/path/that/does/not/exist/trajectory.csv"], "no such file or folder"),
-    (evaluate.main, ["--drive", "no-such-drive-name"], "no drive named 'no-such-drive-name'"),
-    (evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", "/no/model.zip"], "no trained model"),
+    (command.main, ["--eval-index", "9", "--controller", "idm"], "evaluation drive index must be in 1..6"),
+    (command.main, ["--drive", "/abs/path/that/does/not/exist/trajectory.csv"], "no such file or folder"),
+    (command.main, ["--drive", "no-such-drive-name"], "no drive named 'no-such-drive-name'"),
+    (command.main, ["--eval-index", "1", "--controller", "rl", "--model", "/no/model.zip"], "no trained model"),
     (train.main, ["--out", "/tmp/never-written", "--iterations", "0"], "(--iterations) must be an integer >= 1"),
     (grid.main, ["status", "/no/grid.toml"], "no grid file"),
     (data.main, ["--root", "/no/data/folder", "check"], "zenodo"),
@@ -40,13 +40,13 @@ def test_a_boolean_flag_takes_only_true_or_false(capsys):
 
 def test_debug_shows_the_traceback():
     with pytest.raises(ValueError, match="evaluation drive index"):
-        cli.run(evaluate.main, ["--eval-index", "9", "--debug"])
+        cli.run(command.main, ["--eval-index", "9", "--debug"])
 
 
 def test_truncated_model_file(tmp_path, capsys):
     bad = tmp_path / "model.zip"
     bad.write_bytes(b"PK\x03\x04 truncated")
-    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", str(bad),
+    assert cli.run(command.main, ["--eval-index", "1", "--controller", "rl", "--model", str(bad),
                                    "--steps", "20"]) == 2
     assert capsys.readouterr().err.startswith("error: ")
 
@@ -67,9 +67,11 @@ def test_evaluate_passes_its_data_root_to_the_policy(monkeypatch, capsys):
         seen.update(kwargs)
         raise ValueError("stop here")
 
-    monkeypatch.setattr(evaluate, "make_controller", fake_make_controller)
+    from trafficsmooth.evaluation import jobs
+
+    monkeypatch.setattr(jobs, "make_controller", fake_make_controller)  # the engine builds the command's controller
     root = str(data_root())
-    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "rl", "--model", "m.zip",
+    assert cli.run(command.main, ["--eval-index", "1", "--controller", "rl", "--model", "m.zip",
                                    "--data-root", root]) == 2
     assert seen == {"data_root": root}
 

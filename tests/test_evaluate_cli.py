@@ -6,8 +6,9 @@ import json
 import pandas as pd
 
 from trafficsmooth.data.drives import load_drive
-from trafficsmooth.evaluation import evaluate
-from trafficsmooth.evaluation.evaluate import baseline_metrics, emissions_path, main
+from trafficsmooth.evaluation import evaluate, jobs
+from trafficsmooth.evaluation.command import main
+from trafficsmooth.evaluation.evaluate import baseline_metrics, emissions_path
 from trafficsmooth.sim.safety import GapClosing
 
 
@@ -19,7 +20,8 @@ def test_every_drive_gets_its_own_emissions_file_and_is_simulated_once(tmp_path,
         calls.append((drive.name, controller.name))
         return original(drive, platoon, controller, **kwargs)
 
-    monkeypatch.setattr(evaluate, "simulate", counted)
+    monkeypatch.setattr(evaluate, "simulate", counted)  # the all-IDM baselines
+    monkeypatch.setattr(jobs, "simulate", counted)  # the command's runs: jobs of the evaluation engine
     evaluate._BASELINES.clear()
     out = tmp_path / "em.csv"
     assert main(["--eval-index", "all", "--vehicles", "6", "--av-every", "3", "--steps", "40", "--controller", "fs",

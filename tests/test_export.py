@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 import torch as th
 
+from tests.helpers import compare
 from trafficsmooth.common import cli
 from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.data.drives import eval_drive, load_drive
-from trafficsmooth.evaluation.evaluate import compare, make_controller
+from trafficsmooth.evaluation.evaluate import make_controller
 from trafficsmooth.rl import export
 from trafficsmooth.rl.observation import N_POLICY_OBS
 from trafficsmooth.rl.policy import PolicyController

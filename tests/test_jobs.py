@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from tests.helpers import compare
 from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.controllers.base import IDMController
 from trafficsmooth.data.drives import eval_drive, load_drive
@@ -24,8 +25,7 @@ def test_a_job_gives_what_a_direct_comparison_gives():
     job = jobs.Job(eval_drive(6), jobs.ControllerSpec("fs"), av_every=10, n_vehicles=20, n_steps=600,
                    lane_changes="paper", lc_seed=3)
     result = jobs.run_job(job)
-    direct = evaluate.compare(drive, 20, 10, evaluate.make_controller("fs"), n_steps=600, lane_changes="paper",
-                              seed=3)
+    direct = compare(drive, 20, 10, evaluate.make_controller("fs"), n_steps=600, lane_changes="paper", seed=3)
     assert result.drive == drive.name and result.n_steps == 600
     assert result.gap_closing == GapClosing()  # FS has the paper's gap closing
     for key in ("system_mpg", "baseline_system_mpg", "mpg_gain_pct", "throughput_change_pct", "cut_ins"):
@@ -123,3 +123,22 @@ def test_grid_eval_idm_items_are_parsed_and_checked():
     for bad in ("spawn_authors", "=paper18", "spawn_authors=nope"):
         with pytest.raises(ValueError, match=f"--eval-idm '{bad}': expected CONFIG=IDM_SET"):
             _eval_idm([bad])
+
+
+def test_the_evaluate_command_is_a_job_of_the_engine(capsys):
+    """Issue 37: ``trafficsmooth evaluate`` runs the engine's job, so its numbers are the studies' to the last bit;
+    an all-IDM run is its own baseline (no gains)."""
+    from trafficsmooth.evaluation.command import main
+
+    assert main(["--eval-index", "6", "--vehicles", "20", "--av-every", "10", "--steps", "600", "--controller", "fs",
+                 "--lane-changes", "paper", "--seed", "3", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    job = jobs.run_job(jobs.Job(eval_drive(6), jobs.ControllerSpec("fs"), 10, 20, 600, lane_changes="paper",
+                                lc_seed=3))
+    for key in ("system_mpg", "baseline_system_mpg", "mpg_gain_pct", "throughput_change_pct", "cut_ins"):
+        assert record[key] == job.metrics[key], key
+    assert main(["--eval-index", "6", "--vehicles", "20", "--steps", "600", "--controller", "idm", "--json"]) == 0
+    alone = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert "mpg_gain_pct" not in alone
+    own = jobs.run_job(jobs.Job(eval_drive(6), jobs.ControllerSpec("idm"), 25, 20, 600, baseline=False))
+    assert alone["system_mpg"] == own.metrics["system_mpg"] and "mpg_gain_pct" not in own.metrics

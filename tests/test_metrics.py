@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from trafficsmooth.controllers.base import IDMController
-from trafficsmooth.evaluation.evaluate import main, simulate
+from trafficsmooth.evaluation.command import main
+from trafficsmooth.evaluation.evaluate import simulate
 from trafficsmooth.evaluation.metrics import Recorder, by_vehicle, emissions_table, score, throughput
 from trafficsmooth.sim.fuel import METERS_PER_MILE, load_fuel_model
 from trafficsmooth.sim.simulator import Platoon, Simulator

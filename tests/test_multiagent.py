@@ -415,8 +415,8 @@ def test_the_centralised_critic_sees_the_other_avs_of_the_platoon_in_rank_order(
 
 
 def test_a_centralised_critic_trains_and_its_policy_drives_an_evaluation(tmp_path):
+    from tests.helpers import compare
     from trafficsmooth.data.drives import eval_drive, load_drive
-    from trafficsmooth.evaluation.evaluate import compare
     from trafficsmooth.rl.policy import PolicyController
     from trafficsmooth.rl.train import SettingError, TrainSettings, train
 

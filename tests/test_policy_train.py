@@ -129,7 +129,7 @@ def test_smoke_training_checkpoints_and_resumes(tmp_path):
     import contextlib
     import io
 
-    from trafficsmooth.evaluation.evaluate import main
+    from trafficsmooth.evaluation.command import main
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):

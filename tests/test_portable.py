@@ -82,7 +82,7 @@ def test_a_portable_training_without_the_pinned_environment_is_one_error_line(cl
 
 def test_a_portable_evaluation_without_the_pinned_environment_is_one_error_line(clean_env, capsys):
     from trafficsmooth.common import cli
-    from trafficsmooth.evaluation.evaluate import main
+    from trafficsmooth.evaluation.command import main
 
     clean_env.setattr(os, "execve", lambda *a: pytest.fail("restarted"))
     assert cli.run(main, ["--portable", "--eval-index", "6", "--controller", "fs", "--steps", "10"]) == 2

@@ -12,7 +12,7 @@ from tests.test_classic import constant_drive
 from trafficsmooth.common import cli
 from trafficsmooth.common.paths import REPO_ROOT
 from trafficsmooth.data.drives import eval_drive
-from trafficsmooth.evaluation import evaluate
+from trafficsmooth.evaluation import command
 from trafficsmooth.evaluation.metrics import Recorder, av_failsafe_share, av_gap_closing_share
 from trafficsmooth.rl.observation import GAP_SCALE, observe_av
 from trafficsmooth.sim.safety import GapClosing, av_wrapped_accel, gap_closing_threshold
@@ -72,14 +72,14 @@ def test_penetration_av_every():
 
 @pytest.mark.parametrize("name", ["fs", "pi"])
 def test_evaluate_cli_runs_the_classic_controllers(capsys, name):
-    assert cli.run(evaluate.main, ["--eval-index", "6", "--controller", name, "--vehicles", "30", "--steps", "600",
+    assert cli.run(command.main, ["--eval-index", "6", "--controller", name, "--vehicles", "30", "--steps", "600",
                                    "--json"]) == 0
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert row["controller"] == name and np.isfinite(row["mpg_gain_pct"]) and row["collisions"] == 0
 
 
 def test_evaluate_cli_onnx_needs_a_model(capsys):
-    assert cli.run(evaluate.main, ["--eval-index", "1", "--controller", "onnx"]) == 2
+    assert cli.run(command.main, ["--eval-index", "1", "--controller", "onnx"]) == 2
     assert "needs --model" in capsys.readouterr().err
 
 

@@ -18,7 +18,6 @@ import argparse
 import json
 import math
 import os
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,18 +25,17 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..common import cli, portable
 from ..common.caches import BoundedCache
 from ..common.outputs import atomic_path
 from ..controllers import acc, classic  # noqa: F401 (register "acc", "fs" and "pi")
 from ..controllers import base as controllers
 from ..controllers.base import Controller, IDMController
-from ..data.drives import Drive, eval_drive, load_drive, load_splits
+from ..data.drives import Drive, eval_drive, load_splits
 from ..rl import export, policy  # noqa: F401 (register "onnx" and "rl")
-from ..sim.idm import DEFAULT_IDM, IDM_SETS
+from ..sim.idm import DEFAULT_IDM
 from ..sim.lanes import LaneChanger
 from ..sim.safety import GapClosing, human_accel_bounds
-from ..sim.simulator import SPAWN_RULES, LeaderSchedule, Platoon, Simulator
+from ..sim.simulator import LeaderSchedule, Platoon, Simulator
 from .metrics import MPG_DEFINITIONS, WARMUP_END, Recorder, emissions_table, score
 
 
@@ -229,22 +227,15 @@ def baseline_metrics(drive: Drive, n_vehicles: int, start_av_every: int | None =
     return _BASELINES.get_or_make(key, run_baseline)
 
 
-def compare(drive: Drive, n_vehicles: int, av_every: int, controller: Controller, **kwargs) -> dict:
-    """Metrics of ``controller`` and of the all-IDM platoon on ``drive``, with the changes in percent.
+def compare_runs(base: dict, run: RunResult) -> dict:
+    """The metrics of ``run`` with the MPG and throughput changes against the all-IDM metrics ``base`` (the
+    engine's comparison: :func:`trafficsmooth.evaluation.jobs.run_job`).
 
     Throughput is compared at the positions of the baseline run (where every follower passed in both).
     ``mpg_gain_pct`` is by the run's MPG definition (the paper's by default); ``mpg_gain_pct_<definition>``
     is given for every definition of :data:`~trafficsmooth.evaluation.metrics.MPG_DEFINITIONS`. ``distance_change_pct``
     is the change of the total distance the scored vehicles cover in the same time (a platoon that opens
-    gaps drives less far, and slower driving is cheaper per mile in this fuel model).
-    """
-    base = baseline_metrics(drive, n_vehicles, av_every, **kwargs)
-    run = simulate(drive, Platoon.build(n_vehicles, av_every=av_every), controller, **kwargs)
-    return compare_runs(base.metrics, run)
-
-
-def compare_runs(base: dict, run: RunResult) -> dict:
-    """The metrics of ``run`` with the MPG and throughput changes against the all-IDM metrics ``base``."""
+    gaps drives less far, and slower driving is cheaper per mile in this fuel model)."""
     positions = list(base["throughput_by_position"])
     assert run.recorder is not None  # a simulated run (only baseline_metrics' runs drop their recorder)
     tp_run = score(run.recorder, throughput_positions=positions)["throughput_by_position"]
@@ -380,98 +371,6 @@ def _check_run(drive: Drive, args) -> None:
     check_memory(args.vehicles, n_steps, lane, emissions=bool(args.emissions))
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog=cli.prog_name("trafficsmooth.evaluate"), description=__doc__.splitlines()[0])
-    cli.add_debug_flag(ap)
-    src = ap.add_mutually_exclusive_group()
-    src.add_argument("--drive", help="drive name in the data folder, or path of a trajectory.csv")
-    src.add_argument("--eval-index", default=None, type=_eval_index,
-                     help="evaluation drive 1..6 (data/splits.json), or 'all'")
-    ap.add_argument("--data-root", default=None, help="I-24 data folder (default: $I24_DATA or ../shared/data/i24)")
-    ap.add_argument("--vehicles", type=cli.int_arg(1, MAX_VEHICLES), default=200,
-                    help=f"followers behind the trajectory leader (1..{MAX_VEHICLES})")
-    ap.add_argument("--av-every", type=cli.int_arg(1), default=25,
-                    help="one AV every N vehicles (25 = 4%%, 10 = 10%%)")
-    ap.add_argument("--controller", default="idm", choices=controllers.names(),
-                    help="idm (all humans), rl (trained policy), onnx (exported policy), fs (FollowerStopper), "
-                         "pi (PI with saturation), acc (adaptive cruise control as sold)")
-    ap.add_argument("--model", default=None, help="policy file: .zip for --controller rl, .onnx for onnx")
-    ap.add_argument("--set-speed", default=None, type=_set_speed,
-                    help=f"--controller acc: its set speed, 'limit' ({acc.SPEED_LIMIT} m/s, the default), 'planner' "
-                         f"(the speed planner's target) or m/s in [0, {acc.MAX_SET_SPEED}]")
-    ap.add_argument("--time-gap", default=None, type=float, choices=acc.TIME_GAP_SETTINGS,
-                    help=f"--controller acc: its gap setting (s), one of {acc.TIME_GAP_SETTINGS} (default "
-                         f"{acc.TIME_GAP_SETTINGS[0]})")
-    ap.add_argument("--idm", default=DEFAULT_IDM, choices=sorted(IDM_SETS), help="IDM parameter set of the humans")
-    ap.add_argument("--spawn", default="equilibrium", choices=SPAWN_RULES,
-                    help="start gaps: equilibrium (the IDM equilibrium gap at the drive's first speed, the default) "
-                         "or authors (3 s / 1.1 s headways; for an IDM set without equilibrium at that speed)")
-    ap.add_argument("--lane-changes", default="none", choices=["none", "paper", "calibrated"],
-                    help="cut-in / cut-out model: none, the authors' coefficients (paper) or ours (calibrated)")
-    ap.add_argument("--seed", type=cli.int_arg(0), default=0, help="seed of the lane-change model (>= 0)")
-    steps = cli.int_arg(MIN_STEPS, hint="steps of 0.1 s; leave --steps out for the whole drive")
-    ap.add_argument("--steps", type=steps, default=None,
-                    help=f"simulate only the first N steps (N >= {MIN_STEPS}; default: the whole drive)")
-    ap.add_argument("--emissions", default=None,
-                    help="write the emissions table (.parquet or .csv); with several drives one file each, "
-                         "<stem>_<drive><suffix>")
-    ap.add_argument("--human-safe-speed", default="on", choices=["on", "off"],
-                    help="on (the default): the humans obey the safe-speed bound, as the authors' do; off: pure IDM, "
-                         "as SUMO's humans")
-    ap.add_argument("--human-accel", default="none", type=_human_accel,
-                    help="bounds of every follower's acceleration after the safe-speed bound: none (the default), "
-                         "authors ([-4, 1.5] m/s^2, the authors' simulator) or LOWER,UPPER in m/s^2")
-    ap.add_argument("--json", action="store_true", help="print one JSON object per drive as the last line(s)")
-    ap.add_argument(portable.PORTABLE_FLAG, action="store_true",
-                    help="portable mode, as train's: kernels pinned to AVX2, one thread, deterministic torch (restarts "
-                         "itself with them; or TRAFFICSMOOTH_PORTABLE=1)")
-    args = ap.parse_args(argv)
-    with portable.pinned(args.portable or portable.requested()):
-        return _evaluate(ap, args)
-
-
-def _evaluate(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    """The command line's run, once parsed (:func:`main`)."""
-    if args.drive is None and args.eval_index is None:
-        ap.error("give --drive NAME_OR_PATH or --eval-index 1..6|all")
-    if args.emissions and Path(args.emissions).suffix not in (".parquet", ".csv"):
-        raise ValueError(f"--emissions must end in .parquet or .csv, got {args.emissions}")
-    lane = None if args.lane_changes == "none" else args.lane_changes
-    extra = {"data_root": args.data_root} if args.controller != "idm" else {}  # the planner reads INRIX there
-    for flag, value, key in (("--set-speed", args.set_speed, "set_speed"), ("--time-gap", args.time_gap, "time_gap")):
-        if value is not None:
-            if args.controller != "acc":
-                ap.error(f"{flag} is a setting of --controller acc, not of {args.controller}")
-            extra[key] = value
-    controller = make_controller(args.controller, args.model, **extra)
-    drives = [load_drive(name, args.data_root) for name in _drives_from_args(args)]
-    for drive in drives:
-        _check_run(drive, args)
-    for drive in drives:
-        for note in drive.repairs:
-            print(f"warning: {drive.path}: {note}", file=sys.stderr)
-        kwargs = dict(idm=args.idm, lane_changes=lane, seed=args.seed, n_steps=args.steps, progress=not args.json,
-                      spawn=args.spawn, human_safe_speed=args.human_safe_speed == "on", human_accel=args.human_accel)
-        run = simulate(drive, Platoon.build(args.vehicles, av_every=args.av_every), controller, **kwargs)
-        metrics = run.metrics
-        if args.controller != "idm":  # compare() without simulating the run a second time for its emissions
-            metrics = compare_runs(baseline_metrics(drive, args.vehicles, args.av_every, **kwargs).metrics, run)
-        metrics = dict(_public(metrics), drive=drive.name, controller=controller.name, vehicles=args.vehicles,
-                       av_every=args.av_every, idm=args.idm, spawn=args.spawn, lane_changes=args.lane_changes,
-                       seed=args.seed, drive_sha256=drive.sha256, repairs=list(drive.repairs))
-        if args.emissions:
-            assert run.recorder is not None  # simulate always records
-            _write_emissions(run.recorder, emissions_path(Path(args.emissions), drive.name, len(drives)))
-        if args.json:
-            print(json_record(metrics))
-        else:
-            print(f"{drive.name}: system MPG {metrics['system_mpg']:.2f}, throughput "
-                  f"{metrics['throughput_veh_per_h']:.0f} veh/h, collisions {metrics['collisions']}, "
-                  f"min gap {metrics['min_gap_m']:.2f} m"
-                  + (f", MPG gain {metrics['mpg_gain_pct']:+.2f} %" if "mpg_gain_pct" in metrics else ""))
-    return 0
-
-
 def emissions_path(path: Path, drive_name: str, n_drives: int) -> Path:
     """The emissions file of one drive: ``--emissions`` itself for a single drive; for several (``--eval-index
     all``), one file each, the drive's name before the suffix (``emissions_<drive>.parquet``)."""
@@ -488,6 +387,3 @@ def _write_emissions(rec: Recorder, path: Path) -> None:
         else:
             raise ValueError(f"--emissions must end in .parquet or .csv, got {path}")
 
-
-if __name__ == "__main__":
-    sys.exit(cli.run(main))

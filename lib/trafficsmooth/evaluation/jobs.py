@@ -77,6 +77,9 @@ class Job:
     """The humans' safe-speed clip (the authors' humans have it); False: pure IDM humans, as SUMO's."""
     human_accel: str | None = None
     """Bounds of every follower's acceleration (:func:`~trafficsmooth.sim.safety.human_accel_bounds`)."""
+    baseline: bool = True
+    """Compare with the all-IDM platoon (the gains); False: the run's own metrics alone (an all-IDM run is its own
+    baseline: ``evaluate --controller idm``)."""
     record_hook: Callable[[Recorder], Any] | None = None
     """Called with the controlled run's :class:`~trafficsmooth.evaluation.metrics.Recorder`; what it returns is the
     result's ``extra`` (None: no hook, the record is dropped). In worker processes it must be picklable (a
@@ -113,18 +116,21 @@ def controller_of(spec: ControllerSpec, data_root: str | None) -> Controller:
                                                             **dict(spec.options)))
 
 
-def run_job(job: Job) -> JobResult:
+def run_job(job: Job, progress: bool = False) -> JobResult:
     """Simulate ``job``'s controlled platoon and its all-IDM baseline (memoised,
-    :func:`~trafficsmooth.evaluation.evaluate.baseline_metrics`) and compare them."""
+    :func:`~trafficsmooth.evaluation.evaluate.baseline_metrics`) and compare them (the run's metrics alone where
+    ``job.baseline`` is False); ``progress``: a progress bar over the run's steps."""
     drive = load_drive(job.drive, job.data_root)
     controller = controller_of(job.controller, job.data_root)
     gap_closing = gap_closing_of(controller, job.gap_closing)
     kw: dict[str, Any] = dict(lane_changes=job.lane_changes, seed=job.lc_seed, n_steps=job.n_steps, idm=job.idm,
                               spawn=job.spawn, gap_closing=gap_closing, human_safe_speed=job.human_safe_speed,
                               human_accel=job.human_accel)
-    base = baseline_metrics(drive, job.n_vehicles, job.av_every, **kw)
-    run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, **kw)
-    metrics = compare_runs(base.metrics, run)
+    run = simulate(drive, Platoon.build(job.n_vehicles, av_every=job.av_every), controller, progress=progress, **kw)
+    if job.baseline:
+        metrics = compare_runs(baseline_metrics(drive, job.n_vehicles, job.av_every, **kw).metrics, run)
+    else:
+        metrics = dict(run.metrics)
     assert run.recorder is not None  # simulate always records
     extra = job.record_hook(run.recorder) if job.record_hook is not None else None
     return JobResult(job, drive.name, metrics, gap_closing, run.recorder.n - 1, extra)

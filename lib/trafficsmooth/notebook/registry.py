@@ -85,7 +85,7 @@ def get_trained_models(models_dir: str | os.PathLike, pattern: str, seeds: Seque
         if not path.is_file():
             flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in settings.items())
             raise FileNotFoundError(f"no trained model at {path}. Train it with python -m trafficsmooth.grid train "
-                                    f"{grid} (or python -m trafficsmooth.train {flags} --seed {seed} --out {folder}), "
+                                    f"{grid} (or trafficsmooth train {flags} --seed {seed} --out {folder}), "
                                     "or run this notebook with -p smoke True")
         trained = model_settings(path)
         for key, value in settings.items():

@@ -297,14 +297,14 @@ class PolicyController(BasePolicyController):
         and the gap closing (acceleration and threshold)."""
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"no trained model at {path}; train one with python -m trafficsmooth.train")
+            raise FileNotFoundError(f"no trained model at {path}; train one with trafficsmooth train")
         record = read_sidecar(path)
         try:
             model = load_ppo(path)
         except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as e:
             cause = e.__cause__ or e  # SB3 wraps a zipfile error in "Error: the file ... wasn't a zip-file"
             raise ValueError(f"{path}: not a readable trained model ({type(cause).__name__}: {cause}); expected "
-                             "a model.zip saved by python -m trafficsmooth.train") from None
+                             "a model.zip saved by trafficsmooth train") from None
         check_policy(model.policy, path, kwargs.get("action", record.get("parameters", {}).get("action", "accel")))
         if record:
             params = record["parameters"]

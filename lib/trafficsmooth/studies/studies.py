@@ -1,6 +1,6 @@
 """Beyond the paper: the evaluations a reader asks for next, each a table of whole-drive runs.
 
-Every run is :func:`trafficsmooth.evaluation.evaluate.compare` of one controller against the all-IDM platoon on the
+Every run is :func:`trafficsmooth.evaluation.jobs.run_job` of one controller against the all-IDM platoon on the
 same drive (paper's MPG definition, ``mpg_gain_pct``; the ``x_ge_0`` variant beside it), without lane
 changes. A controller is a :class:`ControllerSpec`: "rl" (a trained policy, ``model`` = its ``model.zip``,
 ``model_seed`` its seed), "fs" or "pi" (:mod:`trafficsmooth.controllers.classic`).

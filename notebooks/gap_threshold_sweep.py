@@ -104,11 +104,7 @@ RUN = NB.effective
 THRESHOLDS = [*thresholds[:2], (120.0, 6.0)] if smoke else thresholds
 runs = studies.gap_threshold_runs(NB.models, THRESHOLDS, RUN.drives, av_every,
                                   RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
-summary = runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).agg(
-    mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_x_ge_0_mean=("mpg_gain_pct_x_ge_0", "mean"),
-    throughput_change_pct_mean=("throughput_change_pct", "mean"),
-    distance_change_pct_mean=("distance_change_pct", "mean"), collisions=("collisions", "sum"),
-    n_runs=("mpg_gain_pct", "count")).reset_index()
+summary = studies.summarize_thresholds(runs)
 REC = NB.record([eval_drive(i) for i in RUN.drives], models=NB.tags,
                 effective=dict(vars(RUN), thresholds=THRESHOLDS), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"gap_threshold_runs{suffix}", REC)

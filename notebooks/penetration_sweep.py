@@ -73,9 +73,7 @@ RUN = NB.effective
 PENETRATIONS = ([p for p in penetrations if p in (4, 100)] or penetrations[:2]) if smoke else penetrations
 runs = studies.penetration_runs(NB.models, PENETRATIONS, RUN.drives, classic,
                                 RUN.n_vehicles, RUN.n_steps, DATA_ROOT, RUN.workers)
-summary = runs.groupby(["controller", "target_pct"], sort=True)[
-    ["penetration_pct", "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct", "distance_change_pct",
-     "collisions", "av_failsafe_share"]].mean().reset_index()
+summary = studies.summarize_penetration(runs)
 REC = NB.record([eval_drive(i) for i in RUN.drives], models=NB.tags,
                 effective=dict(vars(RUN), penetrations=PENETRATIONS), mpg_definition="paper")
 outputs.save_table(runs, out_dir / f"penetration_sweep_runs{suffix}", REC)

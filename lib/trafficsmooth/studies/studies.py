@@ -247,6 +247,27 @@ def penetration_runs(models: Mapping[int, str | os.PathLike], penetrations: Sequ
     return study_runs(jobs, workers, progress, desc="penetrations")
 
 
+PENETRATION_SUMMARY = ("penetration_pct", "mpg_gain_pct", "mpg_gain_pct_x_ge_0", "throughput_change_pct",
+                       "distance_change_pct", "collisions", "av_failsafe_share")
+"""The columns of :func:`summarize_penetration`, each the mean over the drives (and seeds)."""
+
+
+def summarize_penetration(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per (controller, target penetration) of :func:`penetration_runs`: the means of
+    :data:`PENETRATION_SUMMARY` (``figures/penetration_sweep_summary.csv``)."""
+    return runs.groupby(["controller", "target_pct"], sort=True)[list(PENETRATION_SUMMARY)].mean().reset_index()
+
+
+def summarize_thresholds(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per gap-closing threshold (g m, τ s) of :func:`gap_threshold_runs`: mean gains and changes, the
+    collisions summed, the number of runs (``figures/gap_threshold_summary.csv``)."""
+    return runs.groupby(["gap_closing_min_m", "gap_closing_time_s"], sort=True).agg(
+        mpg_gain_pct_mean=("mpg_gain_pct", "mean"), mpg_gain_pct_x_ge_0_mean=("mpg_gain_pct_x_ge_0", "mean"),
+        throughput_change_pct_mean=("throughput_change_pct", "mean"),
+        distance_change_pct_mean=("distance_change_pct", "mean"), collisions=("collisions", "sum"),
+        n_runs=("mpg_gain_pct", "count")).reset_index()
+
+
 def gap_threshold_runs(models: Mapping[int, str | os.PathLike],
                        thresholds: Sequence[tuple[float, float]] = GAP_THRESHOLDS,
                        drives: Sequence[int] = TABLE1_DRIVES, av_every: int = 25, n_vehicles: int = 200,

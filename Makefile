@@ -15,6 +15,10 @@ endif
 ifdef RAY_ADDRESS
 export RAY_ADDRESS
 endif
+# numpy's run-time dispatch stops at AVX2 (X86_V3) on a CPU with AVX-512 too, so that the simulator's numpy math, and
+# so every output, has the same last bits on AVX2 and AVX-512 hosts (issue 38: FS on drive 6 at 4 % crossed a
+# throughput line one step apart, -0.5244 % against -0.5184 %). A no-op on an AVX2 CPU; set it empty to use AVX-512.
+export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 # One BLAS/torch thread per process: the simulator is array code on small arrays.
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1

@@ -41,6 +41,11 @@ def pytest_runtest_makereport(item, call):
 
 
 def pytest_terminal_summary(terminalreporter):
+    host = {name: value for reports in terminalreporter.stats.values() for r in reports
+            for name, value in getattr(r, "user_properties", ()) if name.startswith("host_")}
+    if host:  # what the host-dependent tests checked (tests/test_portable.py: an AVX2 or an AVX-512 host)
+        terminalreporter.write_line("checked on this host: " + ", ".join(f"{k.removeprefix('host_')}={v}"
+                                                                         for k, v in sorted(host.items())))
     skipped = terminalreporter.stats.get("skipped", [])
     if not skipped:
         return

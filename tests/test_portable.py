@@ -108,6 +108,9 @@ def test_libraries_loaded_before_the_environment_was_set_are_caught(clean_env, r
         pytest.skip("this process was started portable")
     torch = sys.modules.get("torch")
     capability = torch.backends.cpu.get_cpu_capability() if torch is not None else "torch not loaded"
+    from trafficsmooth.common.cpu import cpu_model
+
+    record_property("host_cpu_avx512f", cpu_model().get("avx512f"))
     record_property("host_torch_capability", capability)
     record_property("host_numpy_avx512", _numpy_avx512_on())
     with pytest.raises(PortableError) as caught:

@@ -29,8 +29,9 @@ def _hold_in_another_process(path):
 
 
 def test_a_lock_held_by_another_process_is_seen_and_goes_with_it_when_it_is_killed(tmp_path):
-    path = tmp_path / locks.TRAIN_LOCK
-    assert not locks.is_held(path) and not locks.is_held(tmp_path / "missing" / locks.TRAIN_LOCK)
+    path = locks.lock_path(tmp_path / "run")
+    assert path == tmp_path / ".run.train.lock"
+    assert not locks.is_held(path) and not locks.is_held(tmp_path / "missing" / ".x.train.lock")
     proc = _hold_in_another_process(path)
     try:
         assert locks.is_held(path)
@@ -50,7 +51,7 @@ def test_a_second_training_into_the_same_folder_stops_at_once_naming_it(tmp_path
 
     out = tmp_path / "run"
     out.mkdir()
-    held = locks.try_hold(out / locks.TRAIN_LOCK)
+    held = locks.try_hold(locks.lock_path(out))
     try:
         with pytest.raises(locks.FolderBusy, match=f"another process is training into {out}"):
             train(TrainSettings(iterations=1), out)
@@ -59,7 +60,7 @@ def test_a_second_training_into_the_same_folder_stops_at_once_naming_it(tmp_path
         assert err.startswith(f"error: another process is training into {out}") and len(err.splitlines()) == 1
     finally:
         held.release()
-    assert sorted(p.name for p in out.iterdir()) == [locks.TRAIN_LOCK]  # nothing was trained or written
+    assert list(out.iterdir()) == []  # nothing was trained or written
 
 
 def test_a_grid_runner_claims_a_trial_atomically_and_skips_one_held_elsewhere(tmp_path):
@@ -69,10 +70,10 @@ def test_a_grid_runner_claims_a_trial_atomically_and_skips_one_held_elsewhere(tm
     assert grid._claim(trial) is None  # a second runner (another lock object) cannot take it
     first.release()
     assert not grid._running_elsewhere(trial)
-    proc = _hold_in_another_process(trial.out_dir / locks.TRAIN_LOCK)  # a training that outlived its runner
+    proc = _hold_in_another_process(locks.lock_path(trial.out_dir))  # a training that outlived its runner
     try:
         assert grid._running_elsewhere(trial) and grid._claim(trial) is None
-        assert not locks.is_held(trial.out_dir / locks.CLAIM_LOCK)  # the refused claim was let go
+        assert not locks.is_held(locks.lock_path(trial.out_dir, locks.CLAIM_LOCK))  # the refused claim was let go
     finally:
         proc.kill()
         proc.wait()

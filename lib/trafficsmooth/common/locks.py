@@ -1,7 +1,8 @@
 """Locks on output folders (``filelock``): one process at a time trains into a folder, and one grid runner at a
 time claims a trial.
 
-The locks are ``flock`` locks on a file inside the folder (:data:`TRAIN_LOCK`, :data:`CLAIM_LOCK`): the
+The locks are ``flock`` locks on a hidden file beside the folder (:func:`lock_path`: ``.<folder>.train.lock``,
+``.<folder>.grid.lock``), not in it, so that a run that is refused leaves the folder exactly as it was: the
 operating system releases them when the process that holds them ends, however it ends, so a killed run leaves no
 stale lock behind (a PID file can be stale, and is written only after the process started, so two runners could
 both start the same trial). The lock files themselves stay (they are ignored by git).
@@ -16,10 +17,16 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
-TRAIN_LOCK = "train.lock"
+TRAIN_LOCK = "train"
 """Held by a training for the whole of its run (:func:`holding`, from :func:`trafficsmooth.rl.train.train`)."""
-CLAIM_LOCK = "grid.lock"
+CLAIM_LOCK = "grid"
 """Held by a grid runner while the training it started into the folder runs."""
+
+
+def lock_path(folder: str | os.PathLike, kind: str = TRAIN_LOCK) -> Path:
+    """The file of the ``kind`` lock of ``folder``: ``.<name>.<kind>.lock`` beside it."""
+    folder = Path(folder)
+    return folder.parent / f".{folder.name}.{kind}.lock"
 
 
 class FolderBusy(ValueError):
@@ -51,15 +58,15 @@ def is_held(path: str | os.PathLike) -> bool:
 
 
 @contextlib.contextmanager
-def holding(folder: str | os.PathLike, name: str = TRAIN_LOCK, what: str = "training into") -> Iterator[None]:
-    """Hold ``folder/name`` for the block (the folder is created); :class:`FolderBusy` at once, naming the
-    folder, if another process holds it."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    lock = try_hold(folder / name)
+def holding(folder: str | os.PathLike, kind: str = TRAIN_LOCK, what: str = "training into") -> Iterator[None]:
+    """Hold ``folder``'s ``kind`` lock for the block (the folder's parent is created, the folder is not);
+    :class:`FolderBusy` at once, naming the folder, if another process holds it."""
+    path = lock_path(folder, kind)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = try_hold(path)
     if lock is None:
-        raise FolderBusy(f"another process is {what} {folder} (it holds {folder / name}); wait for it to end, "
-                         "or choose another folder")
+        raise FolderBusy(f"another process is {what} {folder} (it holds {path}); wait for it to end, or choose "
+                         "another folder")
     try:
         yield
     finally:

@@ -255,10 +255,10 @@ def train(settings: TrainSettings, out_dir: str | os.PathLike, data_root: str | 
     ``overwrite``. The run logs into ``progress.partial.csv`` and checkpoints; ``model.zip``, ``model.json``
     and ``progress.csv`` are replaced only when it has finished. A checkpoint carries every random state and
     the platoons mid-episode, so a killed and resumed run gives the same model and log as an uninterrupted one.
-    The run holds ``out_dir/train.lock`` (:mod:`trafficsmooth.common.locks`): a second training into the same
-    folder raises :class:`~trafficsmooth.common.locks.FolderBusy` at once. ``portable`` (default: whether
-    ``TRAFFICSMOOTH_PORTABLE`` asks for it) runs in portable mode (:mod:`trafficsmooth.common.portable`: its pinned
-    kernels checked first, torch deterministic on one thread).
+    The run holds the folder's lock (``.<out_dir>.train.lock`` beside it, :mod:`trafficsmooth.common.locks`): a
+    second training into the same folder raises :class:`~trafficsmooth.common.locks.FolderBusy` at once.
+    ``portable`` (default: whether ``TRAFFICSMOOTH_PORTABLE`` asks for it) runs in portable mode
+    (:mod:`trafficsmooth.common.portable`: its pinned kernels checked first, torch deterministic on one thread).
     """
     settings.validate()
     out = Path(out_dir)

@@ -54,15 +54,16 @@ def _command(trial: Trial, data_root: str | None, overwrite: bool = False) -> li
 def _running_elsewhere(trial: Trial) -> bool:
     """True while another process holds ``trial``: another grid runner's claim on it, or a training into its
     folder (:mod:`trafficsmooth.common.locks`; such a training may have outlived the runner that started it)."""
-    return locks.is_held(trial.out_dir / locks.CLAIM_LOCK) or locks.is_held(trial.out_dir / locks.TRAIN_LOCK)
+    return locks.is_held(locks.lock_path(trial.out_dir, locks.CLAIM_LOCK)) or locks.is_held(
+        locks.lock_path(trial.out_dir, locks.TRAIN_LOCK))
 
 
 def _claim(trial: Trial):
     """This runner's claim on ``trial`` (a held lock, released when its training ends), or None if another process
     holds the trial. Taking the claim is atomic, so two runners never start the same trial."""
-    trial.out_dir.mkdir(parents=True, exist_ok=True)
-    claim = locks.try_hold(trial.out_dir / locks.CLAIM_LOCK)
-    if claim is not None and locks.is_held(trial.out_dir / locks.TRAIN_LOCK):
+    trial.out_dir.mkdir(parents=True, exist_ok=True)  # its train.log goes there
+    claim = locks.try_hold(locks.lock_path(trial.out_dir, locks.CLAIM_LOCK))
+    if claim is not None and locks.is_held(locks.lock_path(trial.out_dir, locks.TRAIN_LOCK)):
         claim.release()
         return None
     return claim

@@ -228,8 +228,9 @@ $(FIG)/multiagent_table1.csv: $(PLANNER_MODELS) $(MULTIAGENT_MODELS) $(NB)/multi
 # made by `make sumo-tables` (Makefile), committed, and kept by clean-figures; the notebook reads them.
 $(call output,sumo_validation,$(FIG)/sumo_validation_traces.png,sumo_validation_traces sumo_validation_gains sumo_validation_time_space sumo_validation_multilane)
 KEPT_STEMS += sumo_crosscheck sumo_multilane
+# (it marks Table I's cells with the calibrated lane changes: table1_runs.csv, written with table1_mpg.csv)
 $(FIG)/sumo_validation_traces.png: $(FIG_MODEL) $(NB)/sumo_validation.ipynb $(call nb_lib,sumo_validation) \
-		$(wildcard figures/sumo_crosscheck.csv figures/sumo_multilane.csv) | $(STAMP)
+		$(wildcard figures/sumo_crosscheck.csv figures/sumo_multilane.csv) $(FIG)/table1_mpg.csv | $(STAMP)
 	$(call run_nb,sumo_validation,sumo_validation,-p model_seed $(MODEL_SEED))
 
 # ---- the six evaluation drives among the seven candidates: Table I's no-LC cells on each ------------------------

@@ -245,3 +245,22 @@ def test_av_speed_std_trend_counts_decreasing_pairs():
     rows = [dict(controller="rl", drive_index=6, av_every=25, kind="av", av_number=n, model_seed=0,
                  speed_std_m_s=std) for n, std in zip(range(1, 5), [5.0, 4.0, 4.5, 3.0], strict=True)]
     assert fidelity.av_speed_std_trend(pd.DataFrame(rows)) == (2, 3)
+
+
+@pytest.mark.slow
+def test_a_configuration_just_evaluated_gives_the_tables_of_its_cache_read_back(tmp_path):
+    """The fidelity grid's tables are the same whether its cache was there or was just written (6 digits): the
+    figures of a fresh evaluation used to be drawn from the unrounded runs, those of every later one from the
+    cache (issue 38)."""
+    from trafficsmooth.common.paths import REPO_ROOT
+    from trafficsmooth.studies import fidelity
+
+    grid = load_grid(REPO_ROOT / "grids" / "fidelity.toml")
+    kw = dict(n_vehicles=12, n_steps=150, configs=["control"], progress=False)
+    first = fidelity.evaluate_grid(grid, tmp_path, **kw)
+    again = fidelity.evaluate_grid(grid, tmp_path, **kw)  # read back from the cache
+    assert len(first[0]) == 4 * 24
+    for made, read in zip(first, again, strict=True):
+        pd.testing.assert_frame_equal(made, read)
+    written = pd.read_csv(tmp_path / "control" / "runs.csv", keep_default_na=False, na_values=[""])
+    assert first[0]["system_mpg"].tolist() == written["system_mpg"].tolist()

@@ -304,9 +304,10 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
 
     Per configuration, ``out_dir/<config>/runs.csv`` and ``smoothing.csv`` are written, with ``result.json``
     (the models' checksums and the evaluation settings); a configuration whose ``result.json`` matches its
-    models and settings is read back, not rerun. Returns (runs, smoothing, summary) over all of them, with a
-    ``configuration`` column; ``summary`` has one row per configuration: :func:`distance_to_paper` (paper
-    MPG definition), its seeds and its overrides.
+    models and settings is read back, not rerun; a configuration just evaluated is read back from what was written
+    too, so that the tables are the same whether or not the cache was there. Returns (runs, smoothing, summary) over
+    all of them, with a ``configuration`` column; ``summary`` has one row per configuration:
+    :func:`distance_to_paper` (paper MPG definition), its seeds and its overrides.
 
     The configurations named in ``eval_spawn_authors`` are evaluated a second time with the authors' start
     gaps in the evaluation platoon too (an evaluation convention the paper does not state), reported as
@@ -344,18 +345,19 @@ def evaluate_grid(grid, out_dir: str | os.PathLike, data_root: str | None = None
             # rule gives AV slots other gaps) is stale: this entry makes it rerun
             key["baseline_start"] = "controlled platoon"
         result = folder / "result.json"
-        if result.is_file() and json.loads(result.read_text()).get("key") == json.loads(json.dumps(key)):
-            runs = pd.read_csv(folder / "runs.csv", keep_default_na=False, na_values=[""])
-            smoothing = pd.read_csv(folder / "smoothing.csv")
-        else:
-            runs, smoothing = evaluate_models(models, n_vehicles=n_vehicles, n_steps=n_steps, lc_seed=lc_seed,
-                                              idm=idm, data_root=data_root, progress=progress, spawn=spawn,
-                                              human_accel=human_accel, workers=workers)
+        if not (result.is_file() and json.loads(result.read_text()).get("key") == json.loads(json.dumps(key))):
+            fresh, fresh_smoothing = evaluate_models(models, n_vehicles=n_vehicles, n_steps=n_steps, lc_seed=lc_seed,
+                                                     idm=idm, data_root=data_root, progress=progress, spawn=spawn,
+                                                     human_accel=human_accel, workers=workers)
             folder.mkdir(parents=True, exist_ok=True)
-            for frame, fname in ((runs, "runs.csv"), (smoothing, "smoothing.csv")):
+            for frame, fname in ((fresh, "runs.csv"), (fresh_smoothing, "smoothing.csv")):
                 with atomic_path(folder / fname) as tmp:
                     frame.to_csv(tmp, index=False, float_format="%.6g")
             write_json(result, {"key": key, "configuration": name, "seeds": sorted(models)})
+        # always the cache as written (6 digits), so that a run that makes it and one that reads it back give the
+        # same tables and figures
+        runs = pd.read_csv(folder / "runs.csv", keep_default_na=False, na_values=[""])
+        smoothing = pd.read_csv(folder / "smoothing.csv")
         runs = runs.assign(configuration=name)
         smoothing = smoothing.assign(configuration=name)
         dist = distance_to_paper(table1_cells(runs), smoothing)

@@ -308,6 +308,11 @@ figures: $(FIGURE_TARGETS)
 
 # every notebook run waits for the pair check (order-only: it never makes a figure out of date)
 $(FIGURE_TARGETS) $(PLANNER_MODELS) $(NOPLANNER_MODELS) $(CALIBRATION_RUN): | notebooks-check
+# and for the lane-change calibration, whose checksum every record names (order-only: a notebook that does not read the
+# calibration is not redone when it changes, but runs after it, so that a fresh make -j2 figures writes one checksum)
+ifneq ($(CALIBRATED),)
+$(filter-out $(CALIBRATED),$(FIGURE_TARGETS)): | $(CALIBRATED)
+endif
 
 print-%:                 ## print a variable, e.g. make print-FIGURE_TARGETS
 	@:$(info $($*))

@@ -6,6 +6,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("I24_DATA", str(REPO.parent / "shared" / "data" / "i24"))
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# numpy's dispatch stops at AVX2, as under every make command (Makefile): the committed outputs the spot checks compare
+# with are the AVX2 kernels' (must be set before numpy loads; a plain pytest loads it after this file)
+os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_ICL AVX512_SPR")
 
 
 @pytest.fixture

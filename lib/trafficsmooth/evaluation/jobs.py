@@ -23,6 +23,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from ..common.caches import BoundedCache
+from ..common.outputs import KERNEL_ENV
 from ..controllers.base import Controller
 from ..data.drives import load_drive
 from ..rl.sidecars import read_sidecar
@@ -174,7 +175,11 @@ def _run_on_ray(jobs: Sequence[Job], workers: int, address: str | None, bar: Any
     started = not ray.is_initialized()
     address = address or os.environ.get("RAY_ADDRESS") or None
     if started and address:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        # the cluster's workers get this process's kernel and thread settings (numpy's AVX2 pin above all: without
+        # it a worker on an AVX-512 machine moves the last bits, and a throughput count, of a run)
+        kernels = {k: os.environ[k] for k in KERNEL_ENV if k in os.environ}
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False,
+                 runtime_env={"env_vars": kernels})
     elif started:
         init_local_ray(workers, verbose=0)
     try:

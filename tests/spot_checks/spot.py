@@ -117,7 +117,7 @@ def reread(table: str) -> pd.DataFrame:
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
-def _last_digit(text: str) -> float:
+def last_digit(text: str) -> float:
     """The value of one unit in the last printed digit of the number ``text`` ("1.05" -> 0.01, "3e-05" -> 1e-05)."""
     mantissa, _, exponent = text.lower().partition("e")
     decimals = len(mantissa.partition(".")[2])
@@ -132,7 +132,7 @@ def close_text(old: str, new: str, rtol: float) -> bool:
     if NUMBER.sub("#", old) != NUMBER.sub("#", new):
         return False
     pairs = zip(NUMBER.findall(old), NUMBER.findall(new), strict=True)
-    return all(abs(float(a) - float(b)) <= max(rtol * abs(float(a)), 1.5 * _last_digit(a)) for a, b in pairs)
+    return all(abs(float(a) - float(b)) <= max(rtol * abs(float(a)), 1.5 * last_digit(a)) for a, b in pairs)
 
 
 def assert_table_close(table: str, fresh: pd.DataFrame, rtol: float = 5e-3, float_format: str = "%.4g") -> None:

@@ -37,7 +37,7 @@ import pytest
 from trafficsmooth.studies import acc_comparison as ac
 from trafficsmooth.studies import multiagent_comparison as mc
 
-from .spot import assert_rows_match, assert_table_close, committed, covers, model, printed, reread
+from .spot import assert_rows_match, assert_table_close, committed, covers, last_digit, model, printed, reread
 
 MA = mc.MULTIAGENT
 DRIVE = 1  # the shortest evaluation drive of the runs
@@ -50,12 +50,6 @@ MA_KEY = ["variant", "index", "model_seed", "av_every", "lane_changes"]
 TABLE1_KEY = ["index", "penetration_pct", "lane_changes"]
 
 
-def _unit(text: str) -> float:
-    """One unit of the last printed digit of the number ``text`` ("3.202" -> 0.001, "6.68e-05" -> 1e-07)."""
-    mantissa, _, exponent = text.lower().partition("e")
-    return 10.0 ** (int(exponent or 0) - len(mantissa.partition(".")[2]))
-
-
 def assert_table1_close(table: str, fresh: pd.DataFrame, runs_table: str, column: str) -> None:
     """:func:`~.spot.assert_table_close` of a Table I layout recomputed from the committed ``runs_table``, with its
     ``std_pct`` (over model seeds) held to what the runs' printed gains allow: seeds whose gains agree to 4
@@ -63,7 +57,7 @@ def assert_table1_close(table: str, fresh: pd.DataFrame, runs_table: str, column
     half a unit of its last printed digit u, so the std of n of them moves by at most sqrt(n / (n - 1)) * u / 2
     (the largest u of the cell's runs), besides the committed std's own 1.5 units of its last digit."""
     keys = ["index", "penetration_pct", "lane_changes", column]
-    runs = reread(runs_table).assign(_u=committed(runs_table)["mpg_gain_pct"].map(_unit))
+    runs = reread(runs_table).assign(_u=committed(runs_table)["mpg_gain_pct"].map(last_digit))
     cells = runs.groupby(keys, sort=False).agg(_u=("_u", "max"), _n=("_u", "count")).reset_index()
     new = fresh.reset_index(drop=True).merge(cells, on=keys, how="left", validate="one_to_one")
     old = committed(table)["std_pct"]
@@ -71,7 +65,7 @@ def assert_table1_close(table: str, fresh: pd.DataFrame, runs_table: str, column
     problems = []
     for i, (text, std, u, n) in enumerate(zip(old, new["std_pct"], new["_u"], new["_n"], strict=True)):
         ok = pd.isna(std) if text == "" else (
-            n > 1 and abs(float(text) - std) <= (n / (n - 1)) ** 0.5 * u / 2 + 1.5 * _unit(text))
+            n > 1 and abs(float(text) - std) <= (n / (n - 1)) ** 0.5 * u / 2 + 1.5 * last_digit(text))
         if not ok:
             problems.append(f"{table} row {i}: std_pct committed {text!r}, now {std!r} (gains to {u:g}, {n} runs)")
     assert not problems, "\n".join(problems[:20])

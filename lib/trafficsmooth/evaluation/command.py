@@ -89,14 +89,13 @@ def _evaluate(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.emissions and Path(args.emissions).suffix not in (".parquet", ".csv"):
         raise ValueError(f"--emissions must end in .parquet or .csv, got {args.emissions}")
     lane = None if args.lane_changes == "none" else args.lane_changes
-    extra = {"data_root": args.data_root} if args.controller != "idm" else {}  # the planner reads INRIX there
+    options = []  # the engine gives every controller the data folder (the planner reads INRIX there)
     for flag, value, key in (("--set-speed", args.set_speed, "set_speed"), ("--time-gap", args.time_gap, "time_gap")):
         if value is not None:
             if args.controller != "acc":
                 ap.error(f"{flag} is a setting of --controller acc, not of {args.controller}")
-            extra[key] = value
-    spec = ControllerSpec(args.controller, args.model, options=tuple((k, v) for k, v in extra.items()
-                                                                     if k != "data_root"))
+            options.append((key, value))
+    spec = ControllerSpec(args.controller, args.model, options=tuple(options))
     controller = controller_of(spec, args.data_root)  # built (and its model checked) before any drive runs
     drives = [load_drive(name, args.data_root) for name in _drives_from_args(args)]
     for drive in drives:

@@ -150,10 +150,15 @@ environment, it reaches every study and notebook (``make figures JOBS_BACKEND=ra
 BACKENDS = ("process", "ray")
 
 
+def _chunk_size(n_jobs: int, workers: int) -> int:
+    """Consecutive jobs one worker takes at a time (about 4 chunks per worker), so that it runs the jobs of one
+    drive together and reuses their baseline: the process pool's ``chunksize`` and the Ray tasks' length."""
+    return max(1, n_jobs // (4 * workers))
+
+
 def _chunks(jobs: Sequence[Job], workers: int) -> list[list[Job]]:
-    """``jobs`` cut into consecutive chunks (about 4 per worker), so that a worker runs the jobs of one drive
-    together and reuses their baseline."""
-    size = max(1, len(jobs) // (4 * workers))
+    """``jobs`` cut into consecutive chunks of :func:`_chunk_size`."""
+    size = _chunk_size(len(jobs), workers)
     return [list(jobs[i:i + size]) for i in range(0, len(jobs), size)]
 
 
@@ -229,7 +234,7 @@ def run_jobs(jobs: Sequence[Job], workers: int = 1, progress: bool = True, desc:
         import multiprocessing as mp
 
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as pool:
-            for result in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))):
+            for result in pool.map(run_job, jobs, chunksize=_chunk_size(len(jobs), workers)):
                 results.append(result)
                 bar.update()
     bar.close()
